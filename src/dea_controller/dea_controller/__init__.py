@@ -1,0 +1,4 @@
+"""Reference generation and closed-loop position control of a DEA (PBSMC, PID, open loop).
+
+Everything in this package except the ``*_node`` modules is ROS-free (numpy/scipy only).
+"""

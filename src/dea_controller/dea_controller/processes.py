@@ -1,0 +1,126 @@
+"""Start and stop the suite's nodes as separate processes (for tests, benchmarks and runs).
+
+ROS-free: an executable is found the way ``ros2 run`` finds it, ``<prefix>/lib/<package>/<exe>``
+on ``AMENT_PREFIX_PATH``, and started with ``--ros-args``. Stopping sends SIGINT (the node
+finishes cleanly) and kills it if it does not exit in time, so no process outlives its owner.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+from collections.abc import Mapping
+from pathlib import Path
+from types import TracebackType
+from typing import IO
+
+
+class ExecutableNotFoundError(FileNotFoundError):
+    """No prefix on AMENT_PREFIX_PATH has the executable."""
+
+
+def find_executable(package: str, executable: str) -> Path:
+    """``<prefix>/lib/<package>/<executable>`` for the first prefix that has it."""
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if not prefix:
+            continue
+        candidate = Path(prefix, "lib", package, executable)
+        if candidate.is_file() and os.access(candidate, os.X_OK):
+            return candidate
+    msg = (
+        f"no executable {executable!r} of package {package!r} on AMENT_PREFIX_PATH "
+        "(is the workspace built and env.sh sourced?)"
+    )
+    raise ExecutableNotFoundError(msg)
+
+
+def ros_arguments(parameters: Mapping[str, object], params_file: Path | None = None) -> list[str]:
+    """``--ros-args`` with ``-p name:=value`` per parameter (YAML literals) and a params file."""
+    args = ["--ros-args"]
+    if params_file is not None:
+        args += ["--params-file", str(params_file)]
+    for name, value in parameters.items():
+        literal = ("true" if value else "false") if isinstance(value, bool) else str(value)
+        args += ["-p", f"{name}:={literal}"]
+    return args
+
+
+class NodeProcess:
+    """One node in its own process, its output to a log file."""
+
+    def __init__(
+        self,
+        package: str,
+        executable: str,
+        parameters: Mapping[str, object] | None = None,
+        *,
+        log_path: Path,
+        env: Mapping[str, str] | None = None,
+        params_file: Path | None = None,
+    ) -> None:
+        """Start ``executable`` of ``package`` with ``parameters``; output goes to ``log_path``."""
+        self.name = executable
+        self.log_path = log_path
+        command = [
+            str(find_executable(package, executable)),
+            *ros_arguments(parameters or {}, params_file),
+        ]
+        self._log: IO[bytes] = log_path.open("wb")
+        self._process = subprocess.Popen(
+            command,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            env={**os.environ, **(env or {})},
+        )
+
+    @property
+    def pid(self) -> int:
+        """The process id."""
+        return self._process.pid
+
+    @property
+    def returncode(self) -> int | None:
+        """Exit status, or None while running."""
+        return self._process.poll()
+
+    def wait(self, timeout: float) -> int:
+        """Wait for the process to exit on its own; raises subprocess.TimeoutExpired."""
+        return self._process.wait(timeout)
+
+    def stop(self, timeout: float = 5.0) -> int:
+        """SIGINT, then SIGKILL after ``timeout`` s; returns the exit status."""
+        if self._process.poll() is None:
+            self._process.send_signal(signal.SIGINT)
+            try:
+                self._process.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self._process.kill()
+                self._process.wait()
+        self._log.close()
+        return self._process.returncode
+
+    def kill(self) -> None:
+        """SIGKILL at once (a crash, as far as the others can tell)."""
+        self._process.kill()
+        self._process.wait()
+
+    def output(self) -> str:
+        """What the process printed so far."""
+        if not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text(encoding="utf-8", errors="replace")
+
+    def __enter__(self) -> NodeProcess:
+        """Use as a context manager that stops the process on exit."""
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        """Stop the process."""
+        self.stop()

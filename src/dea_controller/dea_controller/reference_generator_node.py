@@ -1,0 +1,131 @@
+"""``ros2 run dea_controller reference_generator``: publishes x_d(t) ahead of the loop.
+
+Samples are published every 1/``publish_rate`` s of trajectory time, always ``lookahead`` s
+ahead of the node's clock, so the controller finds the reference for each displacement sample
+already buffered and the generator is never on the loop's critical path. The topic is transient
+local: a controller that starts later still receives the samples published before it.
+
+Trajectory time starts at 0 s of sim time with ``use_sim_time`` (the lockstep plant's clock
+starts there) and at the node's start on the wall clock. With ``duration`` > 0 the node
+publishes the trajectory up to that time and exits once its clock has passed it.
+"""
+
+from __future__ import annotations
+
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from dea_controller.reference import WAVEFORMS, Trajectory, make_trajectory
+from dea_controller.ros_io import REFERENCE_HISTORY_DEPTH, REFERENCE_QOS, REFERENCE_TOPIC, run_node
+from dea_interfaces.msg import Reference
+
+PARAMETERS: tuple[tuple[str, float | str, str], ...] = (
+    ("waveform", "sine", f"one of {', '.join(WAVEFORMS)}"),
+    ("amplitude", 1.0e-4, "m; A of eq. (A.4) (half the peak-to-peak stroke; step height)"),
+    ("offset", 1.5e-4, "m; B of eq. (A.4) (mid-stroke; the level before a step)"),
+    ("frequency", 1.0, "Hz; f of the sine"),
+    ("period", 12.0, "s; period of the triangle"),
+    ("step_time", 0.0, "s; time of the step"),
+    ("duration", 0.0, "s; trajectory length, 0 = forever"),
+    ("publish_rate", 1000.0, "Hz; reference samples per second of trajectory time"),
+    ("lookahead", 0.5, "s; how far ahead of the node's clock samples are published"),
+)
+_TICK = 0.005  # s of wall-clock time: how often the published horizon is extended
+
+
+class ReferenceGeneratorNode(Node):
+    """Publishes ``dea/reference`` ahead of time."""
+
+    def __init__(self) -> None:
+        """Declare and validate the parameters, publish the first lookahead window."""
+        super().__init__("reference_generator")
+        for name, default, description in PARAMETERS:
+            self.declare_parameter(
+                name, default, ParameterDescriptor(description=description, read_only=True)
+            )
+        values = {name: self.get_parameter(name).value for name, _, _ in PARAMETERS}
+        self._trajectory: Trajectory = make_trajectory(
+            str(values["waveform"]),
+            amplitude=float(values["amplitude"]),
+            offset=float(values["offset"]),
+            frequency=float(values["frequency"]),
+            period=float(values["period"]),
+            step_time=float(values["step_time"]),
+        )
+        rate, lookahead, duration = (
+            float(values["publish_rate"]),
+            float(values["lookahead"]),
+            float(values["duration"]),
+        )
+        if not rate > 0.0:
+            msg = f"publish_rate must be positive, got {rate}"
+            raise ValueError(msg)
+        if not (lookahead > 0.0 and (lookahead + 2 * _TICK) * rate < REFERENCE_HISTORY_DEPTH):
+            msg = (
+                f"lookahead must be positive and (lookahead + {2 * _TICK} s) * publish_rate below "
+                f"the topic's history of {REFERENCE_HISTORY_DEPTH} samples, got {lookahead} s"
+            )
+            raise ValueError(msg)
+        if not duration >= 0.0:
+            msg = f"duration must be >= 0 (0 = forever), got {duration}"
+            raise ValueError(msg)
+        self._period_ns = round(1e9 / rate)
+        self._lookahead_ns = round(lookahead * 1e9)
+        self._end_ns: int | None = round(duration * 1e9) if duration > 0.0 else None
+        use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._origin_ns = 0 if use_sim_time else self.get_clock().now().nanoseconds
+        self._next_index = 0
+        self._done = False
+        self._publisher = self.create_publisher(Reference, REFERENCE_TOPIC, REFERENCE_QOS)
+        self.add_on_set_parameters_callback(self._refuse_changes)
+        self._extend(self._origin_ns)
+        # A wall-clock timer reading the node's clock (sim or wall): it keeps extending the
+        # horizon whatever the speed of sim time, and does not depend on /clock timers waking.
+        self._timer = self.create_timer(
+            _TICK, self._on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
+        self.get_logger().info(
+            f"{values['waveform']} reference, amplitude {values['amplitude']} m, offset "
+            f"{values['offset']} m, {rate:g} samples/s, {lookahead:g} s ahead"
+            + (f", {duration:g} s" if duration > 0 else "")
+        )
+
+    @staticmethod
+    def _refuse_changes(changes: list[Parameter]) -> SetParametersResult:
+        # Read-only descriptors already refuse; this keeps the reason explicit.
+        return SetParametersResult(
+            successful=all(p.name == "use_sim_time" for p in changes),
+            reason="the trajectory is fixed for the node's lifetime; restart it to change it",
+        )
+
+    def _extend(self, now_ns: int) -> None:
+        """Publish every sample up to ``now + lookahead`` (and not past the end)."""
+        horizon = now_ns - self._origin_ns + self._lookahead_ns
+        if self._end_ns is not None:
+            horizon = min(horizon, self._end_ns)
+        while self._next_index * self._period_ns <= horizon:
+            t_ns = self._next_index * self._period_ns
+            sample = self._trajectory.sample(t_ns * 1e-9)
+            msg = Reference()
+            stamp = self._origin_ns + t_ns
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+            msg.position = sample.position
+            msg.velocity = sample.velocity
+            msg.acceleration = sample.acceleration
+            self._publisher.publish(msg)
+            self._next_index += 1
+
+    def _on_tick(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        self._extend(now_ns)
+        if self._end_ns is not None and now_ns - self._origin_ns > self._end_ns and not self._done:
+            self._done = True
+            self.get_logger().info("trajectory complete; exiting")
+            self.context.try_shutdown()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of the ``reference_generator`` executable."""
+    return run_node(ReferenceGeneratorNode, args)

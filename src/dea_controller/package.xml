@@ -1,0 +1,23 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>dea_controller</name>
+  <version>0.1.0</version>
+  <description>Reference generator and position controllers of a dielectric elastomer actuator: proxy-based sliding-mode control (PBSMC), PID and an open-loop baseline.</description>
+  <maintainer email="maintainers@dea-control.org">DEA control maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>dea_interfaces</exec_depend>
+  <!-- the open-loop baseline inverts the plant model's quasi-static map -->
+  <exec_depend>dea_plant_sim</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

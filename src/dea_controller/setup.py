@@ -1,0 +1,33 @@
+"""ament_python package dea_controller."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "dea_controller"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    package_data={PACKAGE: ["py.typed"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="DEA control maintainers",
+    maintainer_email="maintainers@dea-control.org",
+    description="Reference generator and PBSMC / PID / open-loop controllers of a DEA.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            f"reference_generator = {PACKAGE}.reference_generator_node:main",
+            f"pbsmc_controller = {PACKAGE}.pbsmc_controller_node:main",
+            f"pid_controller = {PACKAGE}.pid_controller_node:main",
+            f"open_loop_controller = {PACKAGE}.open_loop_controller_node:main",
+        ],
+    },
+)

@@ -1,0 +1,84 @@
+"""Timing statistics of a sampled loop, seen from the plant: rate, latency, deadline misses.
+
+The plant knows when it sent each sample and when the command answering it (carrying the same
+stamp) came back; that round trip is the loop's sensor-to-command latency.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class LoopTimingSummary:
+    """What a run's timing was. Times in s, rates in Hz."""
+
+    samples: int  # samples sent (each stamp once)
+    answered: int  # samples a command answered
+    wall_time: float  # s from the first answer to the last sample sent
+    sample_rate: float  # samples sent per second of that time (lockstep: steps per second)
+    latency_median: float  # s, sample sent -> its command received
+    latency_p99: float  # s
+    latency_max: float  # s
+    within_period: float  # share of answered samples answered within one sample period
+
+    def as_dict(self) -> dict[str, float | int]:
+        """The summary as a plain dict (for JSON)."""
+        return asdict(self)
+
+
+class LoopTiming:
+    """Collects send and answer times (from any monotonic clock, s) keyed by sample stamp."""
+
+    def __init__(self, period: float, max_pending: int = 10_000) -> None:
+        """``period`` is the nominal sample period, s."""
+        if not period > 0.0:
+            msg = f"period must be positive, got {period}"
+            raise ValueError(msg)
+        self._period = period
+        self._max_pending = max_pending
+        self._sent: dict[int, float] = {}
+        self._first_answer: float | None = None  # the loop runs from the first answer on
+        self._last = 0.0
+        self._samples = 0
+        self._samples_after_first_answer = 0
+        self._latencies: list[float] = []
+
+    def sent(self, stamp_ns: int, now: float) -> None:
+        """Sample ``stamp_ns`` was sent at ``now``; a re-send keeps the first time."""
+        if stamp_ns in self._sent:
+            return
+        self._last = now
+        self._samples += 1
+        if self._first_answer is not None:
+            self._samples_after_first_answer += 1
+        self._sent[stamp_ns] = now
+        if len(self._sent) > self._max_pending:  # unanswered samples are not kept forever
+            del self._sent[next(iter(self._sent))]
+
+    def answered(self, stamp_ns: int, now: float) -> None:
+        """A command answering ``stamp_ns`` arrived at ``now``; only the first answer counts."""
+        sent_at = self._sent.pop(stamp_ns, None)
+        if sent_at is not None:
+            self._latencies.append(now - sent_at)
+            if self._first_answer is None:
+                self._first_answer = now
+
+    def summary(self) -> LoopTimingSummary:
+        """Statistics so far (NaN where there is nothing to compute them on)."""
+        start = self._first_answer
+        wall = self._last - start if start is not None and self._last > start else 0.0
+        lat = np.asarray(self._latencies)
+        have = lat.size > 0
+        return LoopTimingSummary(
+            samples=self._samples,
+            answered=int(lat.size),
+            wall_time=wall,
+            sample_rate=self._samples_after_first_answer / wall if wall > 0.0 else float("nan"),
+            latency_median=float(np.median(lat)) if have else float("nan"),
+            latency_p99=float(np.percentile(lat, 99)) if have else float("nan"),
+            latency_max=float(np.max(lat)) if have else float("nan"),
+            within_period=float(np.mean(lat <= self._period)) if have else float("nan"),
+        )

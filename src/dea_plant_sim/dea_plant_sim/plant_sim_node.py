@@ -1,0 +1,291 @@
+"""``ros2 run dea_plant_sim plant_sim``: the paper's DEA (eq. 15, Table 1) as a ROS node.
+
+Subscribes ``dea/voltage_command``, publishes ``dea/displacement`` (the laser's reading, with the
+stamp of the instant it was taken): the same topics as the hardware driver, so either can be
+run under the same controller. The node only ticks :class:`~dea_plant_sim.plant.DeaPlant`.
+
+Timing, parameter ``mode``:
+
+``realtime``
+    A sample every 1/``sample_rate`` s of wall-clock time. Each command takes effect at the
+    instant it arrives (the plant is advanced to that instant under the previous voltage first).
+``lockstep``
+    Deterministic and as fast as the loop can go. The node owns sim time: it publishes
+    ``/clock`` and the sample for t_k = k / sample_rate, then advances to t_{k+1} only when the
+    command answering t_k (carrying its stamp) arrives. An unanswered sample is re-sent every
+    ``resend_period`` s of wall-clock time, so nodes may start in any order. Every other node of
+    a lockstep run sets ``use_sim_time:=true``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from dea_interfaces.msg import Displacement, VoltageCommand
+from dea_plant_sim.loop_timing import LoopTiming
+from dea_plant_sim.model import DeaModelParams
+from dea_plant_sim.plant import DeaPlant
+from dea_plant_sim.sensor import LaserSensor
+
+DISPLACEMENT_TOPIC = "dea/displacement"
+VOLTAGE_COMMAND_TOPIC = "dea/voltage_command"
+LOOP_QOS = QoSProfile(depth=10)
+MODES = ("realtime", "lockstep")
+
+_MODEL_UNITS = {
+    "m": "g",
+    "k": "N/m",
+    "eta0": "N s/m",
+    **{f"k{i}": "N/m" for i in range(1, 5)},
+    **{f"eta{i}": "N s/m" for i in range(1, 5)},
+    "b": "mN/(kV^2 mm^2)",
+    "c": "mN/(kV^2 mm)",
+    "d": "mN/kV^2",
+}
+_TABLE_1 = DeaModelParams()
+PARAMETERS: tuple[tuple[str, float | int | str, str], ...] = (
+    *(
+        (name, float(getattr(_TABLE_1, name)), f"{_MODEL_UNITS[name]}; eq. (15), Table 1")
+        for name in DeaModelParams.field_names()
+    ),
+    ("mode", "realtime", "realtime (wall clock) or lockstep (deterministic, publishes /clock)"),
+    ("sample_rate", 1000.0, "Hz; sensor samples per second"),
+    ("min_voltage", 0.0, "V; lowest amplifier output"),
+    ("max_voltage", 4000.0, "V; highest amplifier output"),
+    ("sensor_range_min", -0.02, "m; lower end of the laser's range"),
+    ("sensor_range_max", 0.02, "m; upper end of the laser's range"),
+    ("sensor_bits", 16, "ADC resolution over the range"),
+    ("sensor_noise_std", 0.0, "m; standard deviation of Gaussian sensor noise"),
+    ("sensor_seed", 0, "seed of the sensor noise"),
+    ("substeps", 1, "integrator steps per sample"),
+    ("frame_id", "dea_laser", "frame_id of the displacement samples"),
+    ("resend_period", 0.1, "s (wall clock); lockstep re-sends an unanswered sample this often"),
+    ("stats_file", "", "path; at exit, write the loop's timing statistics there as JSON"),
+    (
+        "wait_for_subscribers",
+        0,
+        "start sampling only once dea/displacement has this many subscribers (e.g. controller "
+        "and recorder), so nobody misses the start",
+    ),
+)
+
+
+class PlantSimNode(Node):
+    """Ticks the simulated DEA and exchanges samples and commands with the controller."""
+
+    def __init__(self) -> None:
+        """Declare and validate the parameters and start sampling; ValueError if they are bad."""
+        super().__init__("plant_sim")
+        for name, default, description in PARAMETERS:
+            self.declare_parameter(
+                name, default, ParameterDescriptor(description=description, read_only=True)
+            )
+        value = {name: self.get_parameter(name).value for name, _, _ in PARAMETERS}
+        self._mode = str(value["mode"])
+        if self._mode not in MODES:
+            msg = f"mode must be one of {', '.join(MODES)}, got {self._mode!r}"
+            raise ValueError(msg)
+        rate = float(value["sample_rate"])
+        if not 0.0 < rate <= 100_000.0:
+            msg = f"sample_rate must be in (0, 100000] Hz, got {rate}"
+            raise ValueError(msg)
+        resend = float(value["resend_period"])
+        if not resend > 0.0:
+            msg = f"resend_period must be positive, got {resend}"
+            raise ValueError(msg)
+        if self._mode == "realtime" and bool(self.get_parameter("use_sim_time").value):
+            msg = "realtime mode samples on the wall clock: use_sim_time must be false"
+            raise ValueError(msg)
+        model = DeaModelParams(**{n: float(value[n]) for n in DeaModelParams.field_names()})
+        self._plant = DeaPlant(
+            model,
+            min_voltage=float(value["min_voltage"]),
+            max_voltage=float(value["max_voltage"]),
+            sensor=LaserSensor(
+                range_min=float(value["sensor_range_min"]),
+                range_max=float(value["sensor_range_max"]),
+                bits=int(value["sensor_bits"]),
+                noise_std=float(value["sensor_noise_std"]),
+                seed=int(value["sensor_seed"]),
+            ),
+            substeps=int(value["substeps"]),
+        )
+        self._frame_id = str(value["frame_id"])
+        self._wait_for_subscribers = int(value["wait_for_subscribers"])
+        if self._wait_for_subscribers < 0:
+            msg = f"wait_for_subscribers must be >= 0, got {self._wait_for_subscribers}"
+            raise ValueError(msg)
+        self._period_ns = round(1e9 / rate)
+        self._voltage = self._plant.min_voltage  # the command in force, V
+        self._last_command_stamp = -1
+        self.stale_commands = 0  # commands that answered no pending sample (or came late)
+        self.resends = 0  # lockstep samples sent again for want of an answer
+        self.non_finite_commands = 0  # applied as the amplifier's lowest voltage
+        self._timing = LoopTiming(self._period_ns * 1e-9)
+        self._stats_file = str(value["stats_file"])
+        self.add_on_set_parameters_callback(self._refuse_changes)
+        self._displacement_pub = self.create_publisher(Displacement, DISPLACEMENT_TOPIC, LOOP_QOS)
+        self.create_subscription(VoltageCommand, VOLTAGE_COMMAND_TOPIC, self._on_command, LOOP_QOS)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        if self._mode == "lockstep":
+            self._clock_pub = self.create_publisher(ClockMsg, "/clock", QoSProfile(depth=1))
+            self._step = 0
+            self._sample = Displacement()
+            self._sent_at = 0.0
+            self._resend_period = resend
+            self._started = False
+            self.create_timer(resend / 2.0, self._resend_if_unanswered, clock=steady)
+            self._start_when_subscribed()
+        else:
+            self._plant_time_ns = self.get_clock().now().nanoseconds
+            self.create_timer(self._period_ns * 1e-9, self._on_realtime_tick, clock=steady)
+        self.get_logger().info(
+            f"plant_sim up: {self._mode}, {rate:g} samples/s, amplifier "
+            f"{self._plant.min_voltage:g}..{self._plant.max_voltage:g} V, sensor "
+            f"{self._plant.sensor.resolution * 1e6:.3f} um/LSB"
+        )
+
+    @staticmethod
+    def _refuse_changes(changes: list[Parameter]) -> SetParametersResult:
+        return SetParametersResult(
+            successful=False, reason="plant_sim parameters are fixed at start-up; restart it"
+        )
+
+    def destroy_node(self) -> None:
+        """Log (and write, with ``stats_file``) what the run did, then tear down."""
+        timing = self._timing.summary()
+        self.get_logger().info(
+            f"plant_sim done: {self._plant.time:.3f} s simulated, {timing.sample_rate:.0f} "
+            f"samples/s, latency median {timing.latency_median * 1e3:.3f} ms, p99 "
+            f"{timing.latency_p99 * 1e3:.3f} ms, {timing.within_period:.2%} within one period; "
+            f"{self.stale_commands} stale commands, {self.resends} re-sent samples, "
+            f"{self.non_finite_commands} non-finite commands"
+        )
+        if self._stats_file:
+            stats = {
+                "mode": self._mode,
+                "simulated_time": self._plant.time,
+                "stale_commands": self.stale_commands,
+                "resent_samples": self.resends,
+                "non_finite_commands": self.non_finite_commands,
+                **timing.as_dict(),
+            }
+            Path(self._stats_file).write_text(json.dumps(stats, indent=2) + "\n", encoding="utf-8")
+        super().destroy_node()
+
+    def _make_sample(self, stamp_ns: int) -> Displacement:
+        msg = Displacement()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        msg.header.frame_id = self._frame_id
+        msg.position = self._plant.measure()
+        return msg
+
+    # -- lockstep -----------------------------------------------------------------------------
+
+    def _publish_lockstep_sample(self) -> None:
+        stamp_ns = self._step * self._period_ns
+        self._sample = self._make_sample(stamp_ns)
+        self._send_lockstep_sample()
+
+    def _send_lockstep_sample(self) -> None:
+        # The sample first: it is the loop's critical path; the controller takes dt and time
+        # from the sample's stamp, not from its clock.
+        self._displacement_pub.publish(self._sample)
+        clock = ClockMsg()
+        clock.clock = self._sample.header.stamp
+        self._clock_pub.publish(clock)
+        self._sent_at = time.monotonic()
+        self._timing.sent(self._step * self._period_ns, self._sent_at)
+
+    def _subscribed(self) -> bool:
+        return bool(self.count_subscribers(DISPLACEMENT_TOPIC) >= self._wait_for_subscribers)
+
+    def _start_when_subscribed(self) -> None:
+        if not self._started and self._subscribed():
+            self._started = True
+            self._publish_lockstep_sample()
+
+    def _resend_if_unanswered(self) -> None:
+        if not self._started:
+            self._start_when_subscribed()
+        elif time.monotonic() - self._sent_at >= self._resend_period:
+            self.resends += 1
+            self._send_lockstep_sample()
+
+    # -- realtime -----------------------------------------------------------------------------
+
+    def _advance_to(self, now_ns: int) -> None:
+        if now_ns > self._plant_time_ns:
+            self._plant.step(self._voltage, (now_ns - self._plant_time_ns) * 1e-9)
+            self._plant_time_ns = now_ns
+
+    def _on_realtime_tick(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        if self._wait_for_subscribers and not self._subscribed():
+            self._plant_time_ns = now_ns  # the plant rests at 0 V until the loop starts
+            return
+        self._wait_for_subscribers = 0  # started: never stop for a subscriber leaving
+        self._advance_to(now_ns)
+        self._displacement_pub.publish(self._make_sample(now_ns))
+        self._timing.sent(now_ns, time.monotonic())
+
+    # -- both ---------------------------------------------------------------------------------
+
+    def _on_command(self, msg: VoltageCommand) -> None:
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self._timing.answered(stamp_ns, time.monotonic())
+        voltage = msg.voltage
+        if not math.isfinite(voltage):
+            self.non_finite_commands += 1
+            voltage = self._plant.min_voltage
+        if self._mode == "lockstep":
+            if stamp_ns != self._step * self._period_ns:
+                self.stale_commands += 1  # a duplicate answer to a re-sent sample
+                return
+            self._plant.step(voltage, self._period_ns * 1e-9)
+            self._step += 1
+            self._publish_lockstep_sample()
+            return
+        if stamp_ns <= self._last_command_stamp:
+            self.stale_commands += 1  # older than the command in force
+            return
+        self._last_command_stamp = stamp_ns
+        self._advance_to(self.get_clock().now().nanoseconds)
+        self._voltage = voltage
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of the ``plant_sim`` executable."""
+    import sys
+
+    import rclpy
+
+    rclpy.init(args=args)
+    node: PlantSimNode | None = None
+    status = 0
+    try:
+        node = PlantSimNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except ValueError as error:
+        print(f"[FATAL] plant_sim: {error}", file=sys.stderr)
+        status = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status

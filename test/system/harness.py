@@ -1,0 +1,248 @@
+"""Running the suite's nodes as separate processes over DDS, and listening to them.
+
+Each run gets its own ROS_DOMAIN_ID and stays on localhost. The listener is an rclpy node in the
+test process, in its own context, spun in a background thread; tests wait on its events, never
+on fixed sleeps.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import threading
+import time
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+
+from dea_controller.processes import NodeProcess
+from dea_controller.ros_io import (
+    CONTROLLER_STATE_TOPIC,
+    DISPLACEMENT_TOPIC,
+    REFERENCE_QOS,
+    REFERENCE_TOPIC,
+    VOLTAGE_COMMAND_TOPIC,
+)
+from dea_interfaces.msg import ControllerState, Displacement, Reference, VoltageCommand
+
+_domains = itertools.count(0)
+CONTROLLERS = {"pbsmc": "pbsmc_controller", "pid": "pid_controller", "none": "open_loop_controller"}
+DEEP = QoSProfile(depth=5000)  # a listener must not lose samples while the loop runs
+
+
+def new_domain_id() -> int:
+    """A ROS_DOMAIN_ID no other run of this test session uses (1..200)."""
+    return 1 + (os.getpid() * 7 + next(_domains)) % 200
+
+
+def stamp_ns(msg: Any) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+@dataclass
+class Listener:
+    """Everything seen on the loop's four topics, by arrival."""
+
+    displacement: list[tuple[int, float]] = field(default_factory=list)
+    reference: list[tuple[int, float]] = field(default_factory=list)
+    command: list[tuple[int, float]] = field(default_factory=list)
+    state: list[ControllerState] = field(default_factory=list)
+    condition: Callable[[Listener], bool] | None = None
+    done: threading.Event = field(default_factory=threading.Event)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def check(self) -> None:
+        if self.condition is not None and self.condition(self):
+            self.done.set()
+
+    def wait(self, condition: Callable[[Listener], bool], timeout: float) -> bool:
+        """Block until ``condition(listener)`` holds (checked on every message) or timeout."""
+        with self.lock:
+            self.condition = condition
+            self.done.clear()
+            self.check()
+        return self.done.wait(timeout)
+
+
+class RosSide:
+    """An rclpy context, node and executor thread of the test process, on one domain."""
+
+    def __init__(self, domain_id: int, listener: Listener) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = Node("test_listener", context=self.context)
+        self.listener = listener
+        n = self.node
+
+        def record(target: list[Any], value: Callable[[Any], Any]) -> Callable[[Any], None]:
+            def callback(msg: Any) -> None:
+                with listener.lock:
+                    target.append(value(msg))
+                    listener.check()
+
+            return callback
+
+        n.create_subscription(
+            Displacement,
+            DISPLACEMENT_TOPIC,
+            record(listener.displacement, lambda m: (stamp_ns(m), m.position)),
+            DEEP,
+        )
+        n.create_subscription(
+            Reference,
+            REFERENCE_TOPIC,
+            record(listener.reference, lambda m: (stamp_ns(m), m.position)),
+            REFERENCE_QOS,
+        )
+        n.create_subscription(
+            VoltageCommand,
+            VOLTAGE_COMMAND_TOPIC,
+            record(listener.command, lambda m: (stamp_ns(m), m.voltage)),
+            DEEP,
+        )
+        n.create_subscription(
+            ControllerState, CONTROLLER_STATE_TOPIC, record(listener.state, lambda m: m), DEEP
+        )
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(n)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while self.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except Exception:
+                if self.context.ok():
+                    raise
+                return
+
+    def wait_for_publishers(self, topics: list[str], timeout: float = 30.0) -> None:
+        """Poll the ROS graph (it has no event to wait on) until each topic has a publisher."""
+        deadline = time.monotonic() + timeout
+        while not all(self.node.count_publishers(t) > 0 for t in topics):
+            if time.monotonic() > deadline:
+                msg = f"no publisher on some of {topics} after {timeout} s"
+                raise TimeoutError(msg)
+            time.sleep(0.02)
+
+    def close(self) -> None:
+        self.context.try_shutdown()
+        self._thread.join(timeout=5)
+        self.node.destroy_node()
+
+
+@contextmanager
+def ros_side(domain_id: int) -> Iterator[RosSide]:
+    side = RosSide(domain_id, Listener())
+    try:
+        yield side
+    finally:
+        side.close()
+
+
+@dataclass
+class LoopRun:
+    """A finished run: what the listener saw and what the nodes logged."""
+
+    listener: Listener
+    logs: dict[str, str]
+    stats: dict[str, Any] | None
+    finished: bool
+
+    def aligned(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(t, displacement, reference) at the displacement stamps that have a reference."""
+        displacement = dict(self.listener.displacement)
+        reference = dict(self.listener.reference)
+        stamps = np.array(sorted(set(displacement) & set(reference)), dtype=np.int64)
+        t = stamps * 1e-9
+        return (
+            t,
+            np.array([displacement[s] for s in stamps]),
+            np.array([reference[s] for s in stamps]),
+        )
+
+
+def env_for(domain_id: int) -> dict[str, str]:
+    return {"ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+
+
+def run_loop(
+    workdir: Path,
+    *,
+    controller: str,
+    frequency: float,
+    sim_seconds: float,
+    mode: str = "lockstep",
+    plant_params: Mapping[str, object] | None = None,
+    reference_params: Mapping[str, object] | None = None,
+    controller_params: Mapping[str, object] | None = None,
+    wall_timeout: float | None = None,
+) -> LoopRun:
+    """plant_sim + reference_generator (sine) + a controller until ``sim_seconds`` of samples."""
+    domain = new_domain_id()
+    env = env_for(domain)
+    sim = mode == "lockstep"
+    stats = workdir / f"{controller}_{frequency}_{mode}_stats.json"
+    timeout = wall_timeout if wall_timeout is not None else 60.0 + 4.0 * sim_seconds
+    end_ns = round(sim_seconds * 1e9)
+    with ros_side(domain) as side:
+
+        def start(package: str, executable: str, params: Mapping[str, object]) -> NodeProcess:
+            log = workdir / f"{executable}_{domain}.log"
+            return NodeProcess(package, executable, params, log_path=log, env=env)
+
+        nodes = [
+            start(
+                "dea_controller",
+                "reference_generator",
+                {
+                    "use_sim_time": sim,
+                    "frequency": frequency,
+                    "duration": sim_seconds + 0.05,
+                    **(reference_params or {}),
+                },
+            ),
+            start(
+                "dea_controller",
+                CONTROLLERS[controller],
+                {"use_sim_time": sim, **(controller_params or {})},
+            ),
+        ]
+        # The listener must see the loop from its first sample: the plant starts sampling only
+        # once the controller and the listener subscribe to it.
+        side.wait_for_publishers([REFERENCE_TOPIC, CONTROLLER_STATE_TOPIC, VOLTAGE_COMMAND_TOPIC])
+        plant = {"mode": mode, "stats_file": str(stats), "wait_for_subscribers": 2}
+        nodes.append(start("dea_plant_sim", "plant_sim", {**plant, **(plant_params or {})}))
+        try:
+            if sim:
+                finished = side.listener.wait(
+                    lambda lis: bool(lis.state) and stamp_ns(lis.state[-1]) >= end_ns, timeout
+                )
+            else:
+                started = time.monotonic()
+                finished = side.listener.wait(
+                    lambda lis: time.monotonic() - started >= sim_seconds and bool(lis.state),
+                    timeout,
+                )
+        finally:
+            for node in nodes:
+                node.stop()
+        logs = {node.name: node.output() for node in nodes}
+    import json
+
+    return LoopRun(
+        listener=side.listener,
+        logs=logs,
+        stats=json.loads(stats.read_text()) if stats.exists() else None,
+        finished=finished,
+    )

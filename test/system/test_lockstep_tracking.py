@@ -1,0 +1,79 @@
+"""Table 3 in simulation: each controller, 0.1-4 Hz, lockstep, computed from the topics.
+
+plant_sim (lockstep, 1 kHz) + reference_generator (sine) + one controller, three processes over
+DDS. e_m and e_rms (eq. 17) come from the dea/displacement and dea/reference samples the test
+process received, over the whole periods after the first.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dea_controller.metrics import TrackingErrors, tracking_errors, whole_periods
+
+from .harness import run_loop
+
+FREQUENCIES = (0.1, 0.5, 1.0, 4.0)
+PAPER = {  # Table 3: (e_m, e_rms) in %
+    "none": {0.1: (36.26, 22.73), 0.5: (37.21, 23.11), 1.0: (34.30, 19.81), 4.0: (45.87, 24.46)},
+    "pid": {0.1: (4.25, 0.62), 0.5: (5.76, 1.75), 1.0: (7.12, 3.43), 4.0: (15.95, 10.50)},
+    "pbsmc": {0.1: (3.55, 0.56), 0.5: (4.26, 0.86), 1.0: (4.81, 1.24), 4.0: (8.72, 3.88)},
+}
+MEASURED: dict[str, dict[float, TrackingErrors]] = {"none": {}, "pid": {}, "pbsmc": {}}
+
+
+def measure(tmp_path: Path, controller: str, frequency: float) -> TrackingErrors:
+    periods = 2 if frequency < 0.5 else 3  # the first is skipped; >= 1 whole period measured
+    run = run_loop(
+        tmp_path, controller=controller, frequency=frequency, sim_seconds=periods / frequency
+    )
+    assert run.finished, f"the loop did not reach its end; logs: {run.logs}"
+    t, displacement, reference = run.aligned()
+    assert t.size >= round(periods / frequency * 1000)  # every sample came through
+    window = whole_periods(t, 1.0 / frequency)
+    # the controller answered every sample against the same reference the topic carried
+    states = {
+        round(s.header.stamp.sec * 1e9 + s.header.stamp.nanosec): s for s in run.listener.state
+    }
+    checked = [s for s in states.values() if s.input_status == 0]
+    assert len(checked) >= t.size - 1
+    reference_by_stamp = dict(run.listener.reference)
+    for s in checked[:: max(1, len(checked) // 200)]:
+        stamp = s.header.stamp.sec * 1_000_000_000 + s.header.stamp.nanosec
+        assert s.reference == reference_by_stamp[stamp]
+    assert np.all(np.isfinite(displacement))
+    return tracking_errors(displacement[window], reference[window])
+
+
+@pytest.mark.parametrize("frequency", FREQUENCIES)
+@pytest.mark.parametrize("controller", ["none", "pid", "pbsmc"])
+def test_tracking_errors_from_the_topics(
+    tmp_path: Path, controller: str, frequency: float, report: list[str]
+) -> None:
+    """Every run closes the loop; PBSMC's e_m, e_rms are at or below the paper's PBSMC row."""
+    e = measure(tmp_path, controller, frequency)
+    MEASURED[controller][frequency] = e
+    paper_m, paper_rms = PAPER[controller][frequency]
+    report.append(
+        f"{controller:>5} {frequency:4.1f} Hz: e_m {e.max_error_percent:6.2f} % "
+        f"(paper {paper_m:5.2f}), e_rms {e.rms_error_percent:5.2f} % (paper {paper_rms:5.2f}), "
+        f"{e.samples} samples"
+    )
+    if controller == "pbsmc":
+        pbsmc_m, pbsmc_rms = PAPER["pbsmc"][frequency]
+        assert e.max_error_percent <= pbsmc_m
+        assert e.rms_error_percent <= pbsmc_rms
+
+
+def test_open_loop_errors_grow_with_frequency() -> None:
+    """The "None" baseline's errors grow from 0.1 to 4 Hz (needs the runs above)."""
+    runs = MEASURED["none"]
+    if set(runs) != set(FREQUENCIES):
+        pytest.skip("the open-loop runs of this session did not all run")
+    rms = [runs[f].rms_error_percent for f in FREQUENCIES]
+    peak = [runs[f].max_error_percent for f in FREQUENCIES]
+    assert rms == sorted(rms)
+    assert peak == sorted(peak)

@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# colcon build of src/ into install/, against the embedded ROS 2 in .venv.
+set -euo pipefail
+repo=$(cd "$(dirname "$0")/.." && pwd)
+cd "$repo"
+venv="$repo/.venv"
+# rosidl finds its typesupport generators through the ament index, which lives in the venv prefix.
+export AMENT_PREFIX_PATH="$venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+export CMAKE_PREFIX_PATH="$venv${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
+export PATH="$venv/bin:$PATH"
+"$venv/bin/colcon" --log-base "$repo/log" build \
+  --base-paths "$repo/src" --build-base "$repo/build" --install-base "$repo/install" \
+  "$@" \
+  --cmake-args -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF

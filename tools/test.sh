@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# `make test`: lint and type checks, then every test (unit and system), in the built workspace.
+set -euo pipefail
+repo=$(cd "$(dirname "$0")/.." && pwd)
+cd "$repo"
+# shellcheck disable=SC1091
+set +u  # the colcon-generated setup scripts read unset variables
+source env.sh
+set -u
+echo "[test] ruff"
+ruff check src test bench tools
+ruff format --check src test bench tools
+echo "[test] mypy"
+mypy
+echo "[test] pytest"
+python -m pytest "$@"
