@@ -29,7 +29,9 @@ from dea_controller.processes import NodeProcess
 HERE = Path(__file__).resolve().parent
 
 
-def run_loop(mode: str, seconds: float, workdir: Path, domain: int) -> dict[str, float]:
+def run_loop(
+    mode: str, seconds: float, workdir: Path, domain: int, reference_rate: float | None = None
+) -> dict[str, float]:
     """Run the PBSMC loop in ``mode`` for ``seconds`` of wall time; return the plant's stats."""
     env = {
         "ROS_DOMAIN_ID": str(domain),
@@ -48,7 +50,11 @@ def run_loop(mode: str, seconds: float, workdir: Path, domain: int) -> dict[str,
         NodeProcess(
             "dea_controller",
             "reference_generator",
-            {"use_sim_time": sim, "frequency": 1.0},
+            {
+                "use_sim_time": sim,
+                "frequency": 1.0,
+                **({"publish_rate": reference_rate} if reference_rate else {}),
+            },
             log_path=workdir / f"{mode}_reference.log",
             env=env,
         ),
@@ -103,8 +109,8 @@ def main() -> int:
     domain = 100 + os.getpid() % 100
     with tempfile.TemporaryDirectory(prefix="dea_bench_") as tmp:
         workdir = Path(tmp)
-        lockstep = run_loop("lockstep", args.seconds, workdir, domain)
-        realtime = run_loop("realtime", args.seconds, workdir, domain)
+        lockstep = run_loop("lockstep", args.seconds, workdir, domain, args.reference_rate)
+        realtime = run_loop("realtime", args.seconds, workdir, domain, args.reference_rate)
         bare = ping_pong(args.pings, domain)
     ratio = realtime["latency_median"] / bare["rtt_median"]
     result = {"lockstep": lockstep, "realtime": realtime, "ping_pong": bare, "latency_ratio": ratio}

@@ -126,6 +126,18 @@ class RosSide:
                     raise
                 return
 
+    def publisher(self, msg_type: Any, topic: str, qos: QoSProfile = DEEP) -> Any:
+        return self.node.create_publisher(msg_type, topic, qos)
+
+    def wait_for_subscribers(self, topic: str, count: int = 1, timeout: float = 30.0) -> None:
+        """Poll the ROS graph until ``topic`` has ``count`` subscribers."""
+        deadline = time.monotonic() + timeout
+        while self.node.count_subscribers(topic) < count:
+            if time.monotonic() > deadline:
+                msg = f"fewer than {count} subscribers on {topic} after {timeout} s"
+                raise TimeoutError(msg)
+            time.sleep(0.02)
+
     def wait_for_publishers(self, topics: list[str], timeout: float = 30.0) -> None:
         """Poll the ROS graph (it has no event to wait on) until each topic has a publisher."""
         deadline = time.monotonic() + timeout
@@ -160,13 +172,16 @@ class LoopRun:
     finished: bool
 
     def aligned(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(t, displacement, reference) at the displacement stamps that have a reference."""
+        """(t, displacement, reference) at the stamps of the displacement samples, in order.
+
+        The reference is the one the controller answered each sample against (its
+        ControllerState); stamps without a state are left out.
+        """
         displacement = dict(self.listener.displacement)
-        reference = dict(self.listener.reference)
+        reference = {stamp_ns(s): s.reference for s in self.listener.state}
         stamps = np.array(sorted(set(displacement) & set(reference)), dtype=np.int64)
-        t = stamps * 1e-9
         return (
-            t,
+            stamps * 1e-9,
             np.array([displacement[s] for s in stamps]),
             np.array([reference[s] for s in stamps]),
         )
@@ -208,7 +223,9 @@ def run_loop(
                 {
                     "use_sim_time": sim,
                     "frequency": frequency,
-                    "duration": sim_seconds + 0.05,
+                    # on the wall clock the trajectory starts with the generator, before the
+                    # loop does: let it run until stopped
+                    "duration": sim_seconds + 0.05 if sim else 0.0,
                     **(reference_params or {}),
                 },
             ),
@@ -229,13 +246,11 @@ def run_loop(
                     lambda lis: bool(lis.state) and stamp_ns(lis.state[-1]) >= end_ns, timeout
                 )
             else:
-                started = time.monotonic()
                 finished = side.listener.wait(
-                    lambda lis: time.monotonic() - started >= sim_seconds and bool(lis.state),
-                    timeout,
+                    lambda lis: len(lis.state) >= sim_seconds * 1000.0, timeout
                 )
         finally:
-            for node in nodes:
+            for node in reversed(nodes):  # the plant first: no samples sent into a dying loop
                 node.stop()
         logs = {node.name: node.output() for node in nodes}
     import json

@@ -1,8 +1,10 @@
 """Table 3 in simulation: each controller, 0.1-4 Hz, lockstep, computed from the topics.
 
 plant_sim (lockstep, 1 kHz) + reference_generator (sine) + one controller, three processes over
-DDS. e_m and e_rms (eq. 17) come from the dea/displacement and dea/reference samples the test
-process received, over the whole periods after the first.
+DDS. e_m and e_rms (eq. 17) come from what the test process received: the dea/displacement
+samples against the reference the controller reported for the same stamps on
+dea/controller_state (checked against dea/reference where both have a sample), over the whole
+periods after the first.
 """
 
 from __future__ import annotations
@@ -32,19 +34,17 @@ def measure(tmp_path: Path, controller: str, frequency: float) -> TrackingErrors
     )
     assert run.finished, f"the loop did not reach its end; logs: {run.logs}"
     t, displacement, reference = run.aligned()
-    assert t.size >= round(periods / frequency * 1000)  # every sample came through
-    window = whole_periods(t, 1.0 / frequency)
-    # the controller answered every sample against the same reference the topic carried
-    states = {
-        round(s.header.stamp.sec * 1e9 + s.header.stamp.nanosec): s for s in run.listener.state
-    }
-    checked = [s for s in states.values() if s.input_status == 0]
-    assert len(checked) >= t.size - 1
-    reference_by_stamp = dict(run.listener.reference)
-    for s in checked[:: max(1, len(checked) // 200)]:
-        stamp = s.header.stamp.sec * 1_000_000_000 + s.header.stamp.nanosec
-        assert s.reference == reference_by_stamp[stamp]
+    assert t.size >= round(periods / frequency * 1000)  # every sample came through, answered
     assert np.all(np.isfinite(displacement))
+    assert all(s.input_status == 0 for s in run.listener.state)
+    # where the reference topic has a sample at a displacement stamp (every 10th at 100 Hz),
+    # the controller used exactly that value
+    published = dict(run.listener.reference)
+    stamps = np.round(t * 1e9).astype(np.int64)
+    common = [i for i, s in enumerate(stamps) if int(s) in published]
+    assert len(common) >= t.size // 10
+    assert all(reference[i] == published[int(stamps[i])] for i in common)
+    window = whole_periods(t, 1.0 / frequency)
     return tracking_errors(displacement[window], reference[window])
 
 

@@ -1,7 +1,9 @@
 """``ros2 run dea_controller reference_generator``: publishes x_d(t) ahead of the loop.
 
-Samples are published every 1/``publish_rate`` s of trajectory time, always ``lookahead`` s
-ahead of the node's clock, so the controller finds the reference for each displacement sample
+Samples are published every 1/``publish_rate`` s of trajectory time (100 Hz by default: the
+controller interpolates between them with a cubic Hermite spline on the published velocities,
+which for a 4 Hz sine is within 1e-5 of the amplitude, and every message it handles costs the
+loop time), always ``lookahead`` s ahead of the node's clock, so the controller finds the reference for each displacement sample
 already buffered and the generator is never on the loop's critical path. The topic is transient
 local: a controller that starts later still receives the samples published before it.
 
@@ -29,7 +31,11 @@ PARAMETERS: tuple[tuple[str, float | str, str], ...] = (
     ("period", 12.0, "s; period of the triangle"),
     ("step_time", 0.0, "s; time of the step"),
     ("duration", 0.0, "s; trajectory length, 0 = forever"),
-    ("publish_rate", 1000.0, "Hz; reference samples per second of trajectory time"),
+    (
+        "publish_rate",
+        100.0,
+        "Hz; reference samples per second of trajectory time (the controller interpolates)",
+    ),
     ("lookahead", 0.5, "s; how far ahead of the node's clock samples are published"),
 )
 _TICK = 0.005  # s of wall-clock time: how often the published horizon is extended

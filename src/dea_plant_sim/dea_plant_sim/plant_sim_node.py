@@ -76,7 +76,7 @@ PARAMETERS: tuple[tuple[str, float | int | str, str], ...] = (
         "wait_for_subscribers",
         0,
         "start sampling only once dea/displacement has this many subscribers (e.g. controller "
-        "and recorder), so nobody misses the start",
+        "and recorder) and dea/voltage_command a publisher, so nobody misses the start",
     ),
 )
 
@@ -209,7 +209,11 @@ class PlantSimNode(Node):
         self._timing.sent(self._step * self._period_ns, self._sent_at)
 
     def _subscribed(self) -> bool:
-        return bool(self.count_subscribers(DISPLACEMENT_TOPIC) >= self._wait_for_subscribers)
+        # ... and a controller's commands can reach us: discovery is not symmetric in time.
+        return bool(
+            self.count_subscribers(DISPLACEMENT_TOPIC) >= self._wait_for_subscribers
+            and self.count_publishers(VOLTAGE_COMMAND_TOPIC) >= 1
+        )
 
     def _start_when_subscribed(self) -> None:
         if not self._started and self._subscribed():

@@ -1,0 +1,59 @@
+"""Lockstep runs are deterministic, and are exactly the ROS-free closed loop."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from dea_controller.closed_loop import simulate
+from dea_controller.controllers import PbsmcController
+from dea_controller.controllers.pbsmc import DEFAULT_PBSMC_GAINS
+from dea_controller.reference import SineTrajectory
+from dea_plant_sim.plant import DeaPlant
+from dea_plant_sim.sensor import LaserSensor
+
+from .harness import run_loop
+
+NOISE = {"sensor_noise_std": 2e-7, "sensor_seed": 7}  # so that identical means something
+SECONDS = 1.5
+
+
+def lockstep_run(tmp_path: Path) -> tuple[list[tuple[int, float]], list[tuple[int, float]]]:
+    run = run_loop(
+        tmp_path,
+        controller="pbsmc",
+        frequency=1.0,
+        sim_seconds=SECONDS,
+        plant_params=NOISE,
+        reference_params={"publish_rate": 1000.0},
+    )
+    assert run.finished, run.logs
+    end = round(SECONDS * 1e9)
+    displacement = sorted(s for s in set(run.listener.displacement) if s[0] <= end)
+    command = sorted(s for s in set(run.listener.command) if s[0] <= end)
+    assert len(displacement) == len(command) == round(SECONDS * 1000) + 1
+    return displacement, command
+
+
+def test_two_lockstep_runs_give_identical_data(tmp_path: Path) -> None:
+    """Same parameters (noise included, seeded): every sample and command equal, bit for bit."""
+    runs = []
+    for name in ("first", "second"):
+        (tmp_path / name).mkdir()
+        runs.append(lockstep_run(tmp_path / name))
+    assert runs[0] == runs[1]
+
+
+def test_lockstep_nodes_compute_exactly_the_ros_free_loop(tmp_path: Path) -> None:
+    """plant_sim + reference_generator + pbsmc_controller over DDS == closed_loop.simulate()."""
+    displacement, command = lockstep_run(tmp_path)
+    record = simulate(
+        PbsmcController(DEFAULT_PBSMC_GAINS),
+        SineTrajectory(1.0e-4, 1.5e-4, 1.0),
+        SECONDS,
+        plant=DeaPlant(sensor=LaserSensor(noise_std=2e-7, seed=7)),
+    )
+    np.testing.assert_array_equal([p for _, p in displacement], record.measurement)
+    np.testing.assert_array_equal([v for _, v in command], record.voltage)
+    assert [s for s, _ in displacement] == [round(t * 1e9) for t in record.time]

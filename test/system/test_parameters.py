@@ -1,0 +1,111 @@
+"""Parameters: refused at start-up with a reason, changed at run time only when valid."""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import pytest
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
+
+from dea_controller.processes import NodeProcess, find_executable, ros_arguments
+
+from .harness import env_for, new_domain_id, ros_side
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.parametrize(
+    ("package", "executable", "parameters", "reason"),
+    [
+        ("dea_controller", "pbsmc_controller", {"kp": -1.0}, "kp must be positive"),
+        ("dea_controller", "pbsmc_controller", {"lambda_": 0.0}, "lambda_ must be positive"),
+        ("dea_controller", "pid_controller", {"ki": -5.0}, "ki must be non-negative"),
+        ("dea_controller", "open_loop_controller", {"k": 0.0}, "k must be > 0"),
+        ("dea_controller", "reference_generator", {"waveform": "square"}, "waveform must be"),
+        ("dea_controller", "reference_generator", {"frequency": -1.0}, "frequency must be"),
+        ("dea_plant_sim", "plant_sim", {"mode": "fast"}, "mode must be one of"),
+        ("dea_plant_sim", "plant_sim", {"sample_rate": 0.0}, "sample_rate must be"),
+        ("dea_plant_sim", "plant_sim", {"m": -1.3}, "m must be > 0"),
+        ("dea_plant_sim", "plant_sim", {"max_voltage": -5.0}, "min_voltage < max_voltage"),
+    ],
+)
+def test_bad_start_up_parameters_are_refused_with_a_reason(
+    package: str, executable: str, parameters: dict[str, object], reason: str
+) -> None:
+    """The node exits with status 2 and prints why, instead of running with nonsense."""
+    result = subprocess.run(
+        [str(find_executable(package, executable)), *ros_arguments(parameters)],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        env={**__import__("os").environ, **env_for(new_domain_id())},
+        check=False,
+    )
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert reason in result.stderr
+
+
+def double(name: str, value: float) -> Parameter:
+    return Parameter(
+        name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+    )
+
+
+def test_gains_change_at_run_time_only_when_valid(tmp_path: Path) -> None:
+    """set_parameters on a running pbsmc_controller: kp = -1 refused (reason), kp = 80 taken."""
+    domain = new_domain_id()
+    with ros_side(domain) as side:
+        node = NodeProcess(
+            "dea_controller",
+            "pbsmc_controller",
+            {},
+            log_path=tmp_path / "c.log",
+            env=env_for(domain),
+        )
+        try:
+            setter = side.node.create_client(SetParameters, "/pbsmc_controller/set_parameters")
+            getter = side.node.create_client(GetParameters, "/pbsmc_controller/get_parameters")
+            assert setter.wait_for_service(timeout_sec=30.0)
+            assert getter.wait_for_service(timeout_sec=30.0)
+
+            def call(client, request):  # type: ignore[no-untyped-def]
+                future = client.call_async(request)
+                done = __import__("threading").Event()
+                future.add_done_callback(lambda _: done.set())
+                assert done.wait(10.0)
+                return future.result()
+
+            refused = call(setter, SetParameters.Request(parameters=[double("kp", -1.0)]))
+            assert not refused.results[0].successful
+            assert "kp must be positive" in refused.results[0].reason
+            accepted = call(setter, SetParameters.Request(parameters=[double("kp", 80.0)]))
+            assert accepted.results[0].successful, accepted.results[0].reason
+            values = call(getter, GetParameters.Request(names=["kp", "ki"]))
+            assert [v.double_value for v in values.values] == [80.0, 1.0e5]
+        finally:
+            node.stop()
+    assert "parameters changed: kp=80.0" in node.output()
+
+
+def test_ros2_run_stand_in_resolves_executables_and_explains_the_rest() -> None:
+    """`ros2 run` starts the installed executable; other verbs say what to do instead."""
+    ros2 = str(REPO / "tools" / "bin" / "ros2")
+    run = subprocess.run(
+        [ros2, "run", "dea_controller", "pbsmc_controller", "--ros-args", "-p", "kd:=-1.0"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        check=False,
+    )
+    assert run.returncode == 2
+    assert "kd must be positive" in run.stderr  # the node itself ran and refused
+    topic = subprocess.run([ros2, "topic", "list"], capture_output=True, text=True, check=False)
+    assert topic.returncode == 2
+    assert "only 'ros2 run'" in topic.stderr
+    missing = subprocess.run(
+        [ros2, "run", "dea_controller", "no_such_node"], capture_output=True, text=True, check=False
+    )
+    assert missing.returncode == 1
+    assert "has no executable 'no_such_node'" in missing.stderr
