@@ -9,7 +9,6 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
   <exec_depend>dea_interfaces</exec_depend>
   <!-- the open-loop baseline inverts the plant model's quasi-static map -->
   <exec_depend>dea_plant_sim</exec_depend>

@@ -35,6 +35,15 @@ def find_executable(package: str, executable: str) -> Path:
     raise ExecutableNotFoundError(msg)
 
 
+def find_share(package: str) -> Path:
+    """``<prefix>/share/<package>`` for the first prefix on AMENT_PREFIX_PATH that has it."""
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if prefix and Path(prefix, "share", package, "package.xml").is_file():
+            return Path(prefix, "share", package)
+    msg = f"package {package!r} is not on AMENT_PREFIX_PATH"
+    raise ExecutableNotFoundError(msg)
+
+
 def ros_arguments(parameters: Mapping[str, object], params_file: Path | None = None) -> list[str]:
     """``--ros-args`` with ``-p name:=value`` per parameter (YAML literals) and a params file."""
     args = ["--ros-args"]

@@ -3,8 +3,9 @@
 Samples are published every 1/``publish_rate`` s of trajectory time (100 Hz by default: the
 controller interpolates between them with a cubic Hermite spline on the published velocities,
 which for a 4 Hz sine is within 1e-5 of the amplitude, and every message it handles costs the
-loop time), always ``lookahead`` s ahead of the node's clock, so the controller finds the reference for each displacement sample
-already buffered and the generator is never on the loop's critical path. The topic is transient
+loop time), always ``lookahead`` s ahead of the node's clock, so the controller finds the
+reference for each displacement sample already buffered and the generator is never on the
+loop's critical path. The topic is transient
 local: a controller that starts later still receives the samples published before it.
 
 Trajectory time starts at 0 s of sim time with ``use_sim_time`` (the lockstep plant's clock
