@@ -4,10 +4,12 @@ Runs plant_sim + reference_generator + pbsmc_controller as separate processes ov
 ROS_DOMAIN_ID, localhost only), first in lockstep, then in realtime at 1 kHz, and a bare
 two-process rclpy ping-pong in the same run, and prints:
 
-- lockstep: steps per second (target >= 1500 on a 2-core machine);
+- lockstep: steps per second (target >= 1500 on a 2-core machine), with the default
+  ``clock_period`` (/clock every 10 ms of sim time) and with /clock on every sample;
 - realtime: achieved sample rate, share of commands back within one sample period
   (target >= 99 %), sensor-to-command latency median and p99, and their ratio to the
-  ping-pong's round trip (target <= 1.5).
+  ping-pong's round trip (target <= 1.5); once with the default scheduler and once with
+  ``realtime_priority:=50`` (SCHED_FIFO) on the plant and the controller.
 
 Usage (after ``source env.sh``): ``python bench/loop_bench.py [--seconds 10] [--json]``.
 A benchmark, not a test: it prints figures and never fails on them.
@@ -30,7 +32,13 @@ HERE = Path(__file__).resolve().parent
 
 
 def run_loop(
-    mode: str, seconds: float, workdir: Path, domain: int, reference_rate: float | None = None
+    mode: str,
+    seconds: float,
+    workdir: Path,
+    domain: int,
+    reference_rate: float | None = None,
+    plant_params: dict[str, float] | None = None,
+    realtime_priority: int = 0,
 ) -> dict[str, float]:
     """Run the PBSMC loop in ``mode`` for ``seconds`` of wall time; return the plant's stats."""
     env = {
@@ -43,7 +51,13 @@ def run_loop(
         NodeProcess(
             "dea_plant_sim",
             "plant_sim",
-            {"mode": mode, "sample_rate": 1000.0, "stats_file": str(stats)},
+            {
+                "mode": mode,
+                "sample_rate": 1000.0,
+                "stats_file": str(stats),
+                "realtime_priority": realtime_priority,
+                **(plant_params or {}),
+            },
             log_path=workdir / f"{mode}_plant.log",
             env=env,
         ),
@@ -61,7 +75,7 @@ def run_loop(
         NodeProcess(
             "dea_controller",
             "pbsmc_controller",
-            {"use_sim_time": sim},
+            {"use_sim_time": sim, "realtime_priority": realtime_priority},
             log_path=workdir / f"{mode}_controller.log",
             env=env,
         ),
@@ -110,22 +124,36 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="dea_bench_") as tmp:
         workdir = Path(tmp)
         lockstep = run_loop("lockstep", args.seconds, workdir, domain, args.reference_rate)
+        clock_each_sample = run_loop(
+            "lockstep", args.seconds, workdir, domain, args.reference_rate, {"clock_period": 0.0}
+        )
         realtime = run_loop("realtime", args.seconds, workdir, domain, args.reference_rate)
+        realtime_fifo = run_loop(
+            "realtime", args.seconds, workdir, domain, args.reference_rate, realtime_priority=50
+        )
         bare = ping_pong(args.pings, domain)
     ratio = realtime["latency_median"] / bare["rtt_median"]
-    result = {"lockstep": lockstep, "realtime": realtime, "ping_pong": bare, "latency_ratio": ratio}
+    result = {
+        "lockstep": lockstep,
+        "lockstep_clock_each_sample": clock_each_sample,
+        "realtime": realtime,
+        "realtime_sched_fifo_50": realtime_fifo,
+        "ping_pong": bare,
+        "latency_ratio": ratio,
+    }
     if args.json:
         print(json.dumps(result, indent=2))
         return 0
-    print(f"lockstep : {lockstep['sample_rate']:8.0f} steps/s            (target >= 1500)")
     print(
-        f"realtime : {realtime['sample_rate']:8.1f} samples/s, {realtime['within_period']:.2%} of "
-        "commands within one period (target >= 99 %)"
+        f"lockstep : {lockstep['sample_rate']:8.0f} steps/s (target >= 1500); with /clock on "
+        f"every sample instead of every 10 ms: {clock_each_sample['sample_rate']:.0f} steps/s"
     )
-    print(
-        f"latency  : median {realtime['latency_median'] * 1e3:.3f} ms, p99 "
-        f"{realtime['latency_p99'] * 1e3:.3f} ms (sensor -> command, realtime loop)"
-    )
+    for label, r in (("realtime ", realtime), ("  + FIFO ", realtime_fifo)):
+        print(
+            f"{label}: {r['sample_rate']:8.1f} samples/s, {r['within_period']:.2%} of commands "
+            f"within one period (target >= 99 %); latency median "
+            f"{r['latency_median'] * 1e3:.3f} ms, p99 {r['latency_p99'] * 1e3:.3f} ms"
+        )
     print(
         f"ping-pong: median {bare['rtt_median'] * 1e3:.3f} ms, p99 {bare['rtt_p99'] * 1e3:.3f} ms "
         f"(bare rclpy round trip, {bare['rate']:.0f} round trips/s)"

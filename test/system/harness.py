@@ -73,10 +73,15 @@ class Listener:
         return self.done.wait(timeout)
 
 
+ALL_TOPICS = (DISPLACEMENT_TOPIC, REFERENCE_TOPIC, VOLTAGE_COMMAND_TOPIC, CONTROLLER_STATE_TOPIC)
+
+
 class RosSide:
     """An rclpy context, node and executor thread of the test process, on one domain."""
 
-    def __init__(self, domain_id: int, listener: Listener) -> None:
+    def __init__(
+        self, domain_id: int, listener: Listener, topics: tuple[str, ...] = ALL_TOPICS
+    ) -> None:
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = Node("test_listener", context=self.context)
@@ -91,27 +96,27 @@ class RosSide:
 
             return callback
 
-        n.create_subscription(
-            Displacement,
-            DISPLACEMENT_TOPIC,
-            record(listener.displacement, lambda m: (stamp_ns(m), m.position)),
-            DEEP,
-        )
-        n.create_subscription(
-            Reference,
-            REFERENCE_TOPIC,
-            record(listener.reference, lambda m: (stamp_ns(m), m.position)),
-            REFERENCE_QOS,
-        )
-        n.create_subscription(
-            VoltageCommand,
-            VOLTAGE_COMMAND_TOPIC,
-            record(listener.command, lambda m: (stamp_ns(m), m.voltage)),
-            DEEP,
-        )
-        n.create_subscription(
-            ControllerState, CONTROLLER_STATE_TOPIC, record(listener.state, lambda m: m), DEEP
-        )
+        subscriptions = {
+            DISPLACEMENT_TOPIC: (
+                Displacement,
+                record(listener.displacement, lambda m: (stamp_ns(m), m.position)),
+                DEEP,
+            ),
+            REFERENCE_TOPIC: (
+                Reference,
+                record(listener.reference, lambda m: (stamp_ns(m), m.position)),
+                REFERENCE_QOS,
+            ),
+            VOLTAGE_COMMAND_TOPIC: (
+                VoltageCommand,
+                record(listener.command, lambda m: (stamp_ns(m), m.voltage)),
+                DEEP,
+            ),
+            CONTROLLER_STATE_TOPIC: (ControllerState, record(listener.state, lambda m: m), DEEP),
+        }
+        for topic in topics:
+            msg_type, callback, qos = subscriptions[topic]
+            n.create_subscription(msg_type, topic, callback, qos)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(n)
         self._thread = threading.Thread(target=self._spin, daemon=True)
@@ -154,8 +159,8 @@ class RosSide:
 
 
 @contextmanager
-def ros_side(domain_id: int) -> Iterator[RosSide]:
-    side = RosSide(domain_id, Listener())
+def ros_side(domain_id: int, topics: tuple[str, ...] = ALL_TOPICS) -> Iterator[RosSide]:
+    side = RosSide(domain_id, Listener(), topics)
     try:
         yield side
     finally:
@@ -175,9 +180,12 @@ class LoopRun:
         """(t, displacement, reference) at the stamps of the displacement samples, in order.
 
         The reference is the one the controller answered each sample against (its
-        ControllerState); stamps without a state are left out.
+        ControllerState); stamps without a state are left out. Without a subscription to the
+        displacement topic, the measurement the state reports is used.
         """
-        displacement = dict(self.listener.displacement)
+        displacement = dict(self.listener.displacement) or {
+            stamp_ns(s): s.measurement for s in self.listener.state
+        }
         reference = {stamp_ns(s): s.reference for s in self.listener.state}
         stamps = np.array(sorted(set(displacement) & set(reference)), dtype=np.int64)
         return (
@@ -202,6 +210,7 @@ def run_loop(
     reference_params: Mapping[str, object] | None = None,
     controller_params: Mapping[str, object] | None = None,
     wall_timeout: float | None = None,
+    listen_to: tuple[str, ...] = ALL_TOPICS,
 ) -> LoopRun:
     """plant_sim + reference_generator (sine) + a controller until ``sim_seconds`` of samples."""
     domain = new_domain_id()
@@ -210,7 +219,7 @@ def run_loop(
     stats = workdir / f"{controller}_{frequency}_{mode}_stats.json"
     timeout = wall_timeout if wall_timeout is not None else 60.0 + 4.0 * sim_seconds
     end_ns = round(sim_seconds * 1e9)
-    with ros_side(domain) as side:
+    with ros_side(domain, listen_to) as side:
 
         def start(package: str, executable: str, params: Mapping[str, object]) -> NodeProcess:
             log = workdir / f"{executable}_{domain}.log"
@@ -237,8 +246,9 @@ def run_loop(
         ]
         # The listener must see the loop from its first sample: the plant starts sampling only
         # once the controller and the listener subscribe to it.
-        side.wait_for_publishers([REFERENCE_TOPIC, CONTROLLER_STATE_TOPIC, VOLTAGE_COMMAND_TOPIC])
-        plant = {"mode": mode, "stats_file": str(stats), "wait_for_subscribers": 2}
+        side.wait_for_publishers([t for t in listen_to if t != DISPLACEMENT_TOPIC])
+        subscribers = 2 if DISPLACEMENT_TOPIC in listen_to else 1
+        plant = {"mode": mode, "stats_file": str(stats), "wait_for_subscribers": subscribers}
         nodes.append(start("dea_plant_sim", "plant_sim", {**plant, **(plant_params or {})}))
         try:
             if sim:

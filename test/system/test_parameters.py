@@ -29,6 +29,8 @@ REPO = Path(__file__).resolve().parents[2]
         ("dea_plant_sim", "plant_sim", {"sample_rate": 0.0}, "sample_rate must be"),
         ("dea_plant_sim", "plant_sim", {"m": -1.3}, "m must be > 0"),
         ("dea_plant_sim", "plant_sim", {"max_voltage": -5.0}, "min_voltage < max_voltage"),
+        ("dea_plant_sim", "plant_sim", {"realtime_priority": 150}, "0 (off) or 1-99"),
+        ("dea_controller", "pid_controller", {"realtime_priority": -1}, "0 (off) or 1-99"),
     ],
 )
 def test_bad_start_up_parameters_are_refused_with_a_reason(

@@ -5,17 +5,40 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import pytest
+
 from dea_controller.metrics import tracking_errors, whole_periods
+from dea_controller.ros_io import CONTROLLER_STATE_TOPIC
 
 from .harness import run_loop
 
 
-def test_realtime_loop_runs_and_reports_its_statistics(tmp_path: Path, report: list[str]) -> None:
-    """3 s of PBSMC at 1 Hz in realtime: commands come back, the plant writes its statistics."""
-    run = run_loop(tmp_path, controller="pbsmc", frequency=1.0, sim_seconds=3.0, mode="realtime")
+@pytest.mark.parametrize("priority", [0, 50])
+def test_realtime_loop_runs_and_reports_its_statistics(
+    tmp_path: Path, report: list[str], priority: int
+) -> None:
+    """3 s of PBSMC at 1 Hz in realtime: commands come back, the plant writes its statistics.
+
+    Run with the default scheduler and with realtime_priority:=50 (SCHED_FIFO) on the plant and
+    the controller. The test listens to the controller state only, to load the loop little.
+    """
+    rt = {"realtime_priority": priority}
+    run = run_loop(
+        tmp_path,
+        controller="pbsmc",
+        frequency=1.0,
+        sim_seconds=3.0,
+        mode="realtime",
+        plant_params=rt,
+        controller_params=rt,
+        listen_to=(CONTROLLER_STATE_TOPIC,),
+    )
     assert run.finished, run.logs
     stats = run.stats
     assert stats is not None, run.logs
+    if priority:
+        for name in ("plant_sim", "pbsmc_controller"):
+            assert f"SCHED_FIFO priority {priority}" in run.logs[name]
     assert stats["mode"] == "realtime"
     assert stats["answered"] >= 0.95 * stats["samples"] > 0
     for key in ("sample_rate", "latency_median", "latency_p99", "within_period"):
@@ -25,7 +48,7 @@ def test_realtime_loop_runs_and_reports_its_statistics(tmp_path: Path, report: l
     window = whole_periods(t, 1.0)
     e = tracking_errors(displacement[window], reference[window])
     report.append(
-        f"realtime 1 kHz, pbsmc 1 Hz: {stats['sample_rate']:.1f} samples/s, "
+        f"realtime 1 kHz, priority {priority}, pbsmc 1 Hz: {stats['sample_rate']:.1f} samples/s, "
         f"{stats['within_period']:.2%} of commands within one period, latency median "
         f"{stats['latency_median'] * 1e3:.3f} ms, p99 {stats['latency_p99'] * 1e3:.3f} ms; "
         f"e_m {e.max_error_percent:.2f} %, e_rms {e.rms_error_percent:.2f} %"

@@ -37,6 +37,7 @@ from dea_controller.ros_io import (
 )
 from dea_controller.voltage_map import DEFAULT_ACTUATION_GAIN, VoltageMap
 from dea_interfaces.msg import ControllerState, Displacement, Reference, VoltageCommand
+from dea_plant_sim.ros_io import REALTIME_PRIORITY_DESCRIPTION, REALTIME_PRIORITY_PARAMETER
 
 ParameterValues = Mapping[str, float | int | bool | str]
 
@@ -84,6 +85,7 @@ COMMON_PARAMETERS = (
         "N/V^2; force per volt squared, maps the force command to a voltage, U = sqrt(f/gain)",
     ),
     ParameterSpec("max_dt", 0.1, "s; a longer gap between samples restarts the control law"),
+    ParameterSpec(REALTIME_PRIORITY_PARAMETER, 0, REALTIME_PRIORITY_DESCRIPTION, read_only=True),
 )
 
 

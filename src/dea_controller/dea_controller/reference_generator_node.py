@@ -39,7 +39,7 @@ PARAMETERS: tuple[tuple[str, float | str, str], ...] = (
     ),
     ("lookahead", 0.5, "s; how far ahead of the node's clock samples are published"),
 )
-_TICK = 0.005  # s of wall-clock time: how often the published horizon is extended
+_TICK = 0.05  # s of wall-clock time: how often the published horizon is extended
 
 
 class ReferenceGeneratorNode(Node):

@@ -10,11 +10,11 @@ Timing, parameter ``mode``:
     A sample every 1/``sample_rate`` s of wall-clock time. Each command takes effect at the
     instant it arrives (the plant is advanced to that instant under the previous voltage first).
 ``lockstep``
-    Deterministic and as fast as the loop can go. The node owns sim time: it publishes
-    ``/clock`` and the sample for t_k = k / sample_rate, then advances to t_{k+1} only when the
-    command answering t_k (carrying its stamp) arrives. An unanswered sample is re-sent every
-    ``resend_period`` s of wall-clock time, so nodes may start in any order. Every other node of
-    a lockstep run sets ``use_sim_time:=true``.
+    Deterministic and as fast as the loop can go. The node owns sim time: it publishes the
+    sample for t_k = k / sample_rate (and ``/clock``, every ``clock_period`` of sim time), then
+    advances to t_{k+1} only when the command answering t_k (carrying its stamp) arrives. An
+    unanswered sample is re-sent every ``resend_period`` s of wall-clock time, so nodes may
+    start in any order. Every other node of a lockstep run sets ``use_sim_time:=true``.
 """
 
 from __future__ import annotations
@@ -26,7 +26,6 @@ from pathlib import Path
 
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
@@ -36,11 +35,16 @@ from dea_interfaces.msg import Displacement, VoltageCommand
 from dea_plant_sim.loop_timing import LoopTiming
 from dea_plant_sim.model import DeaModelParams
 from dea_plant_sim.plant import DeaPlant
+from dea_plant_sim.ros_io import (
+    DISPLACEMENT_TOPIC,
+    LOOP_QOS,
+    REALTIME_PRIORITY_DESCRIPTION,
+    REALTIME_PRIORITY_PARAMETER,
+    VOLTAGE_COMMAND_TOPIC,
+    run_node,
+)
 from dea_plant_sim.sensor import LaserSensor
 
-DISPLACEMENT_TOPIC = "dea/displacement"
-VOLTAGE_COMMAND_TOPIC = "dea/voltage_command"
-LOOP_QOS = QoSProfile(depth=10)
 MODES = ("realtime", "lockstep")
 
 _MODEL_UNITS = {
@@ -71,7 +75,14 @@ PARAMETERS: tuple[tuple[str, float | int | str, str], ...] = (
     ("substeps", 1, "integrator steps per sample"),
     ("frame_id", "dea_laser", "frame_id of the displacement samples"),
     ("resend_period", 0.1, "s (wall clock); lockstep re-sends an unanswered sample this often"),
+    (
+        "clock_period",
+        0.01,
+        "s of sim time between /clock messages in lockstep (0 = with every sample); the "
+        "samples' stamps always carry the exact time",
+    ),
     ("stats_file", "", "path; at exit, write the loop's timing statistics there as JSON"),
+    (REALTIME_PRIORITY_PARAMETER, 0, REALTIME_PRIORITY_DESCRIPTION),
     (
         "wait_for_subscribers",
         0,
@@ -100,6 +111,10 @@ class PlantSimNode(Node):
         if not 0.0 < rate <= 100_000.0:
             msg = f"sample_rate must be in (0, 100000] Hz, got {rate}"
             raise ValueError(msg)
+        clock_period = float(value["clock_period"])
+        if not clock_period >= 0.0:
+            msg = f"clock_period must be >= 0 (0 = every sample), got {clock_period}"
+            raise ValueError(msg)
         resend = float(value["resend_period"])
         if not resend > 0.0:
             msg = f"resend_period must be positive, got {resend}"
@@ -127,6 +142,9 @@ class PlantSimNode(Node):
             msg = f"wait_for_subscribers must be >= 0, got {self._wait_for_subscribers}"
             raise ValueError(msg)
         self._period_ns = round(1e9 / rate)
+        # /clock every this many samples: every /clock message wakes every node of the run, and
+        # the controllers take time from the samples' stamps, not from their clocks
+        self._clock_every = max(1, round(clock_period * 1e9 / self._period_ns))
         self._voltage = self._plant.min_voltage  # the command in force, V
         self._last_command_stamp = -1
         self.stale_commands = 0  # commands that answered no pending sample (or came late)
@@ -198,13 +216,15 @@ class PlantSimNode(Node):
         self._sample = self._make_sample(stamp_ns)
         self._send_lockstep_sample()
 
-    def _send_lockstep_sample(self) -> None:
+    def _send_lockstep_sample(self, *, resend: bool = False) -> None:
         # The sample first: it is the loop's critical path; the controller takes dt and time
-        # from the sample's stamp, not from its clock.
+        # from the sample's stamp, not from its clock. A re-sent sample re-sends the clock too:
+        # a node that missed it (late discovery) may be what the loop is waiting for.
         self._displacement_pub.publish(self._sample)
-        clock = ClockMsg()
-        clock.clock = self._sample.header.stamp
-        self._clock_pub.publish(clock)
+        if resend or self._step % self._clock_every == 0:
+            clock = ClockMsg()
+            clock.clock = self._sample.header.stamp
+            self._clock_pub.publish(clock)
         self._sent_at = time.monotonic()
         self._timing.sent(self._step * self._period_ns, self._sent_at)
 
@@ -225,7 +245,7 @@ class PlantSimNode(Node):
             self._start_when_subscribed()
         elif time.monotonic() - self._sent_at >= self._resend_period:
             self.resends += 1
-            self._send_lockstep_sample()
+            self._send_lockstep_sample(resend=True)
 
     # -- realtime -----------------------------------------------------------------------------
 
@@ -271,25 +291,4 @@ class PlantSimNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of the ``plant_sim`` executable."""
-    import sys
-
-    import rclpy
-
-    rclpy.init(args=args)
-    node: PlantSimNode | None = None
-    status = 0
-    try:
-        node = PlantSimNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except ValueError as error:
-        print(f"[FATAL] plant_sim: {error}", file=sys.stderr)
-        status = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return run_node(PlantSimNode, args)

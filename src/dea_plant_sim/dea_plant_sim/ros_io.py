@@ -1,0 +1,83 @@
+"""The actuator's side of the wire, shared by every node of the suite, and the process runtime.
+
+The simulated plant and the hardware driver are interchangeable because they meet the
+controllers here: the same topic names and QoS for displacement samples and voltage commands.
+This is the lowest package the others depend on, so the node entry point lives here too.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+
+DISPLACEMENT_TOPIC = "dea/displacement"
+VOLTAGE_COMMAND_TOPIC = "dea/voltage_command"
+
+# The loop's topics: the ROS default profile (reliable, volatile, keep last 10).
+LOOP_QOS = QoSProfile(depth=10)
+
+REALTIME_PRIORITY_PARAMETER = "realtime_priority"
+REALTIME_PRIORITY_DESCRIPTION = (
+    "1-99: run the node's threads under SCHED_FIFO at this priority (needs "
+    "CAP_SYS_NICE or an rtprio limit); 0 = leave the scheduler alone"
+)
+
+
+class NodeStartError(Exception):
+    """A node refused to start (bad parameters); the message says why."""
+
+
+def apply_realtime_priority(node: Node) -> None:
+    """SCHED_FIFO for the process if the node asks for it; a warning, not a failure, if denied."""
+    if not node.has_parameter(REALTIME_PRIORITY_PARAMETER):
+        return
+    priority = int(node.get_parameter(REALTIME_PRIORITY_PARAMETER).value)
+    if priority == 0:
+        return
+    if not 1 <= priority <= 99:
+        msg = f"{REALTIME_PRIORITY_PARAMETER} must be 0 (off) or 1-99, got {priority}"
+        raise NodeStartError(msg)
+    try:
+        # Every thread of the process, the middleware's receive threads included: raising only
+        # the executor thread starves the threads that hand it its messages.
+        for task in os.listdir("/proc/self/task"):
+            os.sched_setscheduler(int(task), os.SCHED_FIFO, os.sched_param(priority))
+    except (PermissionError, OSError) as error:
+        node.get_logger().warning(
+            f"could not switch to SCHED_FIFO priority {priority} ({error}); running without"
+        )
+        return
+    node.get_logger().info(f"the node's threads run under SCHED_FIFO priority {priority}")
+
+
+def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Init rclpy, build the node, spin it until SIGINT/SIGTERM; return the exit status.
+
+    A node that refuses its parameters (``ValueError`` or :class:`NodeStartError` from its
+    constructor) exits with status 2 after printing the reason on stderr.
+    """
+    rclpy.init(args=args)
+    node: Node | None = None
+    status = 0
+    try:
+        node = make_node()
+        apply_realtime_priority(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (ValueError, NodeStartError) as error:
+        print(f"[FATAL] {error}", file=sys.stderr)
+        status = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
