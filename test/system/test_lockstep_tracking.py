@@ -34,7 +34,6 @@ def measure(tmp_path: Path, controller: str, frequency: float) -> TrackingErrors
     )
     assert run.finished, f"the loop did not reach its end; logs: {run.logs}"
     t, displacement, reference = run.aligned()
-    assert t.size >= round(periods / frequency * 1000)  # every sample came through, answered
     assert np.all(np.isfinite(displacement))
     assert all(s.input_status == 0 for s in run.listener.state)
     # where the reference topic has a sample at a displacement stamp (every 10th at 100 Hz),
@@ -45,6 +44,8 @@ def measure(tmp_path: Path, controller: str, frequency: float) -> TrackingErrors
     assert len(common) >= t.size // 10
     assert all(reference[i] == published[int(stamps[i])] for i in common)
     window = whole_periods(t, 1.0 / frequency)
+    # every sample of the measured periods came through, with its answer
+    assert np.count_nonzero(window) == round((periods - 1) / frequency * 1000)
     return tracking_errors(displacement[window], reference[window])
 
 

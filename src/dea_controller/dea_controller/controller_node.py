@@ -16,10 +16,9 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from typing import Protocol
 
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -37,19 +36,15 @@ from dea_controller.ros_io import (
 )
 from dea_controller.voltage_map import DEFAULT_ACTUATION_GAIN, VoltageMap
 from dea_interfaces.msg import ControllerState, Displacement, Reference, VoltageCommand
-from dea_plant_sim.ros_io import REALTIME_PRIORITY_DESCRIPTION, REALTIME_PRIORITY_PARAMETER
+from dea_plant_sim.ros_io import (
+    REALTIME_PRIORITY_DESCRIPTION,
+    REALTIME_PRIORITY_PARAMETER,
+    ParameterSpec,
+    ParameterValue,
+    declare_parameters,
+)
 
-ParameterValues = Mapping[str, float | int | bool | str]
-
-
-@dataclass(frozen=True)
-class ParameterSpec:
-    """One ROS parameter: name, default (its type is the parameter's type), description."""
-
-    name: str
-    default: float | int | bool | str
-    description: str
-    read_only: bool = False
+ParameterValues = Mapping[str, ParameterValue]
 
 
 class ControlLaw(Protocol):
@@ -97,13 +92,7 @@ class ControllerNode(Node):
         super().__init__(node_name or f"{law.kind}_controller")
         self._law = law
         self._specs = (*COMMON_PARAMETERS, *law.parameters)
-        for spec in self._specs:
-            self.declare_parameter(
-                spec.name,
-                spec.default,
-                ParameterDescriptor(description=spec.description, read_only=spec.read_only),
-            )
-        values = self._values()
+        values = declare_parameters(self, self._specs)
         self._check_common(values)
         self._voltage_map = self._make_voltage_map(values)
         self._controller = law.build(values, self._voltage_map)

@@ -8,10 +8,10 @@ parameter file can configure both.
 
 from __future__ import annotations
 
-from dea_controller.controller_node import ControllerNode, ParameterSpec, ParameterValues
+from dea_controller.controller_node import ControllerNode, ParameterValues
 from dea_controller.controllers.base import Controller
 from dea_controller.controllers.open_loop import OpenLoopController
-from dea_controller.ros_io import run_node
+from dea_controller.ros_io import ParameterSpec, run_node
 from dea_controller.voltage_map import VoltageMap
 from dea_plant_sim.model import DeaModelParams, quasi_static_voltage
 

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from dea_controller.controller_node import ControllerNode, ParameterSpec, ParameterValues
+from dea_controller.controller_node import ControllerNode, ParameterValues
 from dea_controller.controllers.base import Controller
 from dea_controller.controllers.pid import DEFAULT_PID_GAINS as DEFAULT_GAINS
 from dea_controller.controllers.pid import OutputLimits, PidController, PidGains
-from dea_controller.ros_io import run_node
+from dea_controller.ros_io import ParameterSpec, run_node
 from dea_controller.voltage_map import VoltageMap
 
 

@@ -15,16 +15,22 @@ publishes the trajectory up to that time and exits once its clock has passed it.
 
 from __future__ import annotations
 
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 
 from dea_controller.reference import WAVEFORMS, Trajectory, make_trajectory
-from dea_controller.ros_io import REFERENCE_HISTORY_DEPTH, REFERENCE_QOS, REFERENCE_TOPIC, run_node
+from dea_controller.ros_io import (
+    REFERENCE_HISTORY_DEPTH,
+    REFERENCE_QOS,
+    REFERENCE_TOPIC,
+    ParameterSpec,
+    ParameterValue,
+    declare_parameters,
+    run_node,
+)
 from dea_interfaces.msg import Reference
 
-PARAMETERS: tuple[tuple[str, float | str, str], ...] = (
+_ROWS: tuple[tuple[str, ParameterValue, str], ...] = (
     ("waveform", "sine", f"one of {', '.join(WAVEFORMS)}"),
     ("amplitude", 1.0e-4, "m; A of eq. (A.4) (half the peak-to-peak stroke; step height)"),
     ("offset", 1.5e-4, "m; B of eq. (A.4) (mid-stroke; the level before a step)"),
@@ -39,6 +45,10 @@ PARAMETERS: tuple[tuple[str, float | str, str], ...] = (
     ),
     ("lookahead", 0.5, "s; how far ahead of the node's clock samples are published"),
 )
+PARAMETERS: tuple[ParameterSpec, ...] = tuple(
+    ParameterSpec(name, default, description, read_only=True)
+    for name, default, description in _ROWS
+)
 _TICK = 0.05  # s of wall-clock time: how often the published horizon is extended
 
 
@@ -48,11 +58,7 @@ class ReferenceGeneratorNode(Node):
     def __init__(self) -> None:
         """Declare and validate the parameters, publish the first lookahead window."""
         super().__init__("reference_generator")
-        for name, default, description in PARAMETERS:
-            self.declare_parameter(
-                name, default, ParameterDescriptor(description=description, read_only=True)
-            )
-        values = {name: self.get_parameter(name).value for name, _, _ in PARAMETERS}
+        values = declare_parameters(self, PARAMETERS)
         self._trajectory: Trajectory = make_trajectory(
             str(values["waveform"]),
             amplitude=float(values["amplitude"]),
@@ -86,7 +92,6 @@ class ReferenceGeneratorNode(Node):
         self._next_index = 0
         self._done = False
         self._publisher = self.create_publisher(Reference, REFERENCE_TOPIC, REFERENCE_QOS)
-        self.add_on_set_parameters_callback(self._refuse_changes)
         self._extend(self._origin_ns)
         # A wall-clock timer reading the node's clock (sim or wall): it keeps extending the
         # horizon whatever the speed of sim time, and does not depend on /clock timers waking.
@@ -97,14 +102,6 @@ class ReferenceGeneratorNode(Node):
             f"{values['waveform']} reference, amplitude {values['amplitude']} m, offset "
             f"{values['offset']} m, {rate:g} samples/s, {lookahead:g} s ahead"
             + (f", {duration:g} s" if duration > 0 else "")
-        )
-
-    @staticmethod
-    def _refuse_changes(changes: list[Parameter]) -> SetParametersResult:
-        # Read-only descriptors already refuse; this keeps the reason explicit.
-        return SetParametersResult(
-            successful=all(p.name == "use_sim_time" for p in changes),
-            reason="the trajectory is fixed for the node's lifetime; restart it to change it",
         )
 
     def _extend(self, now_ns: int) -> None:

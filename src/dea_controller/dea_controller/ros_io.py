@@ -13,6 +13,9 @@ from dea_plant_sim.ros_io import (
     LOOP_QOS,
     VOLTAGE_COMMAND_TOPIC,
     NodeStartError,
+    ParameterSpec,
+    ParameterValue,
+    declare_parameters,
     run_node,
 )
 
@@ -25,6 +28,9 @@ __all__ = [
     "REFERENCE_TOPIC",
     "VOLTAGE_COMMAND_TOPIC",
     "NodeStartError",
+    "ParameterSpec",
+    "ParameterValue",
+    "declare_parameters",
     "run_node",
 ]
 

@@ -24,10 +24,8 @@ import math
 import time
 from pathlib import Path
 
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock as ClockMsg
 
@@ -41,6 +39,9 @@ from dea_plant_sim.ros_io import (
     REALTIME_PRIORITY_DESCRIPTION,
     REALTIME_PRIORITY_PARAMETER,
     VOLTAGE_COMMAND_TOPIC,
+    ParameterSpec,
+    ParameterValue,
+    declare_parameters,
     run_node,
 )
 from dea_plant_sim.sensor import LaserSensor
@@ -58,7 +59,7 @@ _MODEL_UNITS = {
     "d": "mN/kV^2",
 }
 _TABLE_1 = DeaModelParams()
-PARAMETERS: tuple[tuple[str, float | int | str, str], ...] = (
+_ROWS: tuple[tuple[str, ParameterValue, str], ...] = (
     *(
         (name, float(getattr(_TABLE_1, name)), f"{_MODEL_UNITS[name]}; eq. (15), Table 1")
         for name in DeaModelParams.field_names()
@@ -90,6 +91,10 @@ PARAMETERS: tuple[tuple[str, float | int | str, str], ...] = (
         "and recorder) and dea/voltage_command a publisher, so nobody misses the start",
     ),
 )
+PARAMETERS: tuple[ParameterSpec, ...] = tuple(
+    ParameterSpec(name, default, description, read_only=True)
+    for name, default, description in _ROWS
+)
 
 
 class PlantSimNode(Node):
@@ -98,11 +103,7 @@ class PlantSimNode(Node):
     def __init__(self) -> None:
         """Declare and validate the parameters and start sampling; ValueError if they are bad."""
         super().__init__("plant_sim")
-        for name, default, description in PARAMETERS:
-            self.declare_parameter(
-                name, default, ParameterDescriptor(description=description, read_only=True)
-            )
-        value = {name: self.get_parameter(name).value for name, _, _ in PARAMETERS}
+        value = declare_parameters(self, PARAMETERS)
         self._mode = str(value["mode"])
         if self._mode not in MODES:
             msg = f"mode must be one of {', '.join(MODES)}, got {self._mode!r}"
@@ -152,7 +153,6 @@ class PlantSimNode(Node):
         self.non_finite_commands = 0  # applied as the amplifier's lowest voltage
         self._timing = LoopTiming(self._period_ns * 1e-9)
         self._stats_file = str(value["stats_file"])
-        self.add_on_set_parameters_callback(self._refuse_changes)
         self._displacement_pub = self.create_publisher(Displacement, DISPLACEMENT_TOPIC, LOOP_QOS)
         self.create_subscription(VoltageCommand, VOLTAGE_COMMAND_TOPIC, self._on_command, LOOP_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -172,12 +172,6 @@ class PlantSimNode(Node):
             f"plant_sim up: {self._mode}, {rate:g} samples/s, amplifier "
             f"{self._plant.min_voltage:g}..{self._plant.max_voltage:g} V, sensor "
             f"{self._plant.sensor.resolution * 1e6:.3f} um/LSB"
-        )
-
-    @staticmethod
-    def _refuse_changes(changes: list[Parameter]) -> SetParametersResult:
-        return SetParametersResult(
-            successful=False, reason="plant_sim parameters are fixed at start-up; restart it"
         )
 
     def destroy_node(self) -> None:

@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 
 import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
@@ -27,6 +29,31 @@ REALTIME_PRIORITY_DESCRIPTION = (
     "1-99: run the node's threads under SCHED_FIFO at this priority (needs "
     "CAP_SYS_NICE or an rtprio limit); 0 = leave the scheduler alone"
 )
+
+
+ParameterValue = float | int | bool | str
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One ROS parameter: name, default (its type is the parameter's type), description."""
+
+    name: str
+    default: ParameterValue
+    description: str
+    read_only: bool = False
+
+
+def declare_parameters(node: Node, specs: Iterable[ParameterSpec]) -> dict[str, ParameterValue]:
+    """Declare ``specs`` on ``node`` and return their values by name.
+
+    Overrides from the command line or a parameter file apply, as for any declared parameter.
+    """
+    values: dict[str, ParameterValue] = {}
+    for spec in specs:
+        descriptor = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+        values[spec.name] = node.declare_parameter(spec.name, spec.default, descriptor).value
+    return values
 
 
 class NodeStartError(Exception):
