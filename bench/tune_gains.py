@@ -48,8 +48,10 @@ BOUNDS = {
 
 def make_controller(kind: str, gains: dict[str, float]) -> Controller:
     """A controller of ``kind`` with ``gains``; the PID's limits are the amplifier's."""
-    if kind == "pbsmc":
-        return PbsmcController(PbsmcGains(**gains))
+    if kind == "pbsmc":  # as the node builds it: the proxy knows the actuator cannot pull
+        return PbsmcController(
+            PbsmcGains(**gains), lower_bound=VOLTAGE_MAP.force(VOLTAGE_MAP.min_voltage)
+        )
     limits = OutputLimits(VOLTAGE_MAP.force(VOLTAGE_MAP.min_voltage), VOLTAGE_MAP.max_force)
     return PidController(PidGains(**gains), limits)
 

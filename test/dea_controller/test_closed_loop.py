@@ -25,7 +25,7 @@ def errors(controller, frequency: float):  # type: ignore[no-untyped-def]
 
 @pytest.mark.parametrize("frequency", sorted(PAPER_PBSMC))
 def test_default_pbsmc_beats_the_papers_pbsmc_row(frequency: float) -> None:
-    e = errors(PbsmcController(DEFAULT_PBSMC_GAINS), frequency)
+    e = errors(PbsmcController(DEFAULT_PBSMC_GAINS, lower_bound=0.0), frequency)
     paper_m, paper_rms = PAPER_PBSMC[frequency]
     assert e.max_error_percent <= paper_m
     assert e.rms_error_percent <= paper_rms

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -20,33 +21,44 @@ from .scenarios import (
 
 
 def backward_euler_solution(
-    gains: PbsmcGains, sigma: float, a1: float, a2: float, t: float
+    gains: PbsmcGains,
+    sigma: float,
+    history: tuple[float, float, float],
+    t: float,
+    lower: float,
 ) -> tuple[float, float]:
-    """Solve f in F Sgn(s) with f = kd addot + kp adot + ki a directly, case by case.
+    """Solve f in Sgn_[lower, F](s) with f = kd addot + kp adot + ki a directly, case by case.
 
-    adot = (a - a1)/T, addot = (a - 2 a1 + a2)/T^2, s = sigma - adot - lambda addot. f grows and
-    s falls with a, so exactly one of the three cases of Sgn holds: s = 0 with |f| <= F, or
-    s > 0 with f = F, or s < 0 with f = -F. Each case is one linear equation in a.
+    ``history`` is (a_{k-1}, a_{k-2}, T_{k-1}). Backward Euler on the measured steps:
+    adot = (a - a_{k-1})/T, addot = (adot - (a_{k-1} - a_{k-2})/T_{k-1})/T, and
+    s = sigma - adot - lambda addot (eq. 6). f is affine and rising in a, s affine and falling,
+    so exactly one case of the set-valued law holds: s = 0 with lower <= f <= F, or s > 0 with
+    f = F, or s < 0 with f = lower. Each case is one linear equation in a, solved with numpy.
     """
     h, kp, ki, kd, bound = gains.lambda_, gains.kp, gains.ki, gains.kd, gains.force_bound
+    a1, a2, t_prev = history
+    v1 = (a1 - a2) / t_prev
 
     def force(a: float) -> float:
-        return kd * (a - 2 * a1 + a2) / t**2 + kp * (a - a1) / t + ki * a
+        adot = (a - a1) / t
+        return kd * (adot - v1) / t + kp * adot + ki * a
 
     def s(a: float) -> float:
-        return sigma - (a - a1) / t - h * (a - 2 * a1 + a2) / t**2
+        adot = (a - a1) / t
+        return sigma - adot - h * (adot - v1) / t
 
-    # each case solved with numpy, as a 1x1 linear system [coefficient] a = rhs
-    coef_s = -(1 / t + h / t**2)
-    a_on = float(np.linalg.solve([[coef_s]], [-(sigma + a1 / t - h * (-2 * a1 + a2) / t**2)])[0])
-    coef_f = kd / t**2 + kp / t + ki
-    base_f = kd * (-2 * a1 + a2) / t**2 - kp * a1 / t
+    def root(g: Callable[[float], float], target: float) -> float:
+        # g is affine in a: g(a) = g(0) + slope a; solve slope a = target - g(0)
+        slope = g(1.0) - g(0.0)
+        return float(np.linalg.solve([[slope]], [target - g(0.0)])[0])
+
     solutions = []
-    if abs(force(a_on)) <= bound * (1 + 1e-12):
+    a_on = root(s, 0.0)
+    if lower - 1e-12 * bound <= force(a_on) <= bound * (1 + 1e-12):
         solutions.append((force(a_on), a_on))
-    for target in (bound, -bound):
-        a_sat = float(np.linalg.solve([[coef_f]], [target - base_f])[0])
-        if math.copysign(1.0, s(a_sat)) == math.copysign(1.0, target) and abs(s(a_sat)) > 0:
+    for target, sign in ((bound, 1.0), (lower, -1.0)):
+        a_sat = root(force, target)
+        if s(a_sat) * sign > 0:
             solutions.append((target, a_sat))
     assert len(solutions) >= 1
     return solutions[0]
@@ -57,10 +69,10 @@ def log_uniform(rng: np.random.Generator, low: float, high: float) -> float:
 
 
 def test_each_step_is_the_backward_euler_solution_of_the_set_valued_law() -> None:
-    """Over random gains, sample times and error histories, f_k and a_k solve eq. (11)."""
+    """Over random gains, bounds, varying steps and error histories, f_k and a_k solve eq. (11)."""
     rng = np.random.default_rng(20261213)
     checked = saturated = 0
-    for _ in range(300):
+    for trial in range(300):
         gains = PbsmcGains(
             lambda_=log_uniform(rng, 1e-4, 1e-1),
             force_bound=log_uniform(rng, 1e-3, 1.0),
@@ -68,8 +80,11 @@ def test_each_step_is_the_backward_euler_solution_of_the_set_valued_law() -> Non
             ki=log_uniform(rng, 1e1, 1e6),
             kd=log_uniform(rng, 1e-4, 1.0),
         )
-        controller = PbsmcController(gains)
+        # half the trials: the paper's symmetric [-F, F]; half: a raised lower bound
+        lower = -gains.force_bound if trial % 2 else rng.uniform(-1, 0.9) * gains.force_bound
+        controller = PbsmcController(gains, lower_bound=lower)
         a1 = a2 = 0.0
+        t_prev = 1.0  # any: a_{k-1} = a_{k-2} = 0 before the first step
         error_prev = None
         for _ in range(20):
             t = log_uniform(rng, 1e-5, 1e-2)
@@ -77,10 +92,9 @@ def test_each_step_is_the_backward_euler_solution_of_the_set_valued_law() -> Non
             measurement = rng.normal(0.0, 1e-4)
             f = controller.step(reference, measurement, t)
             error = reference - measurement
-            sigma = error + gains.lambda_ * (
-                0.0 if error_prev is None else (error - error_prev) / t
-            )
-            f_direct, a_direct = backward_euler_solution(gains, sigma, a1, a2, t)
+            rate = 0.0 if error_prev is None else (error - error_prev) / t
+            sigma = error + gains.lambda_ * rate
+            f_direct, a_direct = backward_euler_solution(gains, sigma, (a1, a2, t_prev), t, lower)
             scale = max(abs(a_direct), abs(a1), 1e-30)
             assert f == pytest.approx(f_direct, rel=1e-8, abs=1e-10 * gains.force_bound)
             assert controller.terms.proxy_integral == pytest.approx(
@@ -89,7 +103,7 @@ def test_each_step_is_the_backward_euler_solution_of_the_set_valued_law() -> Non
             assert controller.terms.sliding_variable == pytest.approx(sigma, rel=1e-12, abs=1e-18)
             saturated += controller.terms.saturated
             checked += 1
-            a2, a1 = a1, controller.terms.proxy_integral
+            a2, a1, t_prev = a1, controller.terms.proxy_integral, t
             error_prev = error
     assert checked == 6000
     assert 0 < saturated < checked  # both branches of the law were exercised
@@ -108,14 +122,15 @@ finite = st.floats(min_value=-1.0, max_value=1.0, allow_nan=False)
 def test_output_never_exceeds_the_force_bound(
     steps: list[tuple[float, float, float]], bound: float
 ) -> None:
-    """|f| <= F for any finite inputs, however large the error (eq. 13)."""
-    controller = PbsmcController(
-        PbsmcGains(lambda_=0.002, force_bound=bound, kp=65, ki=1e5, kd=0.7)
-    )
+    """|f| <= F for any finite inputs, however large the error (eq. 13); f >= a raised floor."""
+    gains = PbsmcGains(lambda_=0.002, force_bound=bound, kp=65, ki=1e5, kd=0.7)
+    symmetric, one_sided = PbsmcController(gains), PbsmcController(gains, lower_bound=0.0)
     for reference, measurement, dt in steps:
-        f = controller.step(reference, measurement, dt)
+        f = symmetric.step(reference, measurement, dt)
         assert math.isfinite(f)
         assert abs(f) <= bound
+        f = one_sided.step(reference, measurement, dt)
+        assert 0.0 <= f <= bound
 
 
 def test_unsaturated_proxy_stays_on_its_sliding_manifold() -> None:
@@ -171,3 +186,43 @@ def test_non_finite_inputs_are_refused() -> None:
     for args in ((math.nan, 0.0, 1e-3), (0.0, math.inf, 1e-3), (0.0, 0.0, 0.0)):
         with pytest.raises(ValueError, match="must be"):
             controller.step(*args)
+
+
+def test_constant_step_reduces_to_kikuuwes_closed_form() -> None:
+    """With a constant T the law is the second-difference closed form of Kikuuwe et al.:
+    f* = (kd + kp T + ki T^2)/(H + T) Sigma + ki a1 + (kp H + ki T H - kd)/(H T + T^2) da."""
+    g = PbsmcGains(lambda_=0.002, force_bound=0.009, kp=65.0, ki=1e5, kd=0.7)
+    controller = PbsmcController(g)
+    t, h = 1e-3, g.lambda_
+    a1 = a2 = 0.0
+    error_prev = None
+    rng = np.random.default_rng(3)
+    for _ in range(500):
+        reference, measurement = rng.normal(1e-4, 2e-5), rng.normal(1e-4, 2e-5)
+        f = controller.step(reference, measurement, t)
+        error = reference - measurement
+        sigma = error + h * (0.0 if error_prev is None else (error - error_prev) / t)
+        da = a1 - a2
+        stiffness = g.kd + g.kp * t + g.ki * t * t
+        f_star = (
+            stiffness / (h + t) * sigma
+            + g.ki * a1
+            + (g.kp * h + g.ki * t * h - g.kd) / (h * t + t * t) * da
+        )
+        f_kikuuwe = min(max(f_star, -g.force_bound), g.force_bound)
+        a = ((g.kd + g.kp * t) * a1 + g.kd * da + t * t * f_kikuuwe) / stiffness
+        assert f == pytest.approx(f_kikuuwe, rel=1e-9, abs=1e-15)
+        assert controller.terms.proxy_integral == pytest.approx(a, rel=1e-9, abs=1e-18)
+        a2, a1, error_prev = a1, a, error
+
+
+def test_a_lower_bound_outside_the_force_bound_is_refused_and_changes_nothing() -> None:
+    gains = PbsmcGains(lambda_=0.002, force_bound=0.009, kp=65.0, ki=1e5, kd=0.7)
+    with pytest.raises(ValueError, match="lowest output"):
+        PbsmcController(gains, lower_bound=0.009)
+    controller = PbsmcController(gains, lower_bound=0.0)
+    smaller = PbsmcGains(lambda_=0.002, force_bound=0.001, kp=65.0, ki=1e5, kd=0.7)
+    with pytest.raises(ValueError, match="lowest output"):
+        controller.set_gains(smaller, lower_bound=0.002)
+    assert controller.gains == gains
+    assert controller.lower_bound == 0.0

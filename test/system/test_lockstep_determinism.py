@@ -49,7 +49,7 @@ def test_lockstep_nodes_compute_exactly_the_ros_free_loop(tmp_path: Path) -> Non
     """plant_sim + reference_generator + pbsmc_controller over DDS == closed_loop.simulate()."""
     displacement, command = lockstep_run(tmp_path)
     record = simulate(
-        PbsmcController(DEFAULT_PBSMC_GAINS),
+        PbsmcController(DEFAULT_PBSMC_GAINS, lower_bound=0.0),  # as the node: 0 V = 0 N
         SineTrajectory(1.0e-4, 1.5e-4, 1.0),
         SECONDS,
         plant=DeaPlant(sensor=LaserSensor(noise_std=2e-7, seed=7)),

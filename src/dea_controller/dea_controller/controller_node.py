@@ -29,6 +29,7 @@ from dea_controller.reference_buffer import ReferenceBuffer
 from dea_controller.ros_io import (
     CONTROLLER_STATE_TOPIC,
     DISPLACEMENT_TOPIC,
+    LATEST_QOS,
     LOOP_QOS,
     REFERENCE_QOS,
     REFERENCE_TOPIC,
@@ -114,7 +115,9 @@ class ControllerNode(Node):
         self._command_pub = self.create_publisher(VoltageCommand, VOLTAGE_COMMAND_TOPIC, LOOP_QOS)
         self._state_pub = self.create_publisher(ControllerState, CONTROLLER_STATE_TOPIC, LOOP_QOS)
         self.create_subscription(Reference, REFERENCE_TOPIC, self._on_reference, REFERENCE_QOS)
-        self.create_subscription(Displacement, DISPLACEMENT_TOPIC, self._on_displacement, LOOP_QOS)
+        self.create_subscription(
+            Displacement, DISPLACEMENT_TOPIC, self._on_displacement, LATEST_QOS
+        )
         self.get_logger().info(
             f"{law.kind} controller up ("
             + ("lockstep: waits for the reference" if self._wait_for_reference else "wall clock")

@@ -35,16 +35,23 @@ class PbsmcLaw:
             kd=float(values["kd"]),
         )
 
+    @staticmethod
+    def lower_bound(gains: PbsmcGains, voltage_map: VoltageMap) -> float:
+        """The force of min_voltage (0 N at 0 V): the proxy is told the actuator cannot pull."""
+        return max(-gains.force_bound, voltage_map.force(voltage_map.min_voltage))
+
     def build(self, values: ParameterValues, voltage_map: VoltageMap) -> Controller:
         """A PBSMC controller with the parameter values."""
-        return PbsmcController(self.gains(values))
+        gains = self.gains(values)
+        return PbsmcController(gains, lower_bound=self.lower_bound(gains, voltage_map))
 
     def update(
         self, controller: Controller, values: ParameterValues, voltage_map: VoltageMap
     ) -> None:
         """New gains for the running controller."""
         assert isinstance(controller, PbsmcController)
-        controller.gains = self.gains(values)
+        gains = self.gains(values)
+        controller.set_gains(gains, lower_bound=self.lower_bound(gains, voltage_map))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -10,6 +10,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from dea_plant_sim.ros_io import (
     DISPLACEMENT_TOPIC,
+    LATEST_QOS,
     LOOP_QOS,
     VOLTAGE_COMMAND_TOPIC,
     NodeStartError,
@@ -22,6 +23,7 @@ from dea_plant_sim.ros_io import (
 __all__ = [
     "CONTROLLER_STATE_TOPIC",
     "DISPLACEMENT_TOPIC",
+    "LATEST_QOS",
     "LOOP_QOS",
     "REFERENCE_HISTORY_DEPTH",
     "REFERENCE_QOS",

@@ -35,6 +35,7 @@ from dea_plant_sim.model import DeaModelParams
 from dea_plant_sim.plant import DeaPlant
 from dea_plant_sim.ros_io import (
     DISPLACEMENT_TOPIC,
+    LATEST_QOS,
     LOOP_QOS,
     REALTIME_PRIORITY_DESCRIPTION,
     REALTIME_PRIORITY_PARAMETER,
@@ -154,7 +155,9 @@ class PlantSimNode(Node):
         self._timing = LoopTiming(self._period_ns * 1e-9)
         self._stats_file = str(value["stats_file"])
         self._displacement_pub = self.create_publisher(Displacement, DISPLACEMENT_TOPIC, LOOP_QOS)
-        self.create_subscription(VoltageCommand, VOLTAGE_COMMAND_TOPIC, self._on_command, LOOP_QOS)
+        self.create_subscription(
+            VoltageCommand, VOLTAGE_COMMAND_TOPIC, self._on_command, LATEST_QOS
+        )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self._mode == "lockstep":
             self._clock_pub = self.create_publisher(ClockMsg, "/clock", QoSProfile(depth=1))

@@ -21,8 +21,12 @@ from rclpy.qos import QoSProfile
 DISPLACEMENT_TOPIC = "dea/displacement"
 VOLTAGE_COMMAND_TOPIC = "dea/voltage_command"
 
-# The loop's topics: the ROS default profile (reliable, volatile, keep last 10).
+# The loop's topics: the ROS default profile (reliable, volatile, keep last 10) for publishers...
 LOOP_QOS = QoSProfile(depth=10)
+# ... and keep-last-1 for the two ends of the loop itself: a controller or plant that falls
+# behind acts on the newest sample or command, never works through a queue of stale ones (which
+# would add the queue's length to the loop's delay). Compatible with any publisher.
+LATEST_QOS = QoSProfile(depth=1)
 
 REALTIME_PRIORITY_PARAMETER = "realtime_priority"
 REALTIME_PRIORITY_DESCRIPTION = (

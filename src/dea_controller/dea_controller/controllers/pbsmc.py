@@ -12,12 +12,19 @@ adot_k = (a_k - a_{k-1}) / T, addot_k = (a_k - 2 a_{k-1} + a_{k-2}) / T^2. The i
 unique solution in closed form, which is eq. (13) in discrete time: the unsaturated force f* of
 the proxy sitting on the manifold, clamped to [-F, F], and a_k from f_k.
 
+A DEA cannot pull (its force goes as U^2), so an actuator may deliver less than -F. The lower
+bound of the set-valued law can therefore be raised (``lower_bound``, e.g. 0 N): f then lies in
+[lower_bound, F], F Sgn becomes the corresponding one-sided set, and the proxy never assumes a
+force the actuator did not apply. The derivation, and so the closed form, is unchanged: f* is
+clamped to the interval. The default is the paper's symmetric [-F, F].
+
 Units (SI, the project's convention): positions m, time s, force N. Gains: lambda_ s,
 force_bound N, kp N/m, ki N/(m s), kd N s/m.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from dea_controller.controllers.base import ControllerTerms, check_step_inputs, require_positive
@@ -51,9 +58,9 @@ class PbsmcController:
 
     kind = "pbsmc"
 
-    def __init__(self, gains: PbsmcGains) -> None:
-        """Start at rest with ``gains``."""
-        self._gains = gains
+    def __init__(self, gains: PbsmcGains, *, lower_bound: float | None = None) -> None:
+        """Start at rest with ``gains``; ``lower_bound`` (N, in [-F, F)) defaults to -F."""
+        self.set_gains(gains, lower_bound=lower_bound)
         self.reset()
 
     @property
@@ -61,15 +68,30 @@ class PbsmcController:
         """The gains in use."""
         return self._gains
 
-    @gains.setter
-    def gains(self, gains: PbsmcGains) -> None:
-        """Change gains between steps, keeping the proxy's state (bumpless for small changes)."""
+    @property
+    def lower_bound(self) -> float:
+        """The lowest output, N: -F (the paper's law) unless raised."""
+        return self._lower
+
+    def set_gains(self, gains: PbsmcGains, *, lower_bound: float | None = None) -> None:
+        """Change gains (and the lower bound) between steps, keeping the proxy's state.
+
+        All or nothing: a lower bound outside [-F, F) raises ValueError and changes nothing.
+        """
+        lower = -gains.force_bound if lower_bound is None else lower_bound
+        if not (math.isfinite(lower) and -gains.force_bound <= lower < gains.force_bound):
+            msg = (
+                f"the lowest output must be in [-force_bound, force_bound) = "
+                f"[{-gains.force_bound}, {gains.force_bound}) N, got {lower} N"
+            )
+            raise ValueError(msg)
         self._gains = gains
+        self._lower = lower
 
     def reset(self) -> None:
-        """Put the proxy on the actuator: a_{k-1} = a_{k-2} = 0 and no error history."""
+        """Put the proxy on the actuator: a = adot = 0 and no error history."""
         self._a1 = 0.0  # a_{k-1}, m s
-        self._a2 = 0.0  # a_{k-2}, m s
+        self._adot1 = 0.0  # adot_{k-1} = x_p - x at the previous sample, m
         self._error_prev: float | None = None  # e_{k-1} = x_d - x, m
         self._terms = ControllerTerms()
 
@@ -79,7 +101,7 @@ class PbsmcController:
         return self._terms
 
     def step(self, reference: float, measurement: float, dt: float) -> float:
-        """Solve the discrete inclusion for this sample; return f in [-F, F], N."""
+        """Solve the discrete inclusion for this sample; return f in [lower_bound, F], N."""
         check_step_inputs(reference, measurement, dt)
         g = self._gains
         h, t = g.lambda_, dt
@@ -88,29 +110,29 @@ class PbsmcController:
         error_rate = 0.0 if self._error_prev is None else (error - self._error_prev) / t
         sigma = error + h * error_rate
 
-        a1, a2 = self._a1, self._a2
-        da = a1 - a2
-        stiffness = g.kd + g.kp * t + g.ki * t * t
-        # f*: the force that keeps the proxy on its manifold (sigma_1 = 0, eq. 2).
-        f_star = (
-            stiffness / (h + t) * sigma
-            + g.ki * a1
-            + (g.kp * h + g.ki * t * h - g.kd) / (h * t + t * t) * da
-        )
-        f = min(max(f_star, -g.force_bound), g.force_bound)  # eq. (13): F sat(f*/F)
-        # a_k from f_k = kd addot_k + kp adot_k + ki a_k (eq. 8) under backward Euler.
-        a = ((g.kd + g.kp * t) * a1 + g.kd * da + t * t * f) / stiffness
+        # Backward Euler with the measured step T: adot_k = (a_k - a_{k-1}) / T and
+        # addot_k = (adot_k - adot_{k-1}) / T, adot_{k-1} kept from the previous step (for a
+        # constant T this is Kikuuwe's second difference of a; with a varying T it stays
+        # consistent). Solve in u = adot_k: f(u) = kd (u - v1)/T + kp u + ki (a1 + T u) rises
+        # with u, s(u) = sigma - u - lambda (u - v1)/T falls, so exactly one case of Sgn holds.
+        a1, v1 = self._a1, self._adot1
+        stiffness = g.kd / t + g.kp + g.ki * t  # df/du, N s/m
+        offset = g.ki * a1 - g.kd * v1 / t  # f(0), N
+        u_on_manifold = (t * sigma + h * v1) / (t + h)  # s(u) = 0: sigma_1 = 0, eq. (2)
+        f_star = stiffness * u_on_manifold + offset  # eq. (11) with the proxy on its manifold
+        lower = self.lower_bound
+        f = min(max(f_star, lower), g.force_bound)  # eq. (13): F sat(f*/F), one-sided if raised
+        u = (f - offset) / stiffness  # f_k = kd addot_k + kp adot_k + ki a_k, eq. (8)
 
-        adot = (a - a1) / t  # = x_p - x
-        addot = ((a - a1) - da) / (t * t)
+        addot = (u - v1) / t
         self._terms = ControllerTerms(
-            saturated=abs(f_star) > g.force_bound,
-            proxy_position=measurement + adot,
-            proxy_integral=a,
+            saturated=not lower <= f_star <= g.force_bound,
+            proxy_position=measurement + u,  # adot = x_p - x
+            proxy_integral=a1 + t * u,
             sliding_variable=sigma,
-            proxy_sliding_variable=sigma - adot - h * addot,  # eq. (6)
+            proxy_sliding_variable=sigma - u - h * addot,  # eq. (6)
             unsaturated_output=f_star,
         )
-        self._a2, self._a1 = a1, a
+        self._a1, self._adot1 = a1 + t * u, u
         self._error_prev = error
         return f
