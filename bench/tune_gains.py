@@ -49,10 +49,8 @@ BOUNDS = {
 def make_controller(kind: str, gains: dict[str, float]) -> Controller:
     """A controller of ``kind`` with ``gains``; the PID's limits are the amplifier's."""
     if kind == "pbsmc":  # as the node builds it: the proxy knows the actuator cannot pull
-        return PbsmcController(
-            PbsmcGains(**gains), lower_bound=VOLTAGE_MAP.force(VOLTAGE_MAP.min_voltage)
-        )
-    limits = OutputLimits(VOLTAGE_MAP.force(VOLTAGE_MAP.min_voltage), VOLTAGE_MAP.max_force)
+        return PbsmcController(PbsmcGains(**gains), lower_bound=VOLTAGE_MAP.min_force)
+    limits = OutputLimits(VOLTAGE_MAP.min_force, VOLTAGE_MAP.max_force)
     return PidController(PidGains(**gains), limits)
 
 

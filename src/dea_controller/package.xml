@@ -10,11 +10,10 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>dea_interfaces</exec_depend>
-  <!-- the open-loop baseline inverts the plant model's quasi-static map -->
+  <!-- the actuator's topics and the node runtime (ros_io), the plant model for the open-loop
+       baseline's static inverse and for the ROS-free closed loop -->
   <exec_depend>dea_plant_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-
-  <test_depend>python3-pytest</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -30,6 +30,9 @@ REPO = Path(__file__).resolve().parents[2]
         ("dea_plant_sim", "plant_sim", {"m": -1.3}, "m must be > 0"),
         ("dea_plant_sim", "plant_sim", {"max_voltage": -5.0}, "min_voltage < max_voltage"),
         ("dea_plant_sim", "plant_sim", {"realtime_priority": 150}, "0 (off) or 1-99"),
+        ("dea_controller", "pbsmc_controller", {"kp": 80}, "kp"),  # an int for a float
+        ("dea_plant_sim", "plant_sim", {"clock_period": "inf"}, "clock_period must be"),
+        ("dea_controller", "reference_generator", {"duration": "inf"}, "duration must be"),
         ("dea_controller", "pid_controller", {"realtime_priority": -1}, "0 (off) or 1-99"),
     ],
 )

@@ -31,19 +31,18 @@ from dea_controller.ros_io import (
     DISPLACEMENT_TOPIC,
     LATEST_QOS,
     LOOP_QOS,
+    REALTIME_PRIORITY_DESCRIPTION,
+    REALTIME_PRIORITY_PARAMETER,
     REFERENCE_QOS,
     REFERENCE_TOPIC,
     VOLTAGE_COMMAND_TOPIC,
-)
-from dea_controller.voltage_map import DEFAULT_ACTUATION_GAIN, VoltageMap
-from dea_interfaces.msg import ControllerState, Displacement, Reference, VoltageCommand
-from dea_plant_sim.ros_io import (
-    REALTIME_PRIORITY_DESCRIPTION,
-    REALTIME_PRIORITY_PARAMETER,
     ParameterSpec,
     ParameterValue,
     declare_parameters,
+    stamp_to_ns,
 )
+from dea_controller.voltage_map import DEFAULT_ACTUATION_GAIN, VoltageMap
+from dea_interfaces.msg import ControllerState, Displacement, Reference, VoltageCommand
 
 ParameterValues = Mapping[str, ParameterValue]
 
@@ -108,9 +107,10 @@ class ControllerNode(Node):
         self._last_command: VoltageCommand | None = None
         self._output = 0.0  # last output, N (held while inputs are rejected)
         self._rejected = 0
-        self.stale_samples = 0
+        self._stale_samples = 0  # older than the last one answered (or re-sent unanswered)
         self._measurement_log = BurstLog(self.get_logger().warning)
         self._reference_log = BurstLog(self.get_logger().warning)
+        self._law_log = BurstLog(self.get_logger().warning)
 
         self._command_pub = self.create_publisher(VoltageCommand, VOLTAGE_COMMAND_TOPIC, LOOP_QOS)
         self._state_pub = self.create_publisher(ControllerState, CONTROLLER_STATE_TOPIC, LOOP_QOS)
@@ -173,10 +173,19 @@ class ControllerNode(Node):
             self.get_parameter(high).value
         )
 
+    def destroy_node(self) -> None:
+        """Log what the run rejected, then tear down."""
+        self.get_logger().info(
+            f"{self._law.kind} controller done: {self._rejected} rejected inputs, "
+            f"{self._law_log.total} refused by the law, {self._stale_samples} stale samples, "
+            f"{self._buffer.out_of_order} out-of-order references"
+        )
+        super().destroy_node()
+
     # -- the loop ---------------------------------------------------------------------------
 
     def _on_reference(self, msg: Reference) -> None:
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp = stamp_to_ns(msg.header.stamp)
         sample = ReferenceSample(msg.position, msg.velocity, msg.acceleration)
         valid = self._in_range(msg.position, "reference_min", "reference_max") and all(
             math.isfinite(v) for v in (msg.velocity, msg.acceleration)
@@ -197,7 +206,7 @@ class ControllerNode(Node):
 
     @staticmethod
     def _stamp_of(msg: Displacement) -> int:
-        return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        return stamp_to_ns(msg.header.stamp)
 
     def _on_displacement(self, msg: Displacement) -> None:
         stamp = self._stamp_of(msg)
@@ -205,7 +214,7 @@ class ControllerNode(Node):
             if stamp == self._last_stamp and self._last_command is not None:
                 self._command_pub.publish(self._last_command)  # a re-sent sample: same answer
             else:
-                self.stale_samples += 1
+                self._stale_samples += 1
             return
         if self._wait_for_reference and not self._buffer.covers(stamp):
             if not any(self._stamp_of(p) == stamp for p in self._pending):
@@ -220,13 +229,20 @@ class ControllerNode(Node):
         status = ControllerState.INPUT_OK
         looked_up = self._buffer.at(stamp)
         if looked_up is None:
+            # realtime only (lockstep waits): hold the received sample nearest in time
             status |= ControllerState.REFERENCE_MISSING
-            held = self._last_valid_reference
-            reference = held.position if held is not None else math.nan
+            nearest = self._buffer.nearest(stamp)
+            reference = nearest.position if nearest is not None else math.nan
         else:
             reference = looked_up.sample.position
             if looked_up.held:
                 status |= ControllerState.REFERENCE_REJECTED
+        if math.isfinite(reference) and not self._in_range(
+            reference, "reference_min", "reference_max"
+        ):  # valid samples, but interpolated out of range (a huge velocity): hold instead
+            status |= ControllerState.REFERENCE_REJECTED
+            held = self._last_valid_reference
+            reference = held.position if held is not None else math.nan
         measurement = msg.position
         if not self._in_range(measurement, "measurement_min", "measurement_max"):
             status |= ControllerState.MEASUREMENT_REJECTED
@@ -253,8 +269,9 @@ class ControllerNode(Node):
         else:
             try:
                 output = self._controller.step(reference, measurement, dt)
+                self._law_log.good("the control law")
             except ValueError as error:  # e.g. a static inverse outside its model's domain
-                self._measurement_log.bad(f"control law refused its inputs: {error}")
+                self._law_log.bad(f"the control law refused its inputs ({error}); holding")
                 output = math.nan
             if not math.isfinite(output):  # never pass a non-finite output on
                 output = self._output

@@ -38,7 +38,7 @@ class PbsmcLaw:
     @staticmethod
     def lower_bound(gains: PbsmcGains, voltage_map: VoltageMap) -> float:
         """The force of min_voltage (0 N at 0 V): the proxy is told the actuator cannot pull."""
-        return max(-gains.force_bound, voltage_map.force(voltage_map.min_voltage))
+        return max(-gains.force_bound, voltage_map.min_force)
 
     def build(self, values: ParameterValues, voltage_map: VoltageMap) -> Controller:
         """A PBSMC controller with the parameter values."""

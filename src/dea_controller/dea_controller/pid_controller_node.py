@@ -23,9 +23,14 @@ class PidLaw:
         ParameterSpec("kp", DEFAULT_GAINS.kp, "N/m; proportional gain"),
         ParameterSpec("ki", DEFAULT_GAINS.ki, "N/(m s); integral gain"),
         ParameterSpec("kd", DEFAULT_GAINS.kd, "N s/m; derivative gain"),
-        ParameterSpec("anti_windup", True, "stop integrating into a saturated output"),
         ParameterSpec(
-            "derivative_time_constant", 0.0, "s; low-pass time constant of the D term, 0 = none"
+            "anti_windup", True, "stop integrating into a saturated output", read_only=True
+        ),
+        ParameterSpec(
+            "derivative_time_constant",
+            0.0,
+            "s; low-pass time constant of the D term, 0 = none",
+            read_only=True,
         ),
     )
 
@@ -37,7 +42,7 @@ class PidLaw:
     @staticmethod
     def limits(voltage_map: VoltageMap) -> OutputLimits:
         """The output interval the amplifier can deliver, N."""
-        return OutputLimits(voltage_map.force(voltage_map.min_voltage), voltage_map.max_force)
+        return OutputLimits(voltage_map.min_force, voltage_map.max_force)
 
     def build(self, values: ParameterValues, voltage_map: VoltageMap) -> Controller:
         """A PID controller with the parameter values."""

@@ -1,8 +1,8 @@
 """Desired trajectories x_d(t) with their derivatives: sine (eqs. A.4-A.6), triangle, step.
 
 All in SI: t in s, positions in m, velocities in m/s, accelerations in m/s^2. Time is measured
-from the start of the trajectory; every waveform starts at its lowest point (offset - amplitude
-for sine and triangle), like the paper's r = A sin(2 pi f t - pi/2) + B.
+from the start of the trajectory; sine and triangle start at their lowest point, offset -
+amplitude, like the paper's r = A sin(2 pi f t - pi/2) + B; a step starts at the offset.
 """
 
 from __future__ import annotations

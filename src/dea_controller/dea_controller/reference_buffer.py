@@ -41,10 +41,11 @@ class ReferenceBuffer:
         """Number of samples held."""
         return len(self._stamps)
 
-    @property
-    def newest_stamp(self) -> int | None:
-        """Stamp of the newest sample, ns, or None when empty."""
-        return self._stamps[-1] if self._stamps else None
+    def nearest(self, stamp_ns: int) -> ReferenceSample | None:
+        """The received sample nearest in time to ``stamp_ns`` (an end of the window), or None."""
+        if not self._stamps:
+            return None
+        return self._samples[0] if stamp_ns < self._stamps[0] else self._samples[-1]
 
     def add(self, stamp_ns: int, sample: ReferenceSample, *, held: bool = False) -> bool:
         """Append a sample; a repeat of the newest stamp is ignored, an older one is refused.

@@ -15,6 +15,8 @@ publishes the trajectory up to that time and exits once its clock has passed it.
 
 from __future__ import annotations
 
+import math
+
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
@@ -27,6 +29,7 @@ from dea_controller.ros_io import (
     ParameterValue,
     declare_parameters,
     run_node,
+    set_stamp,
 )
 from dea_interfaces.msg import Reference
 
@@ -72,7 +75,7 @@ class ReferenceGeneratorNode(Node):
             float(values["lookahead"]),
             float(values["duration"]),
         )
-        if not rate > 0.0:
+        if not (math.isfinite(rate) and rate > 0.0):
             msg = f"publish_rate must be positive, got {rate}"
             raise ValueError(msg)
         if not (lookahead > 0.0 and (lookahead + 2 * _TICK) * rate < REFERENCE_HISTORY_DEPTH):
@@ -81,7 +84,7 @@ class ReferenceGeneratorNode(Node):
                 f"the topic's history of {REFERENCE_HISTORY_DEPTH} samples, got {lookahead} s"
             )
             raise ValueError(msg)
-        if not duration >= 0.0:
+        if not (math.isfinite(duration) and duration >= 0.0):
             msg = f"duration must be >= 0 (0 = forever), got {duration}"
             raise ValueError(msg)
         self._period_ns = round(1e9 / rate)
@@ -114,7 +117,7 @@ class ReferenceGeneratorNode(Node):
             sample = self._trajectory.sample(t_ns * 1e-9)
             msg = Reference()
             stamp = self._origin_ns + t_ns
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+            set_stamp(msg.header.stamp, stamp)
             msg.position = sample.position
             msg.velocity = sample.velocity
             msg.acceleration = sample.acceleration

@@ -12,12 +12,16 @@ from dea_plant_sim.ros_io import (
     DISPLACEMENT_TOPIC,
     LATEST_QOS,
     LOOP_QOS,
+    REALTIME_PRIORITY_DESCRIPTION,
+    REALTIME_PRIORITY_PARAMETER,
     VOLTAGE_COMMAND_TOPIC,
     NodeStartError,
     ParameterSpec,
     ParameterValue,
     declare_parameters,
     run_node,
+    set_stamp,
+    stamp_to_ns,
 )
 
 __all__ = [
@@ -25,6 +29,8 @@ __all__ = [
     "DISPLACEMENT_TOPIC",
     "LATEST_QOS",
     "LOOP_QOS",
+    "REALTIME_PRIORITY_DESCRIPTION",
+    "REALTIME_PRIORITY_PARAMETER",
     "REFERENCE_HISTORY_DEPTH",
     "REFERENCE_QOS",
     "REFERENCE_TOPIC",
@@ -34,6 +40,8 @@ __all__ = [
     "ParameterValue",
     "declare_parameters",
     "run_node",
+    "set_stamp",
+    "stamp_to_ns",
 ]
 
 REFERENCE_TOPIC = "dea/reference"

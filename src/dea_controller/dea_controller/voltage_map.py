@@ -43,6 +43,11 @@ class VoltageMap:
             raise ValueError(msg)
 
     @property
+    def min_force(self) -> float:
+        """The force at min_voltage (0 N at 0 V): the least the actuator can deliver, N."""
+        return self.force(self.min_voltage)
+
+    @property
     def max_force(self) -> float:
         """The force the amplifier can deliver at max_voltage, N."""
         return self.force(self.max_voltage)

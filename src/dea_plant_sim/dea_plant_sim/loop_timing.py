@@ -6,6 +6,7 @@ stamp) came back; that round trip is the loop's sensor-to-command latency.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -32,8 +33,14 @@ class LoopTimingSummary:
 class LoopTiming:
     """Collects send and answer times (from any monotonic clock, s) keyed by sample stamp."""
 
-    def __init__(self, period: float, max_pending: int = 10_000) -> None:
-        """``period`` is the nominal sample period, s."""
+    def __init__(
+        self, period: float, max_pending: int = 10_000, max_latencies: int = 1_000_000
+    ) -> None:
+        """``period`` is the nominal sample period, s.
+
+        The latency statistics cover the last ``max_latencies`` answers (about 17 minutes at
+        1 kHz), so memory stays bounded.
+        """
         if not period > 0.0:
             msg = f"period must be positive, got {period}"
             raise ValueError(msg)
@@ -44,7 +51,7 @@ class LoopTiming:
         self._last = 0.0
         self._samples = 0
         self._samples_after_first_answer = 0
-        self._latencies: list[float] = []
+        self._latencies: deque[float] = deque(maxlen=max_latencies)
 
     def sent(self, stamp_ns: int, now: float) -> None:
         """Sample ``stamp_ns`` was sent at ``now``; a re-send keeps the first time."""
@@ -70,7 +77,7 @@ class LoopTiming:
         """Statistics so far (NaN where there is nothing to compute them on)."""
         start = self._first_answer
         wall = self._last - start if start is not None and self._last > start else 0.0
-        lat = np.asarray(self._latencies)
+        lat = np.fromiter(self._latencies, dtype=float, count=len(self._latencies))
         have = lat.size > 0
         return LoopTimingSummary(
             samples=self._samples,

@@ -44,6 +44,8 @@ from dea_plant_sim.ros_io import (
     ParameterValue,
     declare_parameters,
     run_node,
+    set_stamp,
+    stamp_to_ns,
 )
 from dea_plant_sim.sensor import LaserSensor
 
@@ -114,11 +116,11 @@ class PlantSimNode(Node):
             msg = f"sample_rate must be in (0, 100000] Hz, got {rate}"
             raise ValueError(msg)
         clock_period = float(value["clock_period"])
-        if not clock_period >= 0.0:
+        if not (math.isfinite(clock_period) and clock_period >= 0.0):
             msg = f"clock_period must be >= 0 (0 = every sample), got {clock_period}"
             raise ValueError(msg)
         resend = float(value["resend_period"])
-        if not resend > 0.0:
+        if not (math.isfinite(resend) and resend > 0.0):
             msg = f"resend_period must be positive, got {resend}"
             raise ValueError(msg)
         if self._mode == "realtime" and bool(self.get_parameter("use_sim_time").value):
@@ -196,12 +198,17 @@ class PlantSimNode(Node):
                 "non_finite_commands": self.non_finite_commands,
                 **timing.as_dict(),
             }
-            Path(self._stats_file).write_text(json.dumps(stats, indent=2) + "\n", encoding="utf-8")
+            try:
+                Path(self._stats_file).write_text(
+                    json.dumps(stats, indent=2) + "\n", encoding="utf-8"
+                )
+            except OSError as error:
+                self.get_logger().error(f"could not write stats_file {self._stats_file}: {error}")
         super().destroy_node()
 
     def _make_sample(self, stamp_ns: int) -> Displacement:
         msg = Displacement()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        set_stamp(msg.header.stamp, stamp_ns)
         msg.header.frame_id = self._frame_id
         msg.position = self._plant.measure()
         return msg
@@ -227,7 +234,7 @@ class PlantSimNode(Node):
 
     def _subscribed(self) -> bool:
         # ... and a controller's commands can reach us: discovery is not symmetric in time.
-        return bool(
+        return self._wait_for_subscribers == 0 or bool(
             self.count_subscribers(DISPLACEMENT_TOPIC) >= self._wait_for_subscribers
             and self.count_publishers(VOLTAGE_COMMAND_TOPIC) >= 1
         )
@@ -264,7 +271,7 @@ class PlantSimNode(Node):
     # -- both ---------------------------------------------------------------------------------
 
     def _on_command(self, msg: VoltageCommand) -> None:
-        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp_ns = stamp_to_ns(msg.header.stamp)
         self._timing.answered(stamp_ns, time.monotonic())
         voltage = msg.voltage
         if not math.isfinite(voltage):

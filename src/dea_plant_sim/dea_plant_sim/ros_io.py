@@ -13,7 +13,9 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import rclpy
+from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
@@ -60,6 +62,16 @@ def declare_parameters(node: Node, specs: Iterable[ParameterSpec]) -> dict[str, 
     return values
 
 
+def stamp_to_ns(stamp: Time) -> int:
+    """A ``builtin_interfaces/Time`` as integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def set_stamp(stamp: Time, ns: int) -> None:
+    """Write integer nanoseconds into a ``builtin_interfaces/Time``."""
+    stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
+
+
 class NodeStartError(Exception):
     """A node refused to start (bad parameters); the message says why."""
 
@@ -90,25 +102,27 @@ def apply_realtime_priority(node: Node) -> None:
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     """Init rclpy, build the node, spin it until SIGINT/SIGTERM; return the exit status.
 
-    A node that refuses its parameters (``ValueError`` or :class:`NodeStartError` from its
-    constructor) exits with status 2 after printing the reason on stderr.
+    A node that refuses its parameters (``ValueError``, :class:`NodeStartError` or an rclpy
+    ``ParameterException``, e.g. an integer for a float parameter, from its constructor) exits
+    with status 2 after printing the reason on stderr.
     """
     rclpy.init(args=args)
     node: Node | None = None
-    status = 0
     try:
-        node = make_node()
-        apply_realtime_priority(node)
+        try:
+            node = make_node()
+            apply_realtime_priority(node)
+        except (ValueError, NodeStartError, ParameterException) as error:
+            # only start-up refusals: an exception in a callback is a bug and shows its trace
+            print(f"[FATAL] {error}", file=sys.stderr)
+            return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
-    except (ValueError, NodeStartError) as error:
-        print(f"[FATAL] {error}", file=sys.stderr)
-        status = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return status
+    return 0
