@@ -74,3 +74,13 @@ def test_discard_keeps_what_later_lookups_need_and_size_is_bounded() -> None:
     assert not buffer.covers(74)
     with pytest.raises(ValueError, match="max_samples"):
         ReferenceBuffer(max_samples=1)
+
+
+def test_nearest_is_the_window_end_closest_in_time() -> None:
+    """What the wall-clock controller holds when no sample covers a stamp."""
+    buffer = ReferenceBuffer()
+    assert buffer.nearest(0) is None
+    buffer.add(10, ReferenceSample(1.0, 0.0, 0.0))
+    buffer.add(20, ReferenceSample(2.0, 0.0, 0.0))
+    assert buffer.nearest(5) == ReferenceSample(1.0, 0.0, 0.0)
+    assert buffer.nearest(25) == ReferenceSample(2.0, 0.0, 0.0)
