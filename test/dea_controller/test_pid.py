@@ -50,6 +50,15 @@ def test_anti_windup_holds_the_integrator_while_saturated() -> None:
     assert plain.terms.i_term == pytest.approx(100.0)
 
 
+def test_anti_windup_does_not_integrate_while_the_p_term_saturates_the_output() -> None:
+    """Conditional integration: with the output held at its limit by kp e alone, the I term
+    stays where it was (clamping the I term to the limits alone would let it grow to 1)."""
+    pid = PidController(PidGains(kp=10.0, ki=10.0, kd=0.0), OutputLimits(-1.0, 1.0))
+    for _ in range(100):
+        assert pid.step(1.0, 0.0, 0.01) == 1.0
+    assert pid.terms.i_term == 0.0
+
+
 def test_anti_windup_cuts_the_overshoot_after_a_long_saturation() -> None:
     """On the DEA plant, a large step with a small bound: overshoot with and without."""
     with_aw = overshoot_percent(step_response(pid_with_small_bound(anti_windup=True)))
