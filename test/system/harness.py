@@ -31,6 +31,7 @@ from dea_controller.ros_io import (
     REFERENCE_QOS,
     REFERENCE_TOPIC,
     VOLTAGE_COMMAND_TOPIC,
+    stamp_to_ns,
 )
 from dea_interfaces.msg import ControllerState, Displacement, Reference, VoltageCommand
 
@@ -45,7 +46,8 @@ def new_domain_id() -> int:
 
 
 def stamp_ns(msg: Any) -> int:
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+    """The header stamp of ``msg``, ns."""
+    return stamp_to_ns(msg.header.stamp)
 
 
 @dataclass

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from dea_controller.processes import NodeProcess
-from dea_controller.ros_io import DISPLACEMENT_TOPIC, REFERENCE_QOS, REFERENCE_TOPIC
+from dea_controller.ros_io import DISPLACEMENT_TOPIC, REFERENCE_QOS, REFERENCE_TOPIC, set_stamp
 from dea_interfaces.msg import ControllerState, Displacement, Reference
 
 from .harness import env_for, new_domain_id, ros_side, stamp_ns
@@ -20,7 +20,7 @@ GOOD = 1.0e-4  # m
 
 def stamped(msg_type: type, k: int, **fields: float):  # type: ignore[no-untyped-def]
     msg = msg_type()
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * PERIOD_NS, 1_000_000_000)
+    set_stamp(msg.header.stamp, k * PERIOD_NS)
     for name, value in fields.items():
         setattr(msg, name, value)
     return msg

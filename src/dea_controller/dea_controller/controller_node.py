@@ -96,6 +96,7 @@ class ControllerNode(Node):
         self._check_common(values)
         self._voltage_map = self._make_voltage_map(values)
         self._controller = law.build(values, self._voltage_map)
+        self._limits = self._input_limits(values)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self._wait_for_reference = bool(self.get_parameter("use_sim_time").value)
@@ -147,6 +148,12 @@ class ControllerNode(Node):
             raise ValueError(msg)
 
     @staticmethod
+    def _input_limits(values: ParameterValues) -> dict[str, float]:
+        # read on every sample: kept as plain floats, refreshed when the parameters change
+        names = ("measurement_min", "measurement_max", "reference_min", "reference_max", "max_dt")
+        return {name: float(values[name]) for name in names}
+
+    @staticmethod
     def _make_voltage_map(values: ParameterValues) -> VoltageMap:
         return VoltageMap(
             actuation_gain=float(values["actuation_gain"]),
@@ -163,15 +170,14 @@ class ControllerNode(Node):
         except ValueError as error:
             return SetParametersResult(successful=False, reason=str(error))
         self._voltage_map = voltage_map
+        self._limits = self._input_limits(values)
         self.get_logger().info(
             "parameters changed: " + ", ".join(f"{p.name}={p.value}" for p in changes)
         )
         return SetParametersResult(successful=True)
 
     def _in_range(self, value: float, low: str, high: str) -> bool:
-        return math.isfinite(value) and float(self.get_parameter(low).value) <= value <= float(
-            self.get_parameter(high).value
-        )
+        return math.isfinite(value) and self._limits[low] <= value <= self._limits[high]
 
     def destroy_node(self) -> None:
         """Log what the run rejected, then tear down."""
@@ -255,7 +261,7 @@ class ControllerNode(Node):
 
         usable = math.isfinite(reference) and not status & ControllerState.MEASUREMENT_REJECTED
         dt = 0.0 if self._last_step_stamp is None else (stamp - self._last_step_stamp) * 1e-9
-        max_dt = float(self.get_parameter("max_dt").value)
+        max_dt = self._limits["max_dt"]
         if status & (ControllerState.MEASUREMENT_REJECTED | ControllerState.REFERENCE_REJECTED):
             self._rejected += 1
         if not usable:
