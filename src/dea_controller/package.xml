@@ -14,6 +14,12 @@
        baseline's static inverse and for the ROS-free closed loop -->
   <exec_depend>dea_plant_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- the recorder's status -->
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <!-- bags: rosbags and mcap (with mcap-ros2-support for the tests) come from PyPI
+       (requirements/requirements.in); rosdep has no key for them that this project has verified -->
 
   <export>
     <build_type>ament_python</build_type>

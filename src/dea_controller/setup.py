@@ -25,6 +25,10 @@ setup(
             f"pbsmc_controller = {PACKAGE}.pbsmc_controller_node:main",
             f"pid_controller = {PACKAGE}.pid_controller_node:main",
             f"open_loop_controller = {PACKAGE}.open_loop_controller_node:main",
+            f"recorder = {PACKAGE}.recorder_node:main",
+            f"recover_bag = {PACKAGE}.bag_cli:recover_main",
+            f"metrics = {PACKAGE}.bag_cli:metrics_main",
+            f"sweep = {PACKAGE}.sweep:main",
         ],
     },
 )

@@ -49,3 +49,12 @@ def test_window_is_the_whole_periods_after_the_first() -> None:
 def test_no_whole_period_to_measure_is_refused() -> None:
     with pytest.raises(ValueError, match="no whole period"):
         whole_periods(np.arange(0, 1500) * 1e-3, 1.0)
+
+
+def test_window_of_data_that_starts_late_skips_its_first_whole_period() -> None:
+    """Data from 2.3 s (a wall-clock loop started after its reference): window [4 s, 6 s)."""
+    t = np.arange(2300, 6501) * 1e-3
+    mask = whole_periods(t, 1.0)
+    assert t[mask][0] == pytest.approx(4.0)
+    assert t[mask][-1] == pytest.approx(5.999)
+    assert np.count_nonzero(mask) == 2000

@@ -33,10 +33,10 @@ from dea_controller.ros_io import (
     VOLTAGE_COMMAND_TOPIC,
     stamp_to_ns,
 )
+from dea_controller.sweep_plan import CONTROLLER_EXECUTABLES
 from dea_interfaces.msg import ControllerState, Displacement, Reference, VoltageCommand
 
 _domains = itertools.count(0)
-CONTROLLERS = {"pbsmc": "pbsmc_controller", "pid": "pid_controller", "none": "open_loop_controller"}
 DEEP = QoSProfile(depth=5000)  # a listener must not lose samples while the loop runs
 
 
@@ -242,7 +242,7 @@ def run_loop(
             ),
             start(
                 "dea_controller",
-                CONTROLLERS[controller],
+                CONTROLLER_EXECUTABLES[controller],
                 {"use_sim_time": sim, **(controller_params or {})},
             ),
         ]

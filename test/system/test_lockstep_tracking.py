@@ -15,15 +15,12 @@ import numpy as np
 import pytest
 
 from dea_controller.metrics import TrackingErrors, tracking_errors, whole_periods
+from dea_controller.sweep_plan import PAPER_TABLE_3, SINE_FREQUENCIES
 
 from .harness import run_loop
 
-FREQUENCIES = (0.1, 0.5, 1.0, 4.0)
-PAPER = {  # Table 3: (e_m, e_rms) in %
-    "none": {0.1: (36.26, 22.73), 0.5: (37.21, 23.11), 1.0: (34.30, 19.81), 4.0: (45.87, 24.46)},
-    "pid": {0.1: (4.25, 0.62), 0.5: (5.76, 1.75), 1.0: (7.12, 3.43), 4.0: (15.95, 10.50)},
-    "pbsmc": {0.1: (3.55, 0.56), 0.5: (4.26, 0.86), 1.0: (4.81, 1.24), 4.0: (8.72, 3.88)},
-}
+FREQUENCIES = SINE_FREQUENCIES
+PAPER = PAPER_TABLE_3  # (e_m, e_rms) in %
 MEASURED: dict[str, dict[float, TrackingErrors]] = {"none": {}, "pid": {}, "pbsmc": {}}
 
 

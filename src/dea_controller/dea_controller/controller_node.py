@@ -109,6 +109,8 @@ class ControllerNode(Node):
         self._output = 0.0  # last output, N (held while inputs are rejected)
         self._rejected = 0
         self._stale_samples = 0  # older than the last one answered (or re-sent unanswered)
+        self._commands_published = 0
+        self._states_published = 0
         self._measurement_log = BurstLog(self.get_logger().warning)
         self._reference_log = BurstLog(self.get_logger().warning)
         self._law_log = BurstLog(self.get_logger().warning)
@@ -184,7 +186,8 @@ class ControllerNode(Node):
         self.get_logger().info(
             f"{self._law.kind} controller done: {self._rejected} rejected inputs, "
             f"{self._law_log.total} refused by the law, {self._stale_samples} stale samples, "
-            f"{self._buffer.out_of_order} out-of-order references"
+            f"{self._buffer.out_of_order} out-of-order references; published "
+            f"{self._commands_published} voltage commands, {self._states_published} states"
         )
         super().destroy_node()
 
@@ -219,6 +222,7 @@ class ControllerNode(Node):
         if self._last_stamp is not None and stamp <= self._last_stamp:
             if stamp == self._last_stamp and self._last_command is not None:
                 self._command_pub.publish(self._last_command)  # a re-sent sample: same answer
+                self._commands_published += 1
             else:
                 self._stale_samples += 1
             return
@@ -289,6 +293,7 @@ class ControllerNode(Node):
         command.header = msg.header
         command.voltage = voltage
         self._command_pub.publish(command)
+        self._commands_published += 1
         self._last_command = command
         self._last_stamp = stamp
         self._buffer.discard_before(stamp)
@@ -315,3 +320,4 @@ class ControllerNode(Node):
         state.input_status = status
         state.rejected_inputs = self._rejected
         self._state_pub.publish(state)
+        self._states_published += 1

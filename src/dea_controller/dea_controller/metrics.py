@@ -49,8 +49,11 @@ def tracking_errors(measured: ArrayLike, reference: ArrayLike) -> TrackingErrors
 def whole_periods(t: ArrayLike, period: float, skip: int = 1) -> np.ndarray:
     """Boolean mask of the samples in the whole periods after the first ``skip`` ones.
 
-    ``t`` is time since the start of the reference (s). The window is the same for every
-    controller: it starts at ``skip`` periods and ends at the last complete period.
+    ``t`` is time since the start of the reference (s), so periods begin at multiples of
+    ``period``. The window is the same for every controller: it starts ``skip`` periods after
+    the first period boundary the data reaches (0 s when the data starts with the reference, as
+    in lockstep; later when the loop started after the reference, as on the wall clock) and ends
+    at the last complete period.
     """
     times = np.asarray(t, dtype=float)
     if not period > 0.0:
@@ -58,11 +61,13 @@ def whole_periods(t: ArrayLike, period: float, skip: int = 1) -> np.ndarray:
         raise ValueError(msg)
     if times.size == 0:
         return np.zeros(0, dtype=bool)
-    end_period = int(np.floor((float(np.max(times)) + 1e-9 * period) / period))
-    if end_period <= skip:
+    tolerance = 1e-9 * period
+    first = int(np.ceil((float(np.min(times)) - tolerance) / period))
+    end_period = int(np.floor((float(np.max(times)) + tolerance) / period))
+    if end_period <= first + skip:
         msg = (
-            f"no whole period to measure: the data spans {float(np.max(times)):.3f} s, "
-            f"{skip} period(s) of {period} s are skipped"
+            f"no whole period to measure: the data spans {float(np.min(times)):.3f}-"
+            f"{float(np.max(times)):.3f} s, {skip} period(s) of {period} s are skipped"
         )
         raise ValueError(msg)
-    return (times >= skip * period) & (times < end_period * period)
+    return (times >= (first + skip) * period - tolerance) & (times < end_period * period)

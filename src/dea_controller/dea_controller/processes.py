@@ -98,6 +98,11 @@ class NodeProcess:
         """Wait for the process to exit on its own; raises subprocess.TimeoutExpired."""
         return self._process.wait(timeout)
 
+    def interrupt(self) -> None:
+        """SIGINT without waiting (stop several processes at once, then :meth:`stop` each)."""
+        if self._process.poll() is None:
+            self._process.send_signal(signal.SIGINT)
+
     def stop(self, timeout: float = 5.0) -> int:
         """SIGINT, then SIGKILL after ``timeout`` s; returns the exit status."""
         if self._process.poll() is None:

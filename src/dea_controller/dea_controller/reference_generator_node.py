@@ -132,6 +132,11 @@ class ReferenceGeneratorNode(Node):
             self.get_logger().info("trajectory complete; exiting")
             self.context.try_shutdown()
 
+    def destroy_node(self) -> None:
+        """Log how many samples were published, then tear down."""
+        self.get_logger().info(f"reference_generator done: published {self._next_index} samples")
+        super().destroy_node()
+
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of the ``reference_generator`` executable."""

@@ -8,7 +8,9 @@ This is the lowest package the others depend on, so the node entry point lives h
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import threading
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
@@ -19,6 +21,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+from rclpy.signals import SignalHandlerOptions
 
 DISPLACEMENT_TOPIC = "dea/displacement"
 VOLTAGE_COMMAND_TOPIC = "dea/voltage_command"
@@ -99,14 +102,27 @@ def apply_realtime_priority(node: Node) -> None:
     node.get_logger().info(f"the node's threads run under SCHED_FIFO priority {priority}")
 
 
+_STOP_POLL = 0.1  # s: the longest a stop request waits for the executor to look at it
+
+
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     """Init rclpy, build the node, spin it until SIGINT/SIGTERM; return the exit status.
+
+    SIGINT and SIGTERM stop the node between callbacks, never inside one (rclpy's own handler
+    raises KeyboardInterrupt wherever the main thread is, which could cut a callback between two
+    publications, e.g. a command sent and its state not): the handler only flags the request and
+    the spin loop ends within ``_STOP_POLL`` s.
 
     A node that refuses its parameters (``ValueError``, :class:`NodeStartError` or an rclpy
     ``ParameterException``, e.g. an integer for a float parameter, from its constructor) exits
     with status 2 after printing the reason on stderr.
     """
-    rclpy.init(args=args)
+    stop = threading.Event()
+    previous = {
+        signum: signal.signal(signum, lambda _signum, _frame: stop.set())
+        for signum in (signal.SIGINT, signal.SIGTERM)
+    }
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node: Node | None = None
     try:
         try:
@@ -118,11 +134,14 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin()
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=_STOP_POLL)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
     return 0

@@ -1,0 +1,180 @@
+"""e_m and e_rms of eq. (17) from a recorded bag (ROS-free).
+
+What is compared: every ``dea/displacement`` sample (the measured y_a, deduplicated by stamp:
+a lockstep plant re-sends a sample whose command is late) against the reference y_r at the same
+stamp. The reference topic carries position and velocity at 100 Hz by default; y_r between two
+of its samples is the cubic Hermite interpolation on them, which is exactly what the controllers
+track (:mod:`dea_controller.reference_buffer`), so y_r is the reference the loop was given.
+
+The window is the same for every controller (:func:`dea_controller.metrics.whole_periods`):
+time is measured from the reference's first sample (trajectory time 0), and the errors are taken
+over the whole periods of the reference after the first period the loop ran. The period is read
+from the reference generator's parameters recorded in the bag; for a bag without them (e.g.
+``ros2 bag record``) it is estimated from the reference's mid-level crossings, or given.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline
+
+from dea_controller.bag_reader import BagContents, BagError, node_parameters, read_bag
+from dea_controller.metrics import TrackingErrors, tracking_errors, whole_periods
+
+DISPLACEMENT = "/dea/displacement"
+REFERENCE = "/dea/reference"
+CONTROLLER_STATE = "/dea/controller_state"
+STAMP_FIELDS = ("header.stamp.sec", "header.stamp.nanosec")
+CONTROLLER_NODES = {
+    "pbsmc_controller": "pbsmc",
+    "pid_controller": "pid",
+    "open_loop_controller": "none",
+}
+
+
+@dataclass(frozen=True)
+class BagMetrics:
+    """Eq. (17) for one bag, with what it was computed on."""
+
+    bag: str
+    controller: str  # "pbsmc", "pid", "none" (open loop) or "unknown"
+    waveform: str  # "sine", "triangle", ... or "unknown"
+    period: float  # s, of the reference
+    period_source: str  # "parameters", "given" or "estimated"
+    window_start: float  # s of trajectory time
+    window_end: float  # s
+    e_m: float  # %
+    e_rms: float  # %
+    samples: int  # displacement samples in the window
+    messages: dict[str, int]  # topic -> messages in the bag
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready fields."""
+        return asdict(self)
+
+
+def stamps_ns(fields: Mapping[str, np.ndarray]) -> np.ndarray:
+    """Header stamps in ns from decoded ``header.stamp.sec`` / ``nanosec`` columns."""
+    sec = fields["header.stamp.sec"].astype(np.int64)
+    return sec * 1_000_000_000 + fields["header.stamp.nanosec"].astype(np.int64)
+
+
+def _unique_in_time(t: np.ndarray, *columns: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Sort by stamp and keep the first sample of each stamp."""
+    order = np.argsort(t, kind="stable")
+    t = t[order]
+    keep = np.concatenate(([True], np.diff(t) > 0)) if t.size else np.zeros(0, dtype=bool)
+    return (t[keep], *(c[order][keep] for c in columns))
+
+
+def estimate_period(t: np.ndarray, position: np.ndarray) -> float:
+    """Period (s) of a periodic reference: median time between upward mid-level crossings."""
+    mid = 0.5 * (float(np.max(position)) + float(np.min(position)))
+    below = position[:-1] < mid
+    up = np.flatnonzero(below & (position[1:] >= mid))
+    if up.size < 2:
+        msg = (
+            "cannot estimate the reference's period (fewer than two upward crossings of its "
+            "mid-level): give the period (--period)"
+        )
+        raise BagError(msg)
+    fraction = (mid - position[up]) / (position[up + 1] - position[up])
+    crossings = t[up] + fraction * (t[up + 1] - t[up])
+    return float(np.median(np.diff(crossings)))
+
+
+def _recorded_reference(contents: BagContents) -> tuple[str, float | None]:
+    """(waveform, period in s or None) from the reference generator's recorded parameters."""
+    params = node_parameters(contents).get("reference_generator")
+    if not params:
+        return "unknown", None
+    waveform = str(params.get("waveform", "unknown"))
+    if waveform == "sine" and float(params.get("frequency", 0.0)) > 0.0:
+        return waveform, 1.0 / float(params["frequency"])
+    if waveform == "triangle" and float(params.get("period", 0.0)) > 0.0:
+        return waveform, float(params["period"])
+    return waveform, None
+
+
+def _controller(contents: BagContents) -> str:
+    if contents.custom_data.get("controller"):
+        return contents.custom_data["controller"]
+    nodes = node_parameters(contents)
+    found = [kind for node, kind in CONTROLLER_NODES.items() if node in nodes]
+    return found[0] if len(found) == 1 else "unknown"
+
+
+def bag_metrics(path: Path, period: float | None = None, skip: int = 1) -> BagMetrics:
+    """e_m and e_rms (eq. 17) of the run recorded in the bag at ``path``.
+
+    ``period`` (s) overrides the reference period recorded in the bag. Raises
+    :class:`~dea_controller.bag_reader.BagError` (a ValueError) with the reason for a bag that
+    is not finished, lacks the displacement or reference topic or their samples, or has no
+    whole period to measure.
+    """
+    contents = read_bag(
+        path,
+        {
+            DISPLACEMENT: (*STAMP_FIELDS, "position"),
+            REFERENCE: (*STAMP_FIELDS, "position", "velocity"),
+        },
+    )
+    for topic in (DISPLACEMENT, REFERENCE):
+        if topic not in contents.fields:
+            msg = f"{path}: the bag has no {topic} topic (it has: {', '.join(contents.counts)})"
+            raise BagError(msg)
+        if contents.fields[topic]["position"].size == 0:
+            msg = f"{path}: the bag has no {topic} messages"
+            raise BagError(msg)
+    disp = contents.fields[DISPLACEMENT]
+    ref = contents.fields[REFERENCE]
+    t_y, y_a = _unique_in_time(stamps_ns(disp), disp["position"].astype(float))
+    t_r, r_pos, r_vel = _unique_in_time(
+        stamps_ns(ref), ref["position"].astype(float), ref["velocity"].astype(float)
+    )
+    if t_r.size < 2:
+        msg = f"{path}: one reference sample is not a trajectory to measure against"
+        raise BagError(msg)
+    origin = int(t_r[0])
+    ref_t = (t_r - origin) * 1e-9
+    waveform, recorded = _recorded_reference(contents)
+    if period is not None:
+        if not (math.isfinite(period) and period > 0.0):
+            msg = f"period must be positive, got {period}"
+            raise BagError(msg)
+        source = "given"
+    elif recorded is not None:
+        period, source = recorded, "parameters"
+    else:
+        period, source = estimate_period(ref_t, r_pos), "estimated"
+    t = (t_y - origin) * 1e-9
+    covered = (t >= ref_t[0]) & (t <= ref_t[-1])
+    if not np.any(covered):
+        msg = f"{path}: no displacement sample falls within the reference's time span"
+        raise BagError(msg)
+    t, y_a = t[covered], y_a[covered]
+    try:
+        window = whole_periods(t, period, skip)
+    except ValueError as error:
+        raise BagError(f"{path}: {error}") from error
+    y_r = CubicHermiteSpline(ref_t, r_pos, r_vel)(t[window])
+    errors: TrackingErrors = tracking_errors(y_a[window], y_r)
+    return BagMetrics(
+        bag=str(path),
+        controller=_controller(contents),
+        waveform=waveform,
+        period=float(period),
+        period_source=source,
+        window_start=float(t[window][0]),
+        window_end=float(t[window][-1]),
+        e_m=errors.max_error_percent,
+        e_rms=errors.rms_error_percent,
+        samples=errors.samples,
+        messages=dict(contents.counts),
+    )

@@ -1,0 +1,268 @@
+"""``ros2 run dea_controller recorder``: records the loop's topics to a rosbag2 MCAP bag.
+
+What ``ros2 bag record -s mcap`` would write, plus what it takes to reproduce the run:
+
+- Messages are taken serialized from the subscriptions (``raw=True``) and written as they came,
+  with their full message definitions embedded (see :mod:`dea_controller.bag_writer`).
+- The loop's topics are subscribed at start-up with their known types; any other topic in
+  ``topics`` is subscribed once a publisher shows its type in the graph (e.g.
+  ``dea/applied_voltage`` of the hardware driver). The reference is transient local, so the
+  samples published before the recorder matched are recorded too.
+- The pending chunk is flushed to disk every ``chunk_period``: after ``kill -9`` everything but
+  that last chunk can be recovered (``ros2 run dea_controller recover_bag BAG``). SIGINT and
+  SIGTERM close the bag cleanly (metadata.yaml written).
+- With ``record_parameters``, the parameters of every node that appears in the graph are read
+  through its parameter services and kept in the bag, with ``custom_data`` (``key=value``
+  strings, e.g. the git commit and controller type) in metadata.yaml's custom_data.
+- Every ``status_period`` it publishes ``/diagnostics``: per topic, the messages written, the
+  header stamp of the newest one and the publishers matched, so a supervisor can start the
+  loop once the recorder hears every publisher, follow the run and see a topic stall.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rclpy.task import Future
+
+from dea_controller.bag_writer import BagWriter, typestore_for
+from dea_controller.ros_io import (
+    CONTROLLER_STATE_TOPIC,
+    DISPLACEMENT_TOPIC,
+    REFERENCE_HISTORY_DEPTH,
+    REFERENCE_TOPIC,
+    VOLTAGE_COMMAND_TOPIC,
+    NodeStartError,
+    ParameterSpec,
+    declare_parameters,
+    run_node,
+    set_stamp,
+    stamp_to_ns,
+)
+
+APPLIED_VOLTAGE_TOPIC = "dea/applied_voltage"
+DEFAULT_TOPICS = [
+    DISPLACEMENT_TOPIC,
+    VOLTAGE_COMMAND_TOPIC,
+    REFERENCE_TOPIC,
+    CONTROLLER_STATE_TOPIC,
+    APPLIED_VOLTAGE_TOPIC,
+]
+KNOWN_TYPES = {
+    DISPLACEMENT_TOPIC: "dea_interfaces/msg/Displacement",
+    VOLTAGE_COMMAND_TOPIC: "dea_interfaces/msg/VoltageCommand",
+    REFERENCE_TOPIC: "dea_interfaces/msg/Reference",
+    CONTROLLER_STATE_TOPIC: "dea_interfaces/msg/ControllerState",
+}
+DIAGNOSTICS_TOPIC = "/diagnostics"
+STATUS_NAME = "recorder"
+MESSAGES_KEY = "messages "  # + topic: messages written
+LAST_STAMP_KEY = "last_stamp_ns "  # + topic: header stamp of the newest message, ns
+PUBLISHERS_KEY = "publishers "  # + topic: publishers matched with the recorder's subscription
+
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec(
+        "output",
+        "",
+        "bag directory to create (must not exist); empty = rosbag2_<date-time> in the cwd",
+        read_only=True,
+    ),
+    ParameterSpec(
+        "chunk_period",
+        0.5,
+        "s; how often the pending chunk is written to disk (at most this is lost to a kill -9)",
+        read_only=True,
+    ),
+    ParameterSpec("status_period", 0.5, "s; how often /diagnostics is published", read_only=True),
+    ParameterSpec(
+        "record_parameters",
+        True,
+        "keep the parameters of every node in the graph in the bag",
+        read_only=True,
+    ),
+    ParameterSpec(
+        "queue_depth",
+        10000,
+        "messages each subscription buffers while the recorder is busy (keep-last history)",
+        read_only=True,
+    ),
+)
+
+
+def message_class(msgtype: str) -> Any:  # noqa: ANN401 (a generated message class)
+    """The Python class of ``pkg/msg/Name``."""
+    package, _, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)
+
+
+def parse_custom_data(items: list[str]) -> dict[str, str]:
+    """``["key=value", ...]`` -> dict; raises ValueError for an item without ``=``."""
+    pairs: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            msg = f"custom_data items must be key=value, got {item!r}"
+            raise ValueError(msg)
+        pairs[key] = value
+    return pairs
+
+
+class RecorderNode(Node):
+    """Subscribes to ``topics`` (raw) and writes every message to one bag."""
+
+    def __init__(self) -> None:
+        """Declare and validate the parameters, create the bag and the known subscriptions."""
+        super().__init__("recorder")
+        values = declare_parameters(self, PARAMETERS)
+        topics = self._string_array("topics", DEFAULT_TOPICS, "topics to record")
+        custom = parse_custom_data(
+            self._string_array("custom_data", [], "key=value strings for metadata custom_data")
+        )
+        for name in ("chunk_period", "status_period"):
+            period = float(values[name])
+            if not (math.isfinite(period) and period > 0.0):
+                msg = f"{name} must be positive, got {period}"
+                raise ValueError(msg)
+        depth = int(values["queue_depth"])
+        if depth < 1:
+            msg = f"queue_depth must be >= 1, got {depth}"
+            raise ValueError(msg)
+        if not topics:
+            msg = "topics must name at least one topic"
+            raise ValueError(msg)
+        output = str(values["output"]) or time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+        self._depth = depth
+        self._wanted = [self.resolve_topic_name(t) for t in topics]
+        self._known = {self.resolve_topic_name(t): m for t, m in KNOWN_TYPES.items()}
+        try:
+            self._bag = BagWriter(Path(output).absolute(), custom)
+        except Exception as error:
+            raise NodeStartError(str(error)) from error
+        self._typestore = typestore_for(self._known.values())
+        self._classes: dict[str, Any] = {}
+        self._last_raw: dict[str, bytes] = {}
+        self._raw_subscriptions: dict[str, Any] = {}
+        self._record_parameters = bool(values["record_parameters"])
+        self._parameter_clients: dict[str, AsyncParameterClient] = {}
+        for topic in self._wanted:
+            if topic in self._known:
+                self._subscribe(topic, self._known[topic])
+        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(float(values["chunk_period"]), self._bag.flush, clock=steady)
+        self.create_timer(float(values["status_period"]), self._on_status, clock=steady)
+        self.get_logger().info(f"recording {', '.join(self._wanted)} to {self._bag.path}")
+
+    def _string_array(self, name: str, default: list[str], description: str) -> list[str]:
+        descriptor = ParameterDescriptor(description=description, read_only=True)
+        # an empty list would be declared a byte array: name the type instead (value None)
+        initial = default or Parameter.Type.STRING_ARRAY
+        value = self.declare_parameter(name, initial, descriptor).value
+        return [str(v) for v in (value or [])]
+
+    def _subscribe(self, topic: str, msgtype: str) -> None:
+        """Add ``topic`` to the bag and subscribe to it, serialized."""
+        if msgtype not in self._typestore.fielddefs:
+            self._typestore = typestore_for([*self._bag.topics.values(), msgtype])
+        self._bag.add_topic(topic, msgtype, self._typestore)
+        self._classes[topic] = message_class(msgtype)
+        transient = topic == self.resolve_topic_name(REFERENCE_TOPIC)
+        qos = QoSProfile(
+            depth=max(self._depth, REFERENCE_HISTORY_DEPTH) if transient else self._depth,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
+        )
+        self._raw_subscriptions[topic] = self.create_subscription(
+            self._classes[topic], topic, self._writer_for(topic), qos, raw=True
+        )
+
+    def _writer_for(self, topic: str) -> Callable[[bytes], None]:
+        clock = self.get_clock()
+        bag = self._bag
+        last = self._last_raw
+
+        def write(data: bytes) -> None:
+            bag.write(topic, clock.now().nanoseconds, data)
+            last[topic] = data
+
+        return write
+
+    def _on_status(self) -> None:
+        self._subscribe_discovered()
+        if self._record_parameters:
+            self._read_new_nodes_parameters()
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.OK,
+            name=STATUS_NAME,
+            message=f"recording {len(self._bag.topics)} topics",
+            hardware_id=str(self._bag.path),
+        )
+        for topic, count in self._bag.counts.items():
+            status.values.append(KeyValue(key=MESSAGES_KEY + topic, value=str(count)))
+            publishers = self._raw_subscriptions[topic].get_publisher_count()
+            status.values.append(KeyValue(key=PUBLISHERS_KEY + topic, value=str(publishers)))
+            raw = self._last_raw.get(topic)
+            if raw is not None:
+                message = deserialize_message(raw, self._classes[topic])
+                if hasattr(message, "header"):
+                    stamp = str(stamp_to_ns(message.header.stamp))
+                    status.values.append(KeyValue(key=LAST_STAMP_KEY + topic, value=stamp))
+        array = DiagnosticArray(status=[status])
+        set_stamp(array.header.stamp, self.get_clock().now().nanoseconds)
+        self._diagnostics.publish(array)
+
+    def _subscribe_discovered(self) -> None:
+        missing = [t for t in self._wanted if t not in self._bag.topics]
+        if not missing:
+            return
+        for topic, types in self.get_topic_names_and_types():
+            if topic in missing and types:
+                self._subscribe(topic, types[0])
+                self.get_logger().info(f"recording {topic} ({types[0]}) too")
+
+    def _read_new_nodes_parameters(self) -> None:
+        me = self.get_fully_qualified_name()
+        for name, namespace in self.get_node_names_and_namespaces():
+            fqn = f"{namespace.rstrip('/')}/{name}"
+            if fqn == me or fqn in self._parameter_clients:
+                continue
+            services = {s for s, _ in self.get_service_names_and_types_by_node(name, namespace)}
+            if f"{fqn}/list_parameters" not in services:
+                continue
+            client = AsyncParameterClient(self, fqn)
+            self._parameter_clients[fqn] = client
+            client.list_parameters(callback=lambda f, c=client, n=fqn: self._on_list(f, c, n))
+
+    def _on_list(self, future: Future, client: AsyncParameterClient, node: str) -> None:
+        names = list(future.result().result.names)
+        client.get_parameters(names, callback=lambda f, n=node, ns=names: self._on_values(f, n, ns))
+
+    def _on_values(self, future: Future, node: str, names: list[str]) -> None:
+        values = [parameter_value_to_python(v) for v in future.result().values]
+        self._bag.set_node_parameters(node.lstrip("/"), dict(zip(names, values, strict=True)))
+        self.get_logger().info(f"kept the {len(names)} parameters of {node}")
+
+    def destroy_node(self) -> None:
+        """Close the bag (metadata.yaml), log what was written, then tear down."""
+        self._bag.close()
+        written = ", ".join(f"{t} {n}" for t, n in self._bag.counts.items())
+        self.get_logger().info(f"bag {self._bag.path} closed: {written}")
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of the ``recorder`` executable."""
+    return run_node(RecorderNode, args)

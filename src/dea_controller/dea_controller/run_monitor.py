@@ -1,0 +1,113 @@
+"""Following a recorded run from outside: the recorder's ``/diagnostics`` and the ROS graph.
+
+The sweep runner (and the system tests) start the nodes as processes; this is their view of the
+run over DDS, in its own rclpy context on the run's domain, spun in a background thread. It
+offers no parameter services, so the recorder does not mistake it for a node of the run.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from dea_controller.recorder_node import (
+    DIAGNOSTICS_TOPIC,
+    LAST_STAMP_KEY,
+    MESSAGES_KEY,
+    PUBLISHERS_KEY,
+    STATUS_NAME,
+)
+
+
+@dataclass
+class RecorderStatus:
+    """The newest status of the recorder: messages written and newest stamp, per topic."""
+
+    messages: dict[str, int] = field(default_factory=dict)
+    last_stamp_ns: dict[str, int] = field(default_factory=dict)
+    publishers: dict[str, int] = field(default_factory=dict)  # matched with the recorder
+    received_at: float = 0.0  # time.monotonic() of its arrival
+    reports: int = 0  # statuses received so far
+
+
+class RunMonitor:
+    """Listens to the recorder's status on one ROS domain; answers questions about the graph."""
+
+    def __init__(self, domain_id: int) -> None:
+        """Join ``domain_id`` and start listening."""
+        self._context = Context()
+        rclpy.init(context=self._context, domain_id=domain_id)
+        self._node = Node("sweep_monitor", context=self._context, start_parameter_services=False)
+        self.status = RecorderStatus()
+        self._changed = threading.Condition()
+        self._node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_status, 10)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self._node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while self._context.ok():
+            try:
+                self._executor.spin_once(timeout_sec=0.05)
+            except Exception:
+                if self._context.ok():
+                    raise
+                return
+
+    def _on_status(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name != STATUS_NAME:
+                continue
+            fields: dict[str, dict[str, int]] = {
+                MESSAGES_KEY: {},
+                LAST_STAMP_KEY: {},
+                PUBLISHERS_KEY: {},
+            }
+            for pair in status.values:
+                for prefix, values in fields.items():
+                    if pair.key.startswith(prefix):
+                        values[pair.key.removeprefix(prefix)] = int(pair.value)
+            with self._changed:
+                self.status = RecorderStatus(
+                    messages=fields[MESSAGES_KEY],
+                    last_stamp_ns=fields[LAST_STAMP_KEY],
+                    publishers=fields[PUBLISHERS_KEY],
+                    received_at=time.monotonic(),
+                    reports=self.status.reports + 1,
+                )
+                self._changed.notify_all()
+
+    def wait_for_status(
+        self, condition: Callable[[RecorderStatus], bool], timeout: float
+    ) -> RecorderStatus | None:
+        """The first status (the current one included) for which ``condition`` holds, or None."""
+        deadline = time.monotonic() + timeout
+        with self._changed:
+            while not condition(self.status):
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or not self._changed.wait(remaining):
+                    return None
+            return self.status
+
+    def publishers(self, topic: str) -> int:
+        """Publishers of ``topic`` (a fully qualified name) in the graph."""
+        return int(self._node.count_publishers(topic))
+
+    def subscribers(self, topic: str) -> int:
+        """Subscribers of ``topic`` (a fully qualified name) in the graph."""
+        return int(self._node.count_subscribers(topic))
+
+    def close(self) -> None:
+        """Leave the domain."""
+        self._context.try_shutdown()
+        self._thread.join(timeout=5)
+        self._node.destroy_node()

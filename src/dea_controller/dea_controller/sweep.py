@@ -1,0 +1,467 @@
+"""``ros2 run dea_controller sweep`` (and ``make run``): the paper's Table 3 experiment, recorded.
+
+Every run is four processes over DDS on a ROS domain of its own: the recorder, the reference
+generator, one controller and the simulated plant (lockstep by default, ``--realtime`` for the
+wall clock). Each run writes one bag; e_m and e_rms come from that bag afterwards, as
+``ros2 run dea_controller metrics`` computes them. The sweep prints our Table 3 beside the
+paper's and writes ``summary.md`` and ``summary.json`` in its folder under ``bags/``.
+
+A run whose node fails to start, exits, or stops publishing ends with an error naming the node;
+the sweep goes on with the next run, and every process of a run is stopped before the next
+starts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+from dea_controller.bag_metrics import CONTROLLER_STATE, DISPLACEMENT, REFERENCE, bag_metrics
+from dea_controller.bag_reader import BagError
+from dea_controller.processes import ExecutableNotFoundError, NodeProcess
+from dea_controller.run_monitor import RecorderStatus, RunMonitor
+from dea_controller.sweep_plan import (
+    CONTROLLER_EXECUTABLES,
+    CONTROLLERS,
+    PAPER_TABLE_3,
+    WAVEFORMS,
+    RunResult,
+    RunSpec,
+    plan,
+    summary_json,
+    summary_markdown,
+)
+
+VOLTAGE_COMMAND = "/dea/voltage_command"
+LOOP_TOPICS = (DISPLACEMENT, VOLTAGE_COMMAND, CONTROLLER_STATE)
+STATUS_PERIOD = 0.25  # s between the recorder's status reports during a sweep
+
+
+class RunFailedError(RuntimeError):
+    """A run that could not complete; the message names the node and says what happened."""
+
+
+@dataclass(frozen=True)
+class SweepOptions:
+    """How every run of a sweep is run."""
+
+    mode: str = "lockstep"  # or "realtime"
+    params_file: Path | None = None  # a ROS parameter file given to every node
+    start_timeout: float = 30.0  # s for a node to come up
+    stall_timeout: float = 15.0  # s without a new message on a loop topic = stopped publishing
+    reference_lead: float = 1.0  # s of reference published past the run's end (lockstep)
+
+
+def domain_for(base: int, index: int) -> int:
+    """The ROS_DOMAIN_ID of run ``index`` of a sweep from ``base`` (1..200, one per run)."""
+    return 1 + (base + index) % 200
+
+
+def git_commit(directory: Path) -> str:
+    """The commit checked out in ``directory`` (``+dirty`` with local changes), or ``unknown``."""
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(directory), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(directory), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return commit + ("+dirty" if dirty else "")
+
+
+def _tail(node: NodeProcess, lines: int = 6) -> str:
+    text = node.output().strip().splitlines()
+    return " | ".join(text[-lines:]) if text else "(no output)"
+
+
+def _count(pattern: str, text: str) -> int | None:
+    match = re.search(pattern, text)
+    return int(match.group(1)) if match else None
+
+
+def _newer_than(reports: int) -> Callable[[RecorderStatus], bool]:
+    return lambda status: status.reports > reports
+
+
+class Run:
+    """One run's processes, from start to a finished bag."""
+
+    def __init__(
+        self,
+        spec: RunSpec,
+        bag: Path,
+        logs: Path,
+        domain_id: int,
+        options: SweepOptions,
+        custom_data: dict[str, str],
+        progress: Callable[[float], None],
+    ) -> None:
+        """Prepare the run; :meth:`execute` runs it."""
+        self.spec = spec
+        self.bag = bag
+        self.logs = logs
+        self.domain_id = domain_id
+        self.options = options
+        self.custom_data = custom_data
+        self.progress = progress
+        self.sim = options.mode == "lockstep"
+        self.nodes: dict[str, NodeProcess] = {}
+        self.stats_file = logs / f"{spec.name}_plant_stats.json"
+
+    def _start(self, package: str, executable: str, parameters: dict[str, object]) -> None:
+        env = {
+            "ROS_DOMAIN_ID": str(self.domain_id),
+            "ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get(
+                "ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"
+            ),
+        }
+        try:
+            self.nodes[executable] = NodeProcess(
+                package,
+                executable,
+                parameters,
+                log_path=self.logs / f"{self.spec.name}_{executable}.log",
+                env=env,
+                params_file=self.options.params_file,
+            )
+        except ExecutableNotFoundError as error:
+            raise RunFailedError(f"{executable} cannot start: {error}") from error
+
+    def _check_processes(self, finished_ok: tuple[str, ...] = ()) -> None:
+        """Raise if a node has exited (``finished_ok`` may exit with status 0)."""
+        for name, node in self.nodes.items():
+            status = node.returncode
+            if status is None or (status == 0 and name in finished_ok):
+                continue
+            what = "refused to start" if status == 2 else f"exited with status {status}"
+            raise RunFailedError(f"{name} {what}: {_tail(node)}")
+
+    def _wait(self, what: str, condition: Callable[[], bool], culprit: str) -> None:
+        deadline = time.monotonic() + self.options.start_timeout
+        while not condition():
+            self._check_processes()
+            if time.monotonic() > deadline:
+                msg = f"{culprit}: {what} after {self.options.start_timeout:g} s"
+                raise RunFailedError(msg)
+            time.sleep(0.05)  # the ROS graph has no event to wait on
+
+    def execute(self, monitor: RunMonitor) -> None:
+        """Start the nodes, follow the run to its end, stop them, leave a finished bag."""
+        spec, sim = self.spec, self.sim
+        controller = CONTROLLER_EXECUTABLES[spec.controller]
+        custom = [f"{k}={v}" for k, v in self.custom_data.items()]
+        shape = (
+            {"frequency": spec.frequency} if spec.waveform == "sine" else {"period": spec.period}
+        )
+        # The recorder, reference and controller at once; the plant once the recorder hears the
+        # other two (it holds its first sample until the controller and the recorder subscribe)
+        self._start(
+            "dea_controller",
+            "recorder",
+            {"output": str(self.bag), "custom_data": custom, "status_period": STATUS_PERIOD},
+        )
+        self._start(
+            "dea_controller",
+            "reference_generator",
+            {
+                "use_sim_time": sim,
+                "waveform": spec.waveform,
+                **shape,
+                "duration": spec.duration + self.options.reference_lead if sim else 0.0,
+            },
+        )
+        self._start("dea_controller", controller, {"use_sim_time": sim})
+        self._wait(
+            "the recorder hears no publisher of the reference",
+            lambda: monitor.status.publishers.get(REFERENCE, 0) > 0,
+            "reference_generator",
+        )
+        self._wait(
+            "the recorder hears no publisher of the controller's topics",
+            lambda: all(
+                monitor.status.publishers.get(t, 0) > 0 for t in (VOLTAGE_COMMAND, CONTROLLER_STATE)
+            ),
+            controller,
+        )
+        self._start(
+            "dea_plant_sim",
+            "plant_sim",
+            {
+                "mode": self.options.mode,
+                "stats_file": str(self.stats_file),
+                "wait_for_subscribers": 2,  # the controller and the recorder
+            },
+        )
+        self._follow(monitor, controller)
+        # The plant first; the rest once the controller's answer to the last sample is out (a
+        # SIGINT inside a callback would cut it between its command and its state); the recorder
+        # last, once it has written everything that was published.
+        self.nodes["plant_sim"].stop()
+        monitor.wait_for_status(_newer_than(monitor.status.reports), timeout=2.0)
+        rest = [self.nodes[name] for name in (controller, "reference_generator")]
+        for node in rest:
+            node.interrupt()
+        for node in rest:
+            node.stop()
+        published = self.published()
+        monitor.wait_for_status(
+            lambda s: all(s.messages.get(t, 0) >= n for t, n in published.items()), timeout=5.0
+        )
+        status = self.nodes["recorder"].stop(timeout=15.0)
+        if status != 0:
+            msg = f"recorder exited with status {status}: {_tail(self.nodes['recorder'])}"
+            raise RunFailedError(msg)
+
+    def _follow(self, monitor: RunMonitor, controller: str) -> None:
+        """Wait for the run's end; raise if a node exits or a loop topic stalls."""
+        spec = self.spec
+        owner = {DISPLACEMENT: "plant_sim", VOLTAGE_COMMAND: controller}
+        owner[CONTROLLER_STATE] = controller
+        end_ns = round(spec.duration * 1e9)
+        last_counts: dict[str, int] = {}
+        changed = dict.fromkeys(LOOP_TOPICS, time.monotonic())
+        loop_started: float | None = None
+        reports = monitor.status.reports
+        while True:
+            status = monitor.wait_for_status(_newer_than(reports), timeout=1.0)
+            self._check_processes(finished_ok=("reference_generator",) if self.sim else ())
+            now = time.monotonic()
+            if status is None:
+                status = monitor.status
+            reports = status.reports
+            for topic in LOOP_TOPICS:
+                count = status.messages.get(topic, 0)
+                if count != last_counts.get(topic):
+                    last_counts[topic] = count
+                    changed[topic] = now
+                elif now - changed[topic] > self.options.stall_timeout:
+                    msg = (
+                        f"{owner[topic]} stopped publishing {topic}: {count} messages, none for "
+                        f"{self.options.stall_timeout:g} s"
+                    )
+                    raise RunFailedError(msg)
+            if loop_started is None and status.messages.get(DISPLACEMENT, 0) > 0:
+                loop_started = now
+            if self.sim:
+                done = status.last_stamp_ns.get(DISPLACEMENT, 0) / end_ns
+            else:  # on the wall clock: one more period, as the loop starts mid-period
+                wall = spec.duration + spec.period
+                done = 0.0 if loop_started is None else (now - loop_started) / wall
+            self.progress(min(done, 1.0))
+            if done >= 1.0:
+                return
+
+    def stop_all(self) -> None:
+        """Stop every process still running (SIGINT, then SIGKILL)."""
+        for node in reversed(list(self.nodes.values())):
+            node.stop()
+
+    def published(self) -> dict[str, int]:
+        """Messages the nodes say they published, per topic (from their stats and logs)."""
+        counts: dict[str, int] = {}
+        if self.stats_file.is_file():
+            stats = json.loads(self.stats_file.read_text(encoding="utf-8"))
+            counts[DISPLACEMENT] = int(stats["samples"]) + int(stats["resent_samples"])
+        controller = self.nodes.get(CONTROLLER_EXECUTABLES[self.spec.controller])
+        if controller is not None:
+            log = controller.output()
+            for topic, pattern in (
+                (VOLTAGE_COMMAND, r"published (\d+) voltage commands"),
+                (CONTROLLER_STATE, r"voltage commands, (\d+) states"),
+            ):
+                if (n := _count(pattern, log)) is not None:
+                    counts[topic] = n
+        generator = self.nodes.get("reference_generator")
+        if (
+            generator is not None
+            and (n := _count(r"published (\d+) samples", generator.output())) is not None
+        ):
+            counts[REFERENCE] = n
+        return counts
+
+
+def run_sweep(
+    runs: Sequence[RunSpec],
+    sweep_dir: Path,
+    options: SweepOptions,
+    *,
+    domain_base: int | None = None,
+    out: TextIO = sys.stdout,
+) -> list[RunResult]:
+    """Run each of ``runs``, one bag each in ``sweep_dir``; a failed run does not stop the rest."""
+    sweep_dir.mkdir(parents=True, exist_ok=True)
+    logs = sweep_dir / "logs"
+    logs.mkdir(exist_ok=True)
+    base = os.getpid() if domain_base is None else domain_base
+    commit = git_commit(Path.cwd())
+    interactive = out.isatty()
+    results: list[RunResult] = []
+    for index, spec in enumerate(runs):
+        label = f"[{index + 1}/{len(runs)}] {spec.controller} {spec.waveform} {spec.frequency:g} Hz"
+
+        def progress(fraction: float, label: str = label) -> None:
+            if interactive:
+                bar = "#" * round(fraction * 30)
+                out.write(f"\r{label} [{bar:<30}] {fraction:4.0%}")
+                out.flush()
+
+        bag = sweep_dir / spec.name
+        result = RunResult(spec=spec, bag=str(bag))
+        custom = {
+            "controller": spec.controller,
+            "waveform": spec.waveform,
+            "frequency": f"{spec.frequency:g}",
+            "mode": options.mode,
+            "git_commit": commit,
+        }
+        run = Run(spec, bag, logs, domain_for(base, index), options, custom, progress)
+        start = time.monotonic()
+        monitor = RunMonitor(run.domain_id)
+        try:
+            run.execute(monitor)
+        except RunFailedError as error:
+            result.error = str(error)
+        finally:
+            run.stop_all()
+            monitor.close()
+        result.published = run.published()
+        if result.error is None:
+            try:
+                metrics = bag_metrics(bag)
+            except BagError as error:
+                result.error = f"metrics: {error}"
+            else:
+                result.e_m, result.e_rms = metrics.e_m, metrics.e_rms
+                result.samples = metrics.samples
+                result.written = metrics.messages
+        result.wall_time = time.monotonic() - start
+        results.append(result)
+        if interactive:
+            out.write("\r\033[K")
+        paper = spec.paper()
+        if result.error:
+            out.write(f"{label}: FAILED after {result.wall_time:.1f} s: {result.error}\n")
+        else:
+            out.write(
+                f"{label}: e_m {result.e_m:.2f} %, e_rms {result.e_rms:.2f} %"
+                + (f" (paper {paper[0]:.2f} / {paper[1]:.2f})" if paper else "")
+                + f", {result.samples} samples, {result.wall_time:.1f} s\n"
+            )
+        out.flush()
+    return results
+
+
+def pbsmc_verdict(results: Sequence[RunResult]) -> str | None:
+    """Whether PBSMC is at or below the paper's PBSMC row at every sine frequency run."""
+    rows = [r for r in results if r.spec.controller == "pbsmc" and r.spec.waveform == "sine"]
+    rows = [r for r in rows if round(r.spec.frequency, 6) in PAPER_TABLE_3["pbsmc"]]
+    if not rows:
+        return None
+    ok = all(
+        r.e_m is not None
+        and r.e_rms is not None
+        and r.e_m <= PAPER_TABLE_3["pbsmc"][round(r.spec.frequency, 6)][0]
+        and r.e_rms <= PAPER_TABLE_3["pbsmc"][round(r.spec.frequency, 6)][1]
+        for r in rows
+    )
+    verdict = "at or below" if ok else "NOT at or below"
+    return f"PBSMC is {verdict} the paper's PBSMC row at every frequency run."
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``sweep``."""
+    parser = argparse.ArgumentParser(
+        prog="sweep",
+        description=(
+            "Run the paper's Table 3 experiment (or part of it) against the simulated DEA, one "
+            "bag per run, and print our e_m / e_rms beside the paper's."
+        ),
+    )
+    parser.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
+    parser.add_argument(
+        "--frequencies",
+        nargs="+",
+        type=float,
+        help="Hz (default: 0.1 0.5 1 4 for sines; 1/12 and 1/1.2 for triangles)",
+    )
+    parser.add_argument("--waveform", default="sine", choices=WAVEFORMS)
+    parser.add_argument(
+        "--duration", type=float, help="s per run (default: 2-3 periods, at least 2 s measured)"
+    )
+    parser.add_argument(
+        "--realtime", action="store_true", help="run on the wall clock instead of lockstep"
+    )
+    parser.add_argument(
+        "--params-file", type=Path, help="ROS parameter YAML file given to every node"
+    )
+    parser.add_argument(
+        "--output", type=Path, help="the sweep's folder (default bags/sweep_<date>-<time>)"
+    )
+    parser.add_argument("--domain-base", type=int, help="first ROS_DOMAIN_ID (default: from pid)")
+    parser.add_argument(
+        "--stall-timeout",
+        type=float,
+        default=SweepOptions.stall_timeout,
+        help="s without a message on a loop topic before a run is failed",
+    )
+    args = parser.parse_args(argv)
+    try:
+        runs = plan(args.controllers, args.waveform, args.frequencies, args.duration)
+    except ValueError as error:
+        parser.error(str(error))
+    if args.params_file is not None and not args.params_file.is_file():
+        parser.error(f"--params-file {args.params_file}: no such file")
+    options = SweepOptions(
+        mode="realtime" if args.realtime else "lockstep",
+        params_file=args.params_file.absolute() if args.params_file else None,
+        stall_timeout=args.stall_timeout,
+    )
+    sweep_dir = args.output or Path("bags", time.strftime("sweep_%Y%m%d-%H%M%S"))
+    if sweep_dir.exists() and any(sweep_dir.iterdir()):
+        parser.error(f"--output {sweep_dir} exists and is not empty")
+    print(f"sweep: {len(runs)} runs, {options.mode}, bags in {sweep_dir}")
+    start = time.monotonic()
+    results = run_sweep(runs, sweep_dir, options, domain_base=args.domain_base)
+    elapsed = time.monotonic() - start
+    title = f"Table 3 in simulation ({options.mode}, {args.waveform})"
+    markdown = summary_markdown(results, title)
+    verdict = pbsmc_verdict(results)
+    footer = (f"\n{verdict}\n" if verdict else "") + (
+        f"\n{len(runs)} runs in {elapsed:.0f} s; bags and node logs in {sweep_dir}; recompute "
+        f"with `ros2 run dea_controller metrics {sweep_dir}`.\n"
+    )
+    (sweep_dir / "summary.md").write_text(markdown + footer, encoding="utf-8")
+    info = {
+        "mode": options.mode,
+        "waveform": args.waveform,
+        "params_file": str(options.params_file) if options.params_file else None,
+        "git_commit": git_commit(Path.cwd()),
+        "wall_time": elapsed,
+    }
+    (sweep_dir / "summary.json").write_text(
+        json.dumps(summary_json(results, info), indent=2) + "\n", encoding="utf-8"
+    )
+    print()
+    print(markdown + footer, end="")
+    return 1 if any(r.error for r in results) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

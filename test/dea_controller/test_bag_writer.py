@@ -1,0 +1,141 @@
+"""The bag layout: rosbag2 metadata, embedded definitions, two independent readers, crash safety."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader
+
+from dea_controller.bag_reader import BagNotClosedError, check_bag, recover_bag
+from dea_controller.bag_writer import (
+    RUN_INFO_FILE,
+    BagWriteError,
+    BagWriter,
+    typestore_for,
+    write_loop_bag,
+)
+
+DISPLACEMENT_TYPE = "dea_interfaces/msg/Displacement"
+
+
+def sine_bag(path: Path, seconds: float = 2.0, **kwargs: object) -> None:
+    t = np.arange(round(seconds * 1000) + 1, dtype=np.int64) * 1_000_000
+    t_ref = t[::10]
+    write_loop_bag(
+        path,
+        displacement=(t, np.sin(t * 1e-9)),
+        reference=(t_ref, np.sin(t_ref * 1e-9), np.cos(t_ref * 1e-9)),
+        **kwargs,  # type: ignore[arg-type]
+    )
+
+
+def mcap_of(bag: Path) -> Path:
+    return next(bag.glob("*.mcap"))
+
+
+def test_metadata_yaml_is_rosbag2_version_9_with_custom_data(tmp_path: Path) -> None:
+    """metadata.yaml has the fields ``ros2 bag info`` reads, and the run's custom data."""
+    bag = tmp_path / "run"
+    sine_bag(bag, custom_data={"controller": "pbsmc", "git_commit": "abc"})
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["version"] == 9
+    assert info["storage_identifier"] == "mcap"
+    assert info["relative_file_paths"] == ["run.mcap"]
+    topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
+    assert topics["/dea/displacement"]["message_count"] == 2001
+    assert topics["/dea/displacement"]["topic_metadata"]["type"] == DISPLACEMENT_TYPE
+    assert topics["/dea/displacement"]["topic_metadata"]["serialization_format"] == "cdr"
+    assert info["message_count"] == 2001 + 201
+    assert info["custom_data"] == {"controller": "pbsmc", "git_commit": "abc"}
+
+
+def test_rosbags_and_mcap_read_the_same_messages_from_the_embedded_definitions(
+    tmp_path: Path,
+) -> None:
+    """Both readers count the same messages per topic; mcap decodes them with the bag's schemas.
+
+    mcap-ros2's decoder knows no message package: it can only use the definitions in the file.
+    """
+    bag = tmp_path / "run"
+    sine_bag(bag)
+    with AnyReader([bag]) as reader:
+        by_rosbags: dict[str, int] = {}
+        for connection, _, raw in reader.messages():
+            reader.deserialize(raw, connection.msgtype)
+            by_rosbags[connection.topic] = by_rosbags.get(connection.topic, 0) + 1
+    by_mcap: dict[str, int] = {}
+    positions = []
+    with mcap_of(bag).open("rb") as stream:
+        for schema, channel, _, decoded in make_reader(
+            stream, decoder_factories=[DecoderFactory()]
+        ).iter_decoded_messages():
+            assert schema is not None
+            assert schema.encoding == "ros2msg"
+            assert "MSG: std_msgs/Header" in schema.data.decode()
+            by_mcap[channel.topic] = by_mcap.get(channel.topic, 0) + 1
+            if channel.topic == "/dea/displacement":
+                positions.append(decoded.position)
+    assert by_rosbags == by_mcap == {"/dea/displacement": 2001, "/dea/reference": 201}
+    assert positions[1000] == pytest.approx(np.sin(1.0))
+
+
+def test_an_existing_bag_is_never_overwritten(tmp_path: Path) -> None:
+    (tmp_path / "run").mkdir()
+    with pytest.raises(BagWriteError, match="exists"):
+        BagWriter(tmp_path / "run")
+
+
+def test_flushed_messages_survive_a_crash_and_are_recovered(tmp_path: Path) -> None:
+    """A copy of the file as it is on disk right after flush(): recovery gets every message.
+
+    Messages written after the last flush are still in memory, so a crash loses them (and only
+    them); recovery also brings back the run description kept in run_info.yaml.
+    """
+    store = typestore_for([DISPLACEMENT_TYPE])
+    cls = store.types[DISPLACEMENT_TYPE]
+    header = store.types["std_msgs/msg/Header"]
+    time = store.types["builtin_interfaces/msg/Time"]
+    bag = BagWriter(tmp_path / "live", {"controller": "pid"})
+    bag.add_topic("/dea/displacement", DISPLACEMENT_TYPE, store)
+    bag.set_node_parameters("plant_sim", {"mode": "lockstep", "k": 32.196})
+
+    def write(i: int) -> None:
+        message = cls(header=header(stamp=time(sec=0, nanosec=i), frame_id="x"), position=i)
+        bag.write("/dea/displacement", i, store.serialize_cdr(message, DISPLACEMENT_TYPE))
+
+    for i in range(500):
+        write(i)
+    bag.flush()
+    crashed = tmp_path / "crashed"
+    crashed.mkdir()
+    shutil.copy(mcap_of(tmp_path / "live"), crashed / "crashed.mcap")
+    shutil.copy(tmp_path / "live" / RUN_INFO_FILE, crashed / RUN_INFO_FILE)
+    for i in range(500, 600):
+        write(i)  # pending in memory: what a kill -9 now would lose
+    with (crashed / "crashed.mcap").open("ab") as stream:
+        stream.write(b"\x06\xff\xff")  # and a chunk record cut off mid-header
+    bag.close()
+
+    with pytest.raises(BagNotClosedError, match="recover_bag"):
+        check_bag(crashed)
+    recovery = recover_bag(crashed)
+    assert recovery.truncated
+    assert recovery.counts == {"/dea/displacement": 500}
+    with AnyReader([recovery.output]) as reader:
+        stamps = [
+            reader.deserialize(raw, c.msgtype).header.stamp.nanosec
+            for c, _, raw in reader.messages()
+        ]
+    assert stamps == list(range(500))
+    info = yaml.safe_load((recovery.output / "metadata.yaml").read_text())
+    custom = info["rosbag2_bagfile_information"]["custom_data"]
+    assert custom["controller"] == "pid"
+    assert yaml.safe_load(custom["node_parameters"]) == {
+        "plant_sim": {"ros__parameters": {"mode": "lockstep", "k": 32.196}}
+    }

@@ -1,0 +1,152 @@
+"""The sweep runner end to end: its command line, its summary, and runs that go wrong."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from dea_controller.bag_cli import metrics_main
+from dea_controller.bag_reader import node_parameters, read_bag
+from dea_controller.processes import find_executable
+from dea_controller.run_monitor import RunMonitor
+from dea_controller.sweep import Run, RunFailedError, SweepOptions, domain_for, run_sweep
+from dea_controller.sweep_plan import RunSpec
+
+from .harness import new_domain_id
+
+
+def processes_on_domains(domains: set[int]) -> list[int]:
+    """Pids of live processes whose environment puts them on one of ``domains``."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            environ = (entry / "environ").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if any(f"ROS_DOMAIN_ID={d}".encode() in environ for d in domains):
+            found.append(int(entry.name))
+    return found
+
+
+def test_short_sweep_from_the_command_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``sweep`` for two controllers at 4 Hz with a parameter file: table, summaries, bags.
+
+    The parameter file reaches every node (the plant's sensor noise is in the recorded
+    parameters), and ``metrics`` on the sweep's folder gives the numbers of summary.json.
+    """
+    params = tmp_path / "params.yaml"
+    params.write_text("plant_sim:\n  ros__parameters:\n    sensor_noise_std: 1.0e-7\n")
+    out = tmp_path / "sweep"
+    domain = new_domain_id()
+    done = subprocess.run(
+        [
+            str(find_executable("dea_controller", "sweep")),
+            *("--controllers", "none", "pbsmc", "--frequencies", "4", "--output", str(out)),
+            *("--params-file", str(params), "--domain-base", str(domain)),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "| PBSMC (ours) |" in done.stdout
+    assert "| PBSMC (paper) | 8.72 / 3.88 |" in done.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert (out / "summary.md").read_text().startswith("# Table 3 in simulation")
+    runs = {r["controller"]: r for r in summary["runs"]}
+    assert set(runs) == {"none", "pbsmc"}
+    for run in runs.values():
+        assert run["error"] is None
+        assert run["published"] == run["written"]
+        bag = Path(run["bag"])
+        params_seen = node_parameters(read_bag(bag, {}))["plant_sim"]
+        assert params_seen["sensor_noise_std"] == 1.0e-7
+    assert runs["pbsmc"]["e_rms"] < runs["none"]["e_rms"]
+    capsys.readouterr()
+    assert metrics_main([str(out), "--json"]) == 0
+    measured = {Path(m["bag"]).name: m for m in json.loads(capsys.readouterr().out)}
+    for run in runs.values():
+        assert measured[Path(run["bag"]).name]["e_m"] == run["e_m"]
+    assert not processes_on_domains({domain_for(domain, 0), domain_for(domain, 1)})
+
+
+def test_a_node_that_refuses_to_start_fails_its_run_and_the_sweep_goes_on(
+    tmp_path: Path,
+) -> None:
+    """A bad PBSMC gain in the parameter file: that run names pbsmc_controller and its reason,
+    the open-loop run after it completes, and no process of either run is left."""
+    params = tmp_path / "params.yaml"
+    params.write_text("pbsmc_controller:\n  ros__parameters:\n    kp: -1.0\n")
+    domain = new_domain_id()
+    runs = [RunSpec("pbsmc", "sine", 4.0**-1, 2.25), RunSpec("none", "sine", 0.25, 2.25)]
+    results = run_sweep(
+        runs,
+        tmp_path / "sweep",
+        SweepOptions(params_file=params),
+        domain_base=domain,
+        out=open(os.devnull, "w"),  # noqa: SIM115 (closed with the test process)
+    )
+    assert results[0].error is not None
+    assert "pbsmc_controller refused to start" in results[0].error
+    assert "kp must be positive" in results[0].error
+    assert results[0].e_m is None
+    assert results[1].error is None
+    assert results[1].e_m is not None
+    assert not processes_on_domains({domain_for(domain, 0), domain_for(domain, 1)})
+
+
+def test_a_controller_that_stops_publishing_is_named(tmp_path: Path) -> None:
+    """SIGSTOP the controller mid-run: the run ends naming it, within the stall timeout."""
+    spec = RunSpec("pid", "sine", 1.0, 6.0)
+    domain = new_domain_id()
+    stopped: list[int] = []
+
+    def freeze_controller(fraction: float) -> None:
+        if fraction >= 0.3 and not stopped:
+            pid = run.nodes["pid_controller"].pid
+            os.kill(pid, signal.SIGSTOP)
+            stopped.append(pid)
+
+    options = SweepOptions(stall_timeout=3.0)
+    run = Run(spec, tmp_path / "bag", tmp_path, domain, options, {}, freeze_controller)
+    monitor = RunMonitor(domain)
+    try:
+        with pytest.raises(RunFailedError, match="pid_controller stopped publishing"):
+            run.execute(monitor)
+    finally:
+        for pid in stopped:
+            os.kill(pid, signal.SIGCONT)
+        run.stop_all()
+        monitor.close()
+    assert all(node.returncode is not None for node in run.nodes.values())
+
+
+def test_realtime_sweep_run(tmp_path: Path, report: list[str]) -> None:
+    """``--realtime``: the same nodes on the wall clock give a bag that is measured."""
+    runs = [RunSpec("pbsmc", "sine", 1.0, 3.0)]
+    (result,) = run_sweep(
+        runs,
+        tmp_path,
+        SweepOptions(mode="realtime"),
+        domain_base=new_domain_id(),
+        out=sys.stdout,
+    )
+    assert result.error is None, result.error
+    assert result.e_m is not None
+    assert result.samples > 0
+    assert result.published == result.written
+    report.append(
+        f"sweep --realtime, pbsmc 1 Hz: e_m {result.e_m:.2f} %, e_rms {result.e_rms:.2f} %, "
+        f"{result.samples} samples; published {result.published}, written {result.written}"
+    )
