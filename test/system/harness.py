@@ -18,10 +18,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
 from dea_controller.processes import NodeProcess
@@ -33,6 +29,7 @@ from dea_controller.ros_io import (
     VOLTAGE_COMMAND_TOPIC,
     stamp_to_ns,
 )
+from dea_controller.run_monitor import BackgroundNode
 from dea_controller.sweep_plan import CONTROLLER_EXECUTABLES
 from dea_interfaces.msg import ControllerState, Displacement, Reference, VoltageCommand
 
@@ -78,15 +75,13 @@ class Listener:
 ALL_TOPICS = (DISPLACEMENT_TOPIC, REFERENCE_TOPIC, VOLTAGE_COMMAND_TOPIC, CONTROLLER_STATE_TOPIC)
 
 
-class RosSide:
+class RosSide(BackgroundNode):
     """An rclpy context, node and executor thread of the test process, on one domain."""
 
     def __init__(
         self, domain_id: int, listener: Listener, topics: tuple[str, ...] = ALL_TOPICS
     ) -> None:
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = Node("test_listener", context=self.context)
+        super().__init__("test_listener", domain_id)
         self.listener = listener
         n = self.node
 
@@ -119,19 +114,6 @@ class RosSide:
         for topic in topics:
             msg_type, callback, qos = subscriptions[topic]
             n.create_subscription(msg_type, topic, callback, qos)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(n)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        while self.context.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except Exception:
-                if self.context.ok():
-                    raise
-                return
 
     def publisher(self, msg_type: Any, topic: str, qos: QoSProfile = DEEP) -> Any:
         return self.node.create_publisher(msg_type, topic, qos)
@@ -153,11 +135,6 @@ class RosSide:
                 msg = f"no publisher on some of {topics} after {timeout} s"
                 raise TimeoutError(msg)
             time.sleep(0.02)
-
-    def close(self) -> None:
-        self.context.try_shutdown()
-        self._thread.join(timeout=5)
-        self.node.destroy_node()
 
 
 @contextmanager

@@ -100,6 +100,8 @@ class ControllerNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self._wait_for_reference = bool(self.get_parameter("use_sim_time").value)
+        # on the wall clock, a starved subscriber may not have the last answers yet at exit
+        self.acknowledge_on_exit = not self._wait_for_reference
         self._buffer = ReferenceBuffer()
         self._last_valid_reference: ReferenceSample | None = None
         self._pending: deque[Displacement] = deque()

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -77,7 +78,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "output",
         "",
-        "bag directory to create (must not exist); empty = rosbag2_<date-time> in the cwd",
+        "bag directory to create (must not exist); empty = bags/rosbag2_<date-time> in the cwd",
         read_only=True,
     ),
     ParameterSpec(
@@ -91,6 +92,13 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "record_parameters",
         True,
         "keep the parameters of every node in the graph in the bag",
+        read_only=True,
+    ),
+    ParameterSpec(
+        "niceness",
+        0,
+        "0-19: the recorder's nice value; it buffers (queue_depth), so on a busy machine it can "
+        "yield the CPU to a wall-clock loop (e.g. 10)",
         read_only=True,
     ),
     ParameterSpec(
@@ -120,6 +128,11 @@ def parse_custom_data(items: list[str]) -> dict[str, str]:
     return pairs
 
 
+def _plain(value: Any) -> Any:  # noqa: ANN401 (any parameter value)
+    """A parameter value as YAML can write it (arrays come back as array.array)."""
+    return value if isinstance(value, str | bool | int | float | None) else list(value)
+
+
 class RecorderNode(Node):
     """Subscribes to ``topics`` (raw) and writes every message to one bag."""
 
@@ -143,7 +156,12 @@ class RecorderNode(Node):
         if not topics:
             msg = "topics must name at least one topic"
             raise ValueError(msg)
-        output = str(values["output"]) or time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+        niceness = int(values["niceness"])
+        if not 0 <= niceness <= 19:
+            msg = f"niceness must be 0-19, got {niceness}"
+            raise ValueError(msg)
+        os.nice(max(0, niceness - os.nice(0)))
+        output = str(values["output"]) or time.strftime("bags/rosbag2_%Y_%m_%d-%H_%M_%S")
         self._depth = depth
         self._wanted = [self.resolve_topic_name(t) for t in topics]
         self._known = {self.resolve_topic_name(t): m for t, m in KNOWN_TYPES.items()}
@@ -251,7 +269,7 @@ class RecorderNode(Node):
         client.get_parameters(names, callback=lambda f, n=node, ns=names: self._on_values(f, n, ns))
 
     def _on_values(self, future: Future, node: str, names: list[str]) -> None:
-        values = [parameter_value_to_python(v) for v in future.result().values]
+        values = [_plain(parameter_value_to_python(v)) for v in future.result().values]
         self._bag.set_node_parameters(node.lstrip("/"), dict(zip(names, values, strict=True)))
         self.get_logger().info(f"kept the {len(names)} parameters of {node}")
 

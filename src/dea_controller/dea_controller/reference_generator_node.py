@@ -93,7 +93,7 @@ class ReferenceGeneratorNode(Node):
         use_sim_time = bool(self.get_parameter("use_sim_time").value)
         self._origin_ns = 0 if use_sim_time else self.get_clock().now().nanoseconds
         self._next_index = 0
-        self._done = False
+        self.finished = False
         self._publisher = self.create_publisher(Reference, REFERENCE_TOPIC, REFERENCE_QOS)
         self._extend(self._origin_ns)
         # A wall-clock timer reading the node's clock (sim or wall): it keeps extending the
@@ -127,10 +127,13 @@ class ReferenceGeneratorNode(Node):
     def _on_tick(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
         self._extend(now_ns)
-        if self._end_ns is not None and now_ns - self._origin_ns > self._end_ns and not self._done:
-            self._done = True
+        if (
+            self._end_ns is not None
+            and now_ns - self._origin_ns > self._end_ns
+            and not self.finished
+        ):
+            self.finished = True  # run_node stops the node
             self.get_logger().info("trajectory complete; exiting")
-            self.context.try_shutdown()
 
     def destroy_node(self) -> None:
         """Log how many samples were published, then tear down."""

@@ -1,4 +1,4 @@
-"""Following a recorded run from outside: the recorder's ``/diagnostics`` and the ROS graph.
+"""Following a recorded run from outside, through the recorder's ``/diagnostics``.
 
 The sweep runner (and the system tests) start the nodes as processes; this is their view of the
 run over DDS, in its own rclpy context on the run's domain, spun in a background thread. It
@@ -38,30 +38,44 @@ class RecorderStatus:
     reports: int = 0  # statuses received so far
 
 
-class RunMonitor:
-    """Listens to the recorder's status on one ROS domain; answers questions about the graph."""
+class BackgroundNode:
+    """An rclpy node in a context of its own on one domain, spun in a daemon thread."""
 
-    def __init__(self, domain_id: int) -> None:
-        """Join ``domain_id`` and start listening."""
-        self._context = Context()
-        rclpy.init(context=self._context, domain_id=domain_id)
-        self._node = Node("sweep_monitor", context=self._context, start_parameter_services=False)
-        self.status = RecorderStatus()
-        self._changed = threading.Condition()
-        self._node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_status, 10)
-        self._executor = SingleThreadedExecutor(context=self._context)
-        self._executor.add_node(self._node)
+    def __init__(self, name: str, domain_id: int, *, parameter_services: bool = True) -> None:
+        """Join ``domain_id`` with a node called ``name`` and start spinning it."""
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = Node(name, context=self.context, start_parameter_services=parameter_services)
+        self._executor = SingleThreadedExecutor(context=self.context)
+        self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
     def _spin(self) -> None:
-        while self._context.ok():
+        while self.context.ok():
             try:
                 self._executor.spin_once(timeout_sec=0.05)
             except Exception:
-                if self._context.ok():
+                if self.context.ok():
                     raise
                 return
+
+    def close(self) -> None:
+        """Leave the domain."""
+        self.context.try_shutdown()
+        self._thread.join(timeout=5)
+        self.node.destroy_node()
+
+
+class RunMonitor(BackgroundNode):
+    """Listens to the recorder's status on one ROS domain."""
+
+    def __init__(self, domain_id: int) -> None:
+        """Join ``domain_id`` and start listening."""
+        self.status = RecorderStatus()
+        self._changed = threading.Condition()
+        super().__init__("sweep_monitor", domain_id, parameter_services=False)
+        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_status, 10)
 
     def _on_status(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
@@ -97,17 +111,3 @@ class RunMonitor:
                 if remaining <= 0 or not self._changed.wait(remaining):
                     return None
             return self.status
-
-    def publishers(self, topic: str) -> int:
-        """Publishers of ``topic`` (a fully qualified name) in the graph."""
-        return int(self._node.count_publishers(topic))
-
-    def subscribers(self, topic: str) -> int:
-        """Subscribers of ``topic`` (a fully qualified name) in the graph."""
-        return int(self._node.count_subscribers(topic))
-
-    def close(self) -> None:
-        """Leave the domain."""
-        self._context.try_shutdown()
-        self._thread.join(timeout=5)
-        self._node.destroy_node()

@@ -32,11 +32,12 @@ from dea_controller.run_monitor import RecorderStatus, RunMonitor
 from dea_controller.sweep_plan import (
     CONTROLLER_EXECUTABLES,
     CONTROLLERS,
-    PAPER_TABLE_3,
     WAVEFORMS,
     RunResult,
     RunSpec,
+    pbsmc_verdict,
     plan,
+    recorded,
     summary_json,
     summary_markdown,
 )
@@ -59,6 +60,7 @@ class SweepOptions:
     start_timeout: float = 30.0  # s for a node to come up
     stall_timeout: float = 15.0  # s without a new message on a loop topic = stopped publishing
     reference_lead: float = 1.0  # s of reference published past the run's end (lockstep)
+    realtime_priority: int = 0  # SCHED_FIFO priority of the plant and the controller (0 = off)
 
 
 def domain_for(base: int, index: int) -> int:
@@ -175,7 +177,14 @@ class Run:
         self._start(
             "dea_controller",
             "recorder",
-            {"output": str(self.bag), "custom_data": custom, "status_period": STATUS_PERIOD},
+            {
+                "output": str(self.bag),
+                "custom_data": custom,
+                "status_period": STATUS_PERIOD,
+                # on the wall clock the loop's nodes come first (the recorder buffers); in
+                # lockstep the loop waits for nobody but itself, and a starved recorder lags
+                "niceness": 0 if sim else 10,
+            },
         )
         self._start(
             "dea_controller",
@@ -187,7 +196,8 @@ class Run:
                 "duration": spec.duration + self.options.reference_lead if sim else 0.0,
             },
         )
-        self._start("dea_controller", controller, {"use_sim_time": sim})
+        priority = {"realtime_priority": self.options.realtime_priority}
+        self._start("dea_controller", controller, {"use_sim_time": sim, **priority})
         self._wait(
             "the recorder hears no publisher of the reference",
             lambda: monitor.status.publishers.get(REFERENCE, 0) > 0,
@@ -207,18 +217,22 @@ class Run:
                 "mode": self.options.mode,
                 "stats_file": str(self.stats_file),
                 "wait_for_subscribers": 2,  # the controller and the recorder
+                # on the wall clock one period more: the loop starts mid-period
+                "duration": spec.duration if sim else spec.duration + spec.period,
+                **priority,
             },
         )
         self._follow(monitor, controller)
-        # The plant first; the rest once the controller's answer to the last sample is out (a
-        # SIGINT inside a callback would cut it between its command and its state); the recorder
-        # last, once it has written everything that was published.
-        self.nodes["plant_sim"].stop()
-        monitor.wait_for_status(_newer_than(monitor.status.reports), timeout=2.0)
+        # The plant finishes by itself; the controller and the generator are stopped once the
+        # recorder has the answer to the last sample (in lockstep, as soon as it is written; on
+        # the wall clock, once the plant has gone); the recorder last, once it holds everything
+        # that was published.
+        if not sim:
+            monitor.wait_for_status(_newer_than(monitor.status.reports), timeout=2.0)
         rest = [self.nodes[name] for name in (controller, "reference_generator")]
         for node in rest:
             node.interrupt()
-        for node in rest:
+        for node in [self.nodes["plant_sim"], *rest]:
             node.stop()
         published = self.published()
         monitor.wait_for_status(
@@ -230,21 +244,24 @@ class Run:
             raise RunFailedError(msg)
 
     def _follow(self, monitor: RunMonitor, controller: str) -> None:
-        """Wait for the run's end; raise if a node exits or a loop topic stalls."""
-        spec = self.spec
+        """Wait for the run's end; raise if a node fails or a loop topic stalls.
+
+        The end: in lockstep, the answer to the last sample recorded; on the wall clock, the
+        plant gone (it ends its run itself, ``duration`` after its first sample).
+        """
         owner = {DISPLACEMENT: "plant_sim", VOLTAGE_COMMAND: controller}
         owner[CONTROLLER_STATE] = controller
-        end_ns = round(spec.duration * 1e9)
+        sim, spec = self.sim, self.spec
         last_counts: dict[str, int] = {}
         changed = dict.fromkeys(LOOP_TOPICS, time.monotonic())
         loop_started: float | None = None
         reports = monitor.status.reports
-        while True:
-            status = monitor.wait_for_status(_newer_than(reports), timeout=1.0)
-            self._check_processes(finished_ok=("reference_generator",) if self.sim else ())
+        plant = self.nodes["plant_sim"]
+        end_ns = round(spec.duration * 1e9)
+        while plant.returncode != 0:
+            status = monitor.wait_for_status(_newer_than(reports), timeout=1.0) or monitor.status
+            self._check_processes(finished_ok=("plant_sim", "reference_generator"))
             now = time.monotonic()
-            if status is None:
-                status = monitor.status
             reports = status.reports
             for topic in LOOP_TOPICS:
                 count = status.messages.get(topic, 0)
@@ -259,14 +276,14 @@ class Run:
                     raise RunFailedError(msg)
             if loop_started is None and status.messages.get(DISPLACEMENT, 0) > 0:
                 loop_started = now
-            if self.sim:
-                done = status.last_stamp_ns.get(DISPLACEMENT, 0) / end_ns
-            else:  # on the wall clock: one more period, as the loop starts mid-period
+            if sim:
+                done = status.last_stamp_ns.get(DISPLACEMENT, 0) * 1e-9 / spec.duration
+            else:
                 wall = spec.duration + spec.period
                 done = 0.0 if loop_started is None else (now - loop_started) / wall
             self.progress(min(done, 1.0))
-            if done >= 1.0:
-                return
+            if sim and all(status.last_stamp_ns.get(t, 0) >= end_ns for t in LOOP_TOPICS):
+                return  # the last sample and its answer are in the bag; the plant is finishing
 
     def stop_all(self) -> None:
         """Stop every process still running (SIGINT, then SIGKILL)."""
@@ -362,27 +379,10 @@ def run_sweep(
             out.write(
                 f"{label}: e_m {result.e_m:.2f} %, e_rms {result.e_rms:.2f} %"
                 + (f" (paper {paper[0]:.2f} / {paper[1]:.2f})" if paper else "")
-                + f", {result.samples} samples, {result.wall_time:.1f} s\n"
+                + f", {result.samples} samples, {result.wall_time:.1f} s; {recorded(result)}\n"
             )
         out.flush()
     return results
-
-
-def pbsmc_verdict(results: Sequence[RunResult]) -> str | None:
-    """Whether PBSMC is at or below the paper's PBSMC row at every sine frequency run."""
-    rows = [r for r in results if r.spec.controller == "pbsmc" and r.spec.waveform == "sine"]
-    rows = [r for r in rows if round(r.spec.frequency, 6) in PAPER_TABLE_3["pbsmc"]]
-    if not rows:
-        return None
-    ok = all(
-        r.e_m is not None
-        and r.e_rms is not None
-        and r.e_m <= PAPER_TABLE_3["pbsmc"][round(r.spec.frequency, 6)][0]
-        and r.e_rms <= PAPER_TABLE_3["pbsmc"][round(r.spec.frequency, 6)][1]
-        for r in rows
-    )
-    verdict = "at or below" if ok else "NOT at or below"
-    return f"PBSMC is {verdict} the paper's PBSMC row at every frequency run."
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -409,6 +409,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--realtime", action="store_true", help="run on the wall clock instead of lockstep"
     )
     parser.add_argument(
+        "--realtime-priority",
+        type=int,
+        default=0,
+        help="1-99: SCHED_FIFO for the plant and the controller (for --realtime); 0 = off",
+    )
+    parser.add_argument(
         "--params-file", type=Path, help="ROS parameter YAML file given to every node"
     )
     parser.add_argument(
@@ -432,6 +438,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         mode="realtime" if args.realtime else "lockstep",
         params_file=args.params_file.absolute() if args.params_file else None,
         stall_timeout=args.stall_timeout,
+        realtime_priority=args.realtime_priority,
     )
     sweep_dir = args.output or Path("bags", time.strftime("sweep_%Y%m%d-%H%M%S"))
     if sweep_dir.exists() and any(sweep_dir.iterdir()):

@@ -143,6 +143,19 @@ class RunResult:
         }
 
 
+def recorded(result: RunResult) -> str:
+    """Whether the bag holds every message the nodes published, or what differs, per topic."""
+    published, written = result.published or {}, result.written or {}
+    if not published or written is None:
+        return "no counts to compare"
+    differ = {t: n - written.get(t, 0) for t, n in published.items() if written.get(t, 0) != n}
+    if not differ:
+        return f"the bag holds all {sum(published.values())} messages published"
+    return "the bag differs from what was published: " + ", ".join(
+        f"{t} {n} missing" if n > 0 else f"{t} {-n} more" for t, n in differ.items()
+    )
+
+
 def _cell(result: RunResult | None) -> str:
     if result is None:
         return "—"
@@ -177,6 +190,10 @@ def summary_markdown(results: Iterable[RunResult], title: str) -> str:
             paper.append(f"{figures[0]:.2f} / {figures[1]:.2f}" if figures else "—")
         if any(p != "—" for p in paper):
             lines.append(f"| {CONTROLLER_NAMES[controller]} (paper) | " + " | ".join(paper) + " |")
+    incomplete = [r for r in results if not r.error and "differs" in recorded(r)]
+    if incomplete:
+        lines += ["", "Bags that differ from what was published:", ""]
+        lines += [f"- {r.spec.name}: {recorded(r)}" for r in incomplete]
     failures = [r for r in results if r.error]
     if failures:
         lines += ["", "Failed runs:", ""]
@@ -187,3 +204,20 @@ def summary_markdown(results: Iterable[RunResult], title: str) -> str:
 def summary_json(results: Iterable[RunResult], info: Mapping[str, Any]) -> dict[str, Any]:
     """The sweep's results and what describes it, JSON-ready."""
     return {**info, "runs": [r.as_dict() for r in results]}
+
+
+def pbsmc_verdict(results: Sequence[RunResult]) -> str | None:
+    """Whether PBSMC is at or below the paper's PBSMC row at every sine frequency run."""
+    rows = [r for r in results if r.spec.controller == "pbsmc" and r.spec.waveform == "sine"]
+    rows = [r for r in rows if round(r.spec.frequency, 6) in PAPER_TABLE_3["pbsmc"]]
+    if not rows:
+        return None
+    ok = all(
+        r.e_m is not None
+        and r.e_rms is not None
+        and r.e_m <= PAPER_TABLE_3["pbsmc"][round(r.spec.frequency, 6)][0]
+        and r.e_rms <= PAPER_TABLE_3["pbsmc"][round(r.spec.frequency, 6)][1]
+        for r in rows
+    )
+    verdict = "at or below" if ok else "NOT at or below"
+    return f"PBSMC is {verdict} the paper's PBSMC row at every frequency run."

@@ -86,6 +86,12 @@ _ROWS: tuple[tuple[str, ParameterValue, str], ...] = (
         "samples' stamps always carry the exact time",
     ),
     ("stats_file", "", "path; at exit, write the loop's timing statistics there as JSON"),
+    (
+        "duration",
+        0.0,
+        "s of samples (sim time in lockstep, from the first sample on the wall clock), then the "
+        "node exits; 0 = until stopped",
+    ),
     (REALTIME_PRIORITY_PARAMETER, 0, REALTIME_PRIORITY_DESCRIPTION),
     (
         "wait_for_subscribers",
@@ -141,6 +147,15 @@ class PlantSimNode(Node):
             substeps=int(value["substeps"]),
         )
         self._frame_id = str(value["frame_id"])
+        duration = float(value["duration"])
+        if not (math.isfinite(duration) and duration >= 0.0):
+            msg = f"duration must be >= 0 (0 = until stopped), got {duration}"
+            raise ValueError(msg)
+        self._duration_ns = round(duration * 1e9) if duration > 0.0 else None
+        self._first_sample_ns: int | None = None
+        self.finished = False  # run_node stops the node once it is set
+        # on the wall clock, a starved subscriber may not have the last samples yet at exit
+        self.acknowledge_on_exit = self._mode == "realtime"
         self._wait_for_subscribers = int(value["wait_for_subscribers"])
         if self._wait_for_subscribers < 0:
             msg = f"wait_for_subscribers must be >= 0, got {self._wait_for_subscribers}"
@@ -157,7 +172,7 @@ class PlantSimNode(Node):
         self._timing = LoopTiming(self._period_ns * 1e-9)
         self._stats_file = str(value["stats_file"])
         self._displacement_pub = self.create_publisher(Displacement, DISPLACEMENT_TOPIC, LOOP_QOS)
-        self.create_subscription(
+        self._command_sub = self.create_subscription(
             VoltageCommand, VOLTAGE_COMMAND_TOPIC, self._on_command, LATEST_QOS
         )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -217,6 +232,9 @@ class PlantSimNode(Node):
 
     def _publish_lockstep_sample(self) -> None:
         stamp_ns = self._step * self._period_ns
+        if self._duration_ns is not None and stamp_ns > self._duration_ns:
+            self._finish()
+            return
         self._sample = self._make_sample(stamp_ns)
         self._send_lockstep_sample()
 
@@ -233,10 +251,12 @@ class PlantSimNode(Node):
         self._timing.sent(self._step * self._period_ns, self._sent_at)
 
     def _subscribed(self) -> bool:
-        # ... and a controller's commands can reach us: discovery is not symmetric in time.
+        # Matched endpoints, not the graph's count: a subscriber the graph shows may not be
+        # matched with our publisher yet, and would miss the first samples. And a controller's
+        # commands must be able to reach us: discovery is not symmetric in time.
         return self._wait_for_subscribers == 0 or bool(
-            self.count_subscribers(DISPLACEMENT_TOPIC) >= self._wait_for_subscribers
-            and self.count_publishers(VOLTAGE_COMMAND_TOPIC) >= 1
+            self._displacement_pub.get_subscription_count() >= self._wait_for_subscribers
+            and self._command_sub.get_publisher_count() >= 1
         )
 
     def _start_when_subscribed(self) -> None:
@@ -245,6 +265,8 @@ class PlantSimNode(Node):
             self._publish_lockstep_sample()
 
     def _resend_if_unanswered(self) -> None:
+        if self.finished:
+            return
         if not self._started:
             self._start_when_subscribed()
         elif time.monotonic() - self._sent_at >= self._resend_period:
@@ -264,11 +286,21 @@ class PlantSimNode(Node):
             self._plant_time_ns = now_ns  # the plant rests at 0 V until the loop starts
             return
         self._wait_for_subscribers = 0  # started: never stop for a subscriber leaving
+        if self._first_sample_ns is None:
+            self._first_sample_ns = now_ns
+        if self._duration_ns is not None and now_ns - self._first_sample_ns > self._duration_ns:
+            self._finish()
+            return
         self._advance_to(now_ns)
         self._displacement_pub.publish(self._make_sample(now_ns))
         self._timing.sent(now_ns, time.monotonic())
 
     # -- both ---------------------------------------------------------------------------------
+
+    def _finish(self) -> None:
+        if not self.finished:
+            self.finished = True
+            self.get_logger().info("duration reached; exiting")
 
     def _on_command(self, msg: VoltageCommand) -> None:
         stamp_ns = stamp_to_ns(msg.header.stamp)
@@ -278,7 +310,7 @@ class PlantSimNode(Node):
             self.non_finite_commands += 1
             voltage = self._plant.min_voltage
         if self._mode == "lockstep":
-            if stamp_ns != self._step * self._period_ns:
+            if self.finished or stamp_ns != self._step * self._period_ns:
                 self.stale_commands += 1  # a duplicate answer to a re-sent sample
                 return
             self._plant.step(voltage, self._period_ns * 1e-9)

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import rclpy
 from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -26,8 +27,10 @@ from rclpy.signals import SignalHandlerOptions
 DISPLACEMENT_TOPIC = "dea/displacement"
 VOLTAGE_COMMAND_TOPIC = "dea/voltage_command"
 
-# The loop's topics: the ROS default profile (reliable, volatile, keep last 10) for publishers...
-LOOP_QOS = QoSProfile(depth=10)
+# The loop's topics: reliable and volatile like the ROS default profile, but publishers keep the
+# last second at 1 kHz: a reliable reader that falls behind (a recorder, while the loop's nodes
+# hold the CPU) gets every sample late instead of losing those the history no longer holds...
+LOOP_QOS = QoSProfile(depth=1000)
 # ... and keep-last-1 for the two ends of the loop itself: a controller or plant that falls
 # behind acts on the newest sample or command, never works through a queue of stale ones (which
 # would add the queue's length to the loop's delay). Compatible with any publisher.
@@ -102,11 +105,42 @@ def apply_realtime_priority(node: Node) -> None:
     node.get_logger().info(f"the node's threads run under SCHED_FIFO priority {priority}")
 
 
+_ACK_TIMEOUT = Duration(seconds=1.0)
+_NOT_AWAITED = frozenset({"/rosout", "/parameter_events"})
+
+
+def _wait_for_acknowledgements(node: Node) -> None:
+    """Let every reliable subscriber acknowledge what was published before the node goes.
+
+    A publisher destroyed with samples in flight drops them: a recorder starved of CPU by a
+    SCHED_FIFO loop lost a run's last 0.1 s that way. Acknowledgements come with the
+    middleware's heartbeats (about a second here), so the publishers are awaited together,
+    at most ``_ACK_TIMEOUT`` in all, and only by a node that sets ``acknowledge_on_exit``: a
+    wall-clock loop's nodes (in lockstep, each message is answered before the next is sent, so
+    a run's end is known to have been received).
+    """
+    if not getattr(node, "acknowledge_on_exit", False):
+        return
+    waits = [
+        threading.Thread(target=publisher.wait_for_all_acked, args=(_ACK_TIMEOUT,), daemon=True)
+        for publisher in list(node.publishers)
+        if publisher.topic_name not in _NOT_AWAITED
+    ]
+    for wait in waits:
+        wait.start()
+    for wait in waits:
+        wait.join()
+
+
 _STOP_POLL = 0.1  # s: the longest a stop request waits for the executor to look at it
 
 
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     """Init rclpy, build the node, spin it until SIGINT/SIGTERM; return the exit status.
+
+    A node that is done (a run of finite duration) sets its ``finished`` attribute; it is then
+    stopped as on a signal (with ``acknowledge_on_exit``, once its publishers' last messages are
+    acknowledged).
 
     SIGINT and SIGTERM stop the node between callbacks, never inside one (rclpy's own handler
     raises KeyboardInterrupt wherever the main thread is, which could cut a callback between two
@@ -134,12 +168,14 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while not stop.is_set() and rclpy.ok():
+        while not stop.is_set() and rclpy.ok() and not getattr(node, "finished", False):
             executor.spin_once(timeout_sec=_STOP_POLL)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if node is not None:
+            if rclpy.ok():
+                _wait_for_acknowledgements(node)
             node.destroy_node()
         rclpy.try_shutdown()
         for signum, handler in previous.items():
