@@ -137,6 +137,12 @@ def test_re_sent_samples_count_once(tmp_path: Path) -> None:
         (lambda p: loop_bag(p, seconds=1.5, with_parameters=False), "cannot estimate"),
         (lambda p: p.mkdir(), "no metadata.yaml and no .mcap"),
         (lambda p: None, "not a bag directory"),
+        (
+            lambda p: write_loop_bag(
+                p, displacement=([0, 1], [0.0, 0.0]), reference=([0], [0], [0])
+            ),
+            "one reference sample",
+        ),
     ],
 )
 def test_a_bag_that_cannot_be_measured_is_refused_with_the_reason(
@@ -173,3 +179,8 @@ def test_metrics_command_table(tmp_path: Path, capsys: pytest.CaptureFixture[str
     row = out.splitlines()[-1].split()
     assert row[:3] == ["run", "pbsmc", "sine"]
     assert float(row[4]) == pytest.approx(1.0, abs=0.01)
+
+
+def test_a_negative_skip_is_refused(tmp_path: Path) -> None:
+    with pytest.raises(BagError, match="skip must be >= 0"):
+        bag_metrics(loop_bag(tmp_path / "run"), skip=-1)

@@ -12,7 +12,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from dea_controller.bag_reader import BagNotClosedError, check_bag, recover_bag
+from dea_controller.bag_reader import BagError, BagNotClosedError, check_bag, recover_bag
 from dea_controller.bag_writer import (
     RUN_INFO_FILE,
     BagWriteError,
@@ -133,6 +133,8 @@ def test_flushed_messages_survive_a_crash_and_are_recovered(tmp_path: Path) -> N
             for c, _, raw in reader.messages()
         ]
     assert stamps == list(range(500))
+    with pytest.raises(BagError, match="exists"):
+        recover_bag(crashed)  # never over an earlier recovery
     info = yaml.safe_load((recovery.output / "metadata.yaml").read_text())
     custom = info["rosbag2_bagfile_information"]["custom_data"]
     assert custom["controller"] == "pid"

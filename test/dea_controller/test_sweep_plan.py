@@ -40,7 +40,7 @@ def test_default_duration_measures_at_least_one_period_and_two_seconds(period: f
     duration = default_duration(period)
     measured = duration - period  # the first period is skipped
     assert measured >= period
-    assert measured >= min(2.0, 2 * period) - 1e-9
+    assert measured >= 2.0 - 1e-9
     assert round(duration / period, 9).is_integer()
 
 
@@ -61,6 +61,7 @@ def test_triangle_sweep_uses_the_papers_periods() -> None:
         ({"frequencies": [0.0]}, "frequencies must be positive"),
         ({"frequencies": [1.0], "duration": 1.5}, "no whole period after the first"),
         ({"duration": -1.0}, "duration must be positive"),
+        ({"frequencies": [1.0, 1.0]}, "frequencies must differ"),
     ],
 )
 def test_bad_sweep_choices_are_refused(kwargs: dict[str, object], match: str) -> None:
@@ -97,10 +98,17 @@ def test_pbsmc_verdict_compares_with_the_papers_pbsmc_row() -> None:
 def test_recorded_compares_published_and_written_per_topic() -> None:
     """A bag short of messages is reported, by topic, in the line and in the summary."""
     complete = result("pbsmc", 1.0, 0.38, 0.13)
-    complete.published = complete.written = {"/dea/displacement": 3001, "/dea/reference": 301}
-    assert recorded(complete) == "the bag holds all 3302 messages published"
+    complete.published = complete.written = {
+        "/dea/displacement": 3001,
+        "/dea/voltage_command": 3001,
+        "/dea/controller_state": 3001,
+        "/dea/reference": 301,
+    }
+    assert recorded(complete) == "the bag holds all 9304 messages published"
     short = result("pid", 1.0, 0.39, 0.14)
     short.published = {"/dea/displacement": 3001, "/dea/controller_state": 3001}
     short.written = {"/dea/displacement": 3001, "/dea/controller_state": 2989}
-    assert recorded(short).endswith("/dea/controller_state 12 missing")
+    assert recorded(short).startswith("the bag differs")
+    assert "/dea/controller_state 12 missing" in recorded(short)
+    assert "/dea/reference published count unknown" in recorded(short)
     assert "- pid_sine_1hz: the bag differs" in summary_markdown([complete, short], "T")

@@ -38,8 +38,8 @@ DEEP = QoSProfile(depth=5000)  # a listener must not lose samples while the loop
 
 
 def new_domain_id() -> int:
-    """A ROS_DOMAIN_ID no other run of this test session uses (1..200)."""
-    return 1 + (os.getpid() * 7 + next(_domains)) % 200
+    """A ROS_DOMAIN_ID no other run of this test session uses (1..100)."""
+    return 1 + (os.getpid() * 7 + next(_domains)) % 100
 
 
 def stamp_ns(msg: Any) -> int:

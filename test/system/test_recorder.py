@@ -13,7 +13,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
 from dea_controller.bag_cli import metrics_main, recover_main
-from dea_controller.bag_metrics import DISPLACEMENT, bag_metrics
+from dea_controller.bag_metrics import DISPLACEMENT
 from dea_controller.bag_reader import BagNotClosedError, check_bag, node_parameters, read_bag
 from dea_controller.processes import NodeProcess
 from dea_controller.run_monitor import RunMonitor
@@ -44,7 +44,7 @@ def test_every_published_message_is_in_the_bag_with_the_run_description(
     """PBSMC at 1 Hz, 3 s lockstep: per topic, what the nodes published = what the bag holds.
 
     Both readers count the same; the bag carries every node's parameters, the controller type
-    and the git commit; its metrics are those of the run.
+    and the git commit, and the QoS its publishers offer.
     """
     spec = RunSpec("pbsmc", "sine", 1.0, 3.0)
     (result,) = run_sweep([spec], tmp_path, SweepOptions(), domain_base=new_domain_id())
@@ -69,7 +69,13 @@ def test_every_published_message_is_in_the_bag_with_the_run_description(
     assert params["plant_sim"]["mode"] == "lockstep"
     assert params["reference_generator"]["frequency"] == 1.0
     assert params["pbsmc_controller"]["kp"] == 65.0
-    assert bag_metrics(bag).e_m == result.e_m
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    offered = {
+        t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"]
+        for t in info["topics_with_message_count"]
+    }
+    assert offered["/dea/reference"][0]["durability"] == "transient_local"
+    assert offered["/dea/displacement"][0]["depth"] == 1000
     report.append(
         f"recorder, lockstep 1 kHz: published = written = {result.written}; "
         f"run {result.wall_time:.1f} s"
@@ -80,7 +86,8 @@ def test_kill_9_of_the_recorder_leaves_all_but_its_last_chunk(
     tmp_path: Path, report: list[str]
 ) -> None:
     """kill -9 mid-run: the run fails naming the recorder; the bag is refused with the way out;
-    recover_bag brings back every message from the start to within 1 s of the kill."""
+    recover_bag brings back every sample from 0 s on, without a gap, to within 1 s of the last
+    stamp the recorder reported before the kill."""
     spec = RunSpec("pbsmc", "sine", 1.0, 8.0)
     killed: dict[str, int] = {}
     monitor_box: list[RunMonitor] = []
@@ -111,14 +118,15 @@ def test_kill_9_of_the_recorder_leaves_all_but_its_last_chunk(
     contents = read_bag(recovered, {DISPLACEMENT: ("header.stamp.sec", "header.stamp.nanosec")})
     fields = contents.fields[DISPLACEMENT]
     stamps = fields["header.stamp.sec"] * 1_000_000_000 + fields["header.stamp.nanosec"]
-    assert stamps[0] == 0
-    assert list(stamps) == sorted(stamps)
+    unique = sorted(set(stamps.tolist()))  # a lockstep re-send repeats a stamp
+    assert unique == [k * 1_000_000 for k in range(len(unique))]  # from 0, without a gap
     lost = (killed["stamp"] - int(stamps[-1])) * 1e-9
     assert lost <= 1.0
     assert node_parameters(contents)["pbsmc_controller"]["kp"] == 65.0
     report.append(
-        f"recorder kill -9 at {killed['stamp'] * 1e-9:.3f} s of samples: recovered "
-        f"{by_rosbags[DISPLACEMENT]} displacement samples, up to {lost:.3f} s before the kill"
+        f"recorder kill -9 just after it reported {killed['stamp'] * 1e-9:.3f} s of samples: "
+        f"recovered {by_rosbags[DISPLACEMENT]} displacement samples, 0 to "
+        f"{int(stamps[-1]) * 1e-9:.3f} s without a gap"
     )
 
 

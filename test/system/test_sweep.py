@@ -41,11 +41,15 @@ def test_short_sweep_from_the_command_line(
 ) -> None:
     """``sweep`` for two controllers at 4 Hz with a parameter file: table, summaries, bags.
 
-    The parameter file reaches every node (the plant's sensor noise is in the recorded
-    parameters), and ``metrics`` on the sweep's folder gives the numbers of summary.json.
+    The parameter file reaches the nodes it names (the plant's sensor noise and PBSMC's kp are
+    in their recorded parameters), and ``metrics`` on the sweep's folder, through its command
+    line and folder expansion, gives the numbers of summary.json.
     """
     params = tmp_path / "params.yaml"
-    params.write_text("plant_sim:\n  ros__parameters:\n    sensor_noise_std: 1.0e-7\n")
+    params.write_text(
+        "plant_sim:\n  ros__parameters:\n    sensor_noise_std: 1.0e-7\n"
+        "pbsmc_controller:\n  ros__parameters:\n    kp: 70.0\n"
+    )
     out = tmp_path / "sweep"
     domain = new_domain_id()
     done = subprocess.run(
@@ -70,8 +74,11 @@ def test_short_sweep_from_the_command_line(
         assert run["error"] is None
         assert run["published"] == run["written"]
         bag = Path(run["bag"])
-        params_seen = node_parameters(read_bag(bag, {}))["plant_sim"]
-        assert params_seen["sensor_noise_std"] == 1.0e-7
+        params_seen = node_parameters(read_bag(bag, {}))
+        assert params_seen["plant_sim"]["sensor_noise_std"] == 1.0e-7
+    assert (
+        node_parameters(read_bag(Path(runs["pbsmc"]["bag"]), {}))["pbsmc_controller"]["kp"] == 70.0
+    )
     assert runs["pbsmc"]["e_rms"] < runs["none"]["e_rms"]
     capsys.readouterr()
     assert metrics_main([str(out), "--json"]) == 0
@@ -107,7 +114,8 @@ def test_a_node_that_refuses_to_start_fails_its_run_and_the_sweep_goes_on(
 
 
 def test_a_controller_that_stops_publishing_is_named(tmp_path: Path) -> None:
-    """SIGSTOP the controller mid-run: the run ends naming it, within the stall timeout."""
+    """SIGSTOP the controller mid-run: the run ends with an error naming it as stalled, and
+    stop_all leaves no process of the run."""
     spec = RunSpec("pid", "sine", 1.0, 6.0)
     domain = new_domain_id()
     stopped: list[int] = []

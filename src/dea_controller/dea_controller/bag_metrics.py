@@ -30,6 +30,7 @@ from dea_controller.metrics import TrackingErrors, tracking_errors, whole_period
 DISPLACEMENT = "/dea/displacement"
 REFERENCE = "/dea/reference"
 CONTROLLER_STATE = "/dea/controller_state"
+VOLTAGE_COMMAND = "/dea/voltage_command"
 STAMP_FIELDS = ("header.stamp.sec", "header.stamp.nanosec")
 CONTROLLER_NODES = {
     "pbsmc_controller": "pbsmc",
@@ -118,6 +119,9 @@ def bag_metrics(path: Path, period: float | None = None, skip: int = 1) -> BagMe
     is not finished, lacks the displacement or reference topic or their samples, or has no
     whole period to measure.
     """
+    if skip < 0:
+        msg = f"skip must be >= 0 whole periods, got {skip}"
+        raise BagError(msg)
     contents = read_bag(
         path,
         {

@@ -91,10 +91,17 @@ def read_bag(path: Path, wanted: Mapping[str, Sequence[str]]) -> BagContents:
                 continue
             columns: list[list[Any]] = [[] for _ in names]
             getters = [operator.attrgetter(name) for name in names]
-            for connection, _, raw in reader.messages(connections=connections):
-                message = reader.deserialize(raw, connection.msgtype)
-                for column, getter in zip(columns, getters, strict=True):
-                    column.append(getter(message))
+            try:
+                for connection, _, raw in reader.messages(connections=connections):
+                    message = reader.deserialize(raw, connection.msgtype)
+                    for column, getter in zip(columns, getters, strict=True):
+                        column.append(getter(message))
+            except AttributeError as error:
+                msg = f"{path}: {topic} lacks a field that was asked for: {error}"
+                raise BagError(msg) from error
+            except Exception as error:  # rosbags' errors for a corrupt message or file
+                msg = f"{path}: {topic} cannot be decoded: {type(error).__name__}: {error}"
+                raise BagError(msg) from error
             fields[topic] = {
                 name: np.asarray(column) for name, column in zip(names, columns, strict=True)
             }
@@ -148,7 +155,11 @@ def recover_bag(source: Path, output: Path | None = None) -> Recovery:
     if len(files) != 1:
         msg = f"{source}: expected one .mcap file to recover, found {len(files)}"
         raise BagError(msg)
+    source = source.resolve()
     output = output or source.with_name(f"{source.name}_recovered")
+    if output.exists():
+        msg = f"{output} exists: give another --output (nothing is overwritten)"
+        raise BagError(msg)
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     messages: list[Message] = []

@@ -18,12 +18,12 @@ loses none of it.
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal, cast
 
 import yaml
-from rosbags.interfaces import Connection
+from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
@@ -95,7 +95,6 @@ class BagWriter:
         self.counts: dict[str, int] = {}
         self.custom_data: dict[str, str] = dict(custom_data or {})
         self.node_parameters: dict[str, dict[str, Any]] = {}
-        self._pending = False
         self._closed = False
         self._write_run_info()
 
@@ -109,32 +108,38 @@ class BagWriter:
         """Topic name -> message type of every topic added so far."""
         return {topic: c.msgtype for topic, c in self._connections.items()}
 
-    def add_topic(self, topic: str, msgtype: str, typestore: Typestore) -> None:
-        """Add a channel for ``topic`` with ``msgtype``'s full definition from ``typestore``."""
+    def add_topic(
+        self, topic: str, msgtype: str, typestore: Typestore, offered_qos: Sequence[Qos] = ()
+    ) -> None:
+        """Add a channel for ``topic`` with ``msgtype``'s full definition from ``typestore``.
+
+        ``offered_qos``: the publishers' QoS profiles, for metadata.yaml (``ros2 bag play``
+        offers them again).
+        """
         if topic in self._connections:
             msg = f"topic {topic} is already in the bag"
             raise BagWriteError(msg)
-        self._connections[topic] = self._writer.add_connection(topic, msgtype, typestore=typestore)
+        self._connections[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=typestore, offered_qos_profiles=offered_qos
+        )
         self.counts[topic] = 0
-        self._pending = True
 
     def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
         """Append one serialized (CDR) message of ``topic`` logged at ``timestamp_ns``."""
         self._writer.write(self._connections[topic], timestamp_ns, data)
         self.counts[topic] += 1
-        self._pending = True
 
     def flush(self) -> None:
-        """Close the pending chunk and push it to disk: a crash after this loses nothing before."""
-        if self._pending and self.storage.chunk.bio.tell():
+        """Close the pending chunk and push it to disk: a crash after this loses nothing before.
+
+        A chunk is closed only once it holds messages (the schemas and channels of topics
+        added since go with the next one); the file is synced, so this holds for a power cut
+        too.
+        """
+        if self.storage.chunk.msgs:
             self.storage.close_chunk()
         self.storage.bio.flush()
-        self._pending = False
-
-    def set_custom_data(self, key: str, value: str) -> None:
-        """Add ``key: value`` to metadata.yaml's custom_data (and to run_info.yaml now)."""
-        self.custom_data[key] = value
-        self._write_run_info()
+        os.fsync(self.storage.bio.fileno())
 
     def set_node_parameters(self, node: str, parameters: Mapping[str, Any]) -> None:
         """Keep ``node``'s parameters (name -> value): run_info.yaml now, custom_data at close."""

@@ -25,7 +25,7 @@ import importlib
 import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -38,12 +38,22 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.task import Future
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 
-from dea_controller.bag_writer import BagWriter, typestore_for
+from dea_controller.bag_writer import BagWriteError, BagWriter, typestore_for
 from dea_controller.ros_io import (
     CONTROLLER_STATE_TOPIC,
     DISPLACEMENT_TOPIC,
+    LOOP_QOS,
     REFERENCE_HISTORY_DEPTH,
+    REFERENCE_QOS,
     REFERENCE_TOPIC,
     VOLTAGE_COMMAND_TOPIC,
     NodeStartError,
@@ -116,6 +126,26 @@ def message_class(msgtype: str) -> Any:  # noqa: ANN401 (a generated message cla
     return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
+def bag_qos(profile: QoSProfile) -> Qos:
+    """An rclpy QoS profile as rosbags keeps it in metadata.yaml (the rmw enum values)."""
+
+    def duration(d: Any) -> QosTime:  # noqa: ANN401 (an rclpy Duration)
+        sec, nsec = divmod(int(d.nanoseconds), 1_000_000_000)
+        return QosTime(sec=sec, nsec=nsec)
+
+    return Qos(
+        history=QosHistory(int(profile.history)),
+        depth=int(profile.depth),
+        reliability=QosReliability(int(profile.reliability)),
+        durability=QosDurability(int(profile.durability)),
+        deadline=duration(profile.deadline),
+        lifespan=duration(profile.lifespan),
+        liveliness=QosLiveliness(int(profile.liveliness)),
+        liveliness_lease_duration=duration(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
 def parse_custom_data(items: list[str]) -> dict[str, str]:
     """``["key=value", ...]`` -> dict; raises ValueError for an item without ``=``."""
     pairs: dict[str, str] = {}
@@ -165,19 +195,26 @@ class RecorderNode(Node):
         self._depth = depth
         self._wanted = [self.resolve_topic_name(t) for t in topics]
         self._known = {self.resolve_topic_name(t): m for t, m in KNOWN_TYPES.items()}
+        # what the suite's publishers offer on its own topics (they may not exist yet)
+        self._known_qos = {
+            self.resolve_topic_name(t): REFERENCE_QOS if t == REFERENCE_TOPIC else LOOP_QOS
+            for t in KNOWN_TYPES
+        }
         try:
+            self._typestore = typestore_for(self._known.values())
             self._bag = BagWriter(Path(output).absolute(), custom)
-        except Exception as error:
+        except (LookupError, BagWriteError) as error:
             raise NodeStartError(str(error)) from error
-        self._typestore = typestore_for(self._known.values())
         self._classes: dict[str, Any] = {}
         self._last_raw: dict[str, bytes] = {}
         self._raw_subscriptions: dict[str, Any] = {}
+        self._refused_topics: set[str] = set()  # found, but of a type this recorder cannot load
         self._record_parameters = bool(values["record_parameters"])
-        self._parameter_clients: dict[str, AsyncParameterClient] = {}
+        self._parameter_clients: dict[str, AsyncParameterClient] = {}  # by node
+        self._parameters_asked: set[str] = set()  # nodes whose services answered a request
         for topic in self._wanted:
             if topic in self._known:
-                self._subscribe(topic, self._known[topic])
+                self._subscribe(topic, self._known[topic], [self._known_qos[topic]])
         self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(float(values["chunk_period"]), self._bag.flush, clock=steady)
@@ -191,20 +228,25 @@ class RecorderNode(Node):
         value = self.declare_parameter(name, initial, descriptor).value
         return [str(v) for v in (value or [])]
 
-    def _subscribe(self, topic: str, msgtype: str) -> None:
-        """Add ``topic`` to the bag and subscribe to it, serialized."""
+    def _subscribe(self, topic: str, msgtype: str, offered: Sequence[QoSProfile]) -> None:
+        """Add ``topic`` to the bag and subscribe to it, serialized.
+
+        ``offered`` are the publishers' QoS profiles, kept in the bag as rosbag2 keeps them (so
+        that ``ros2 bag play`` offers, e.g., the reference transient local again).
+        """
+        cls = message_class(msgtype)  # first: a type without its package is refused whole
         if msgtype not in self._typestore.fielddefs:
             self._typestore = typestore_for([*self._bag.topics.values(), msgtype])
-        self._bag.add_topic(topic, msgtype, self._typestore)
-        self._classes[topic] = message_class(msgtype)
-        transient = topic == self.resolve_topic_name(REFERENCE_TOPIC)
+        self._bag.add_topic(topic, msgtype, self._typestore, [bag_qos(q) for q in offered])
+        self._classes[topic] = cls
+        transient = any(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
         qos = QoSProfile(
             depth=max(self._depth, REFERENCE_HISTORY_DEPTH) if transient else self._depth,
             reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
         )
         self._raw_subscriptions[topic] = self.create_subscription(
-            self._classes[topic], topic, self._writer_for(topic), qos, raw=True
+            cls, topic, self._writer_for(topic), qos, raw=True
         )
 
     def _writer_for(self, topic: str) -> Callable[[bytes], None]:
@@ -219,9 +261,14 @@ class RecorderNode(Node):
         return write
 
     def _on_status(self) -> None:
-        self._subscribe_discovered()
-        if self._record_parameters:
-            self._read_new_nodes_parameters()
+        # The graph changes under these queries (a node may leave between two calls), and a
+        # discovered type may be unknown here: log and try again next time, never stop recording.
+        try:
+            self._subscribe_discovered()
+            if self._record_parameters:
+                self._read_new_nodes_parameters()
+        except Exception as error:
+            self.get_logger().warning(f"discovery: {type(error).__name__}: {error}")
         status = DiagnosticStatus(
             level=DiagnosticStatus.OK,
             name=STATUS_NAME,
@@ -247,21 +294,32 @@ class RecorderNode(Node):
         if not missing:
             return
         for topic, types in self.get_topic_names_and_types():
-            if topic in missing and types:
-                self._subscribe(topic, types[0])
+            if topic in missing and types and topic not in self._refused_topics:
+                offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+                try:
+                    self._subscribe(topic, types[0], offered)
+                except (LookupError, ImportError, AttributeError) as error:
+                    self._refused_topics.add(topic)
+                    self.get_logger().error(f"cannot record {topic} ({types[0]}): {error}")
+                    continue
                 self.get_logger().info(f"recording {topic} ({types[0]}) too")
 
     def _read_new_nodes_parameters(self) -> None:
         me = self.get_fully_qualified_name()
         for name, namespace in self.get_node_names_and_namespaces():
             fqn = f"{namespace.rstrip('/')}/{name}"
-            if fqn == me or fqn in self._parameter_clients:
+            if fqn == me or fqn in self._parameters_asked:
                 continue
-            services = {s for s, _ in self.get_service_names_and_types_by_node(name, namespace)}
-            if f"{fqn}/list_parameters" not in services:
+            if fqn not in self._parameter_clients:
+                services = self.get_service_names_and_types_by_node(name, namespace)
+                if f"{fqn}/list_parameters" not in {s for s, _ in services}:
+                    continue
+                self._parameter_clients[fqn] = AsyncParameterClient(self, fqn)
+            client = self._parameter_clients[fqn]
+            # a request sent before the client is matched with the service would be lost
+            if not client.services_are_ready():
                 continue
-            client = AsyncParameterClient(self, fqn)
-            self._parameter_clients[fqn] = client
+            self._parameters_asked.add(fqn)
             client.list_parameters(callback=lambda f, c=client, n=fqn: self._on_list(f, c, n))
 
     def _on_list(self, future: Future, client: AsyncParameterClient, node: str) -> None:

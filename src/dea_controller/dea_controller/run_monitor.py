@@ -34,7 +34,6 @@ class RecorderStatus:
     messages: dict[str, int] = field(default_factory=dict)
     last_stamp_ns: dict[str, int] = field(default_factory=dict)
     publishers: dict[str, int] = field(default_factory=dict)  # matched with the recorder
-    received_at: float = 0.0  # time.monotonic() of its arrival
     reports: int = 0  # statuses received so far
 
 
@@ -95,7 +94,6 @@ class RunMonitor(BackgroundNode):
                     messages=fields[MESSAGES_KEY],
                     last_stamp_ns=fields[LAST_STAMP_KEY],
                     publishers=fields[PUBLISHERS_KEY],
-                    received_at=time.monotonic(),
                     reports=self.status.reports + 1,
                 )
                 self._changed.notify_all()

@@ -25,7 +25,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
-from dea_controller.bag_metrics import CONTROLLER_STATE, DISPLACEMENT, REFERENCE, bag_metrics
+from dea_controller.bag_metrics import (
+    CONTROLLER_STATE,
+    DISPLACEMENT,
+    REFERENCE,
+    VOLTAGE_COMMAND,
+    bag_metrics,
+)
 from dea_controller.bag_reader import BagError
 from dea_controller.processes import ExecutableNotFoundError, NodeProcess
 from dea_controller.run_monitor import RecorderStatus, RunMonitor
@@ -42,7 +48,6 @@ from dea_controller.sweep_plan import (
     summary_markdown,
 )
 
-VOLTAGE_COMMAND = "/dea/voltage_command"
 LOOP_TOPICS = (DISPLACEMENT, VOLTAGE_COMMAND, CONTROLLER_STATE)
 STATUS_PERIOD = 0.25  # s between the recorder's status reports during a sweep
 
@@ -64,8 +69,11 @@ class SweepOptions:
 
 
 def domain_for(base: int, index: int) -> int:
-    """The ROS_DOMAIN_ID of run ``index`` of a sweep from ``base`` (1..200, one per run)."""
-    return 1 + (base + index) % 200
+    """The ROS_DOMAIN_ID of run ``index`` of a sweep from ``base``: 1..100, one per run.
+
+    ROS 2 advises domains up to 101 on Linux: higher ones share ports with the ephemeral range.
+    """
+    return 1 + (base + index) % 100
 
 
 def git_commit(directory: Path) -> str:
@@ -198,6 +206,7 @@ class Run:
         )
         priority = {"realtime_priority": self.options.realtime_priority}
         self._start("dea_controller", controller, {"use_sim_time": sim, **priority})
+        self._wait("no status from the recorder", lambda: monitor.status.reports > 0, "recorder")
         self._wait(
             "the recorder hears no publisher of the reference",
             lambda: monitor.status.publishers.get(REFERENCE, 0) > 0,
@@ -403,7 +412,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--waveform", default="sine", choices=WAVEFORMS)
     parser.add_argument(
-        "--duration", type=float, help="s per run (default: 2-3 periods, at least 2 s measured)"
+        "--duration",
+        type=float,
+        help="s per run (default: 2 periods at 0.1 Hz, 3 at 0.5-1 Hz, >= 2 s measured)",
     )
     parser.add_argument(
         "--realtime", action="store_true", help="run on the wall clock instead of lockstep"
@@ -420,7 +431,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--output", type=Path, help="the sweep's folder (default bags/sweep_<date>-<time>)"
     )
-    parser.add_argument("--domain-base", type=int, help="first ROS_DOMAIN_ID (default: from pid)")
+    parser.add_argument(
+        "--domain-base",
+        type=int,
+        help="run i uses ROS_DOMAIN_ID 1 + (base + i) %% 100 (default base: the process id)",
+    )
     parser.add_argument(
         "--stall-timeout",
         type=float,

@@ -3,8 +3,8 @@
 A sweep is every controller at every frequency of the reference: by default the paper's
 ``none`` (open loop), ``pid`` and ``pbsmc`` on sines of 0.1, 0.5, 1 and 4 Hz (Table 3), or on
 triangles of period 12 s and 1.2 s (Fig. 10). Each run lasts long enough for the errors to be
-measured over whole periods after the first: two periods at 0.1 Hz, three otherwise, and at
-least 2 s of samples.
+measured over whole periods after the first: two periods at 0.1 Hz, three at 0.5 and 1 Hz, and
+in any case at least 2 s of samples after the first period (nine periods at 4 Hz).
 """
 
 from __future__ import annotations
@@ -65,7 +65,7 @@ class RunSpec:
 
 
 def default_duration(period: float) -> float:
-    """s: two periods below 0.5 Hz, three otherwise, at least 2 s; one is skipped."""
+    """s: two periods below 0.5 Hz, three otherwise, and at least 2 s after the first period."""
     periods = 2 if period > 2.0 else 3
     return max(periods * period, math.ceil(2.0 / period + 1) * period)
 
@@ -91,6 +91,10 @@ def plan(
             msg = f"frequencies must be positive, got {list(frequencies)}"
             raise ValueError(msg)
         periods = [1.0 / f for f in frequencies]
+        names = [f"{1.0 / p:g}" for p in periods]
+        if len(set(names)) != len(names):
+            msg = f"frequencies must differ (each run has its own bag), got {list(frequencies)}"
+            raise ValueError(msg)
     if duration is not None and not (math.isfinite(duration) and duration > 0.0):
         msg = f"duration must be positive, got {duration}"
         raise ValueError(msg)
@@ -143,17 +147,28 @@ class RunResult:
         }
 
 
+LOOP_TOPICS = (
+    "/dea/displacement",
+    "/dea/voltage_command",
+    "/dea/controller_state",
+    "/dea/reference",
+)
+
+
 def recorded(result: RunResult) -> str:
-    """Whether the bag holds every message the nodes published, or what differs, per topic."""
+    """Whether the bag holds every message the nodes published, or what differs, per topic.
+
+    Every loop topic is compared: one whose published count is unknown (its node's report
+    missing) is said to be so, never counted as complete.
+    """
     published, written = result.published or {}, result.written or {}
-    if not published or written is None:
-        return "no counts to compare"
+    unknown = [t for t in LOOP_TOPICS if t not in published]
     differ = {t: n - written.get(t, 0) for t, n in published.items() if written.get(t, 0) != n}
-    if not differ:
+    notes = [f"{t} {n} missing" if n > 0 else f"{t} {-n} more" for t, n in differ.items()]
+    notes += [f"{t} published count unknown" for t in unknown]
+    if not notes:
         return f"the bag holds all {sum(published.values())} messages published"
-    return "the bag differs from what was published: " + ", ".join(
-        f"{t} {n} missing" if n > 0 else f"{t} {-n} more" for t, n in differ.items()
-    )
+    return "the bag differs from what was published: " + ", ".join(notes)
 
 
 def _cell(result: RunResult | None) -> str:
@@ -190,7 +205,7 @@ def summary_markdown(results: Iterable[RunResult], title: str) -> str:
             paper.append(f"{figures[0]:.2f} / {figures[1]:.2f}" if figures else "—")
         if any(p != "—" for p in paper):
             lines.append(f"| {CONTROLLER_NAMES[controller]} (paper) | " + " | ".join(paper) + " |")
-    incomplete = [r for r in results if not r.error and "differs" in recorded(r)]
+    incomplete = [r for r in results if not r.error and recorded(r).startswith("the bag differs")]
     if incomplete:
         lines += ["", "Bags that differ from what was published:", ""]
         lines += [f"- {r.spec.name}: {recorded(r)}" for r in incomplete]

@@ -11,6 +11,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
@@ -106,7 +107,7 @@ def apply_realtime_priority(node: Node) -> None:
 
 
 _ACK_TIMEOUT = Duration(seconds=1.0)
-_NOT_AWAITED = frozenset({"/rosout", "/parameter_events"})
+_NOT_AWAITED = frozenset({"/parameter_events"})
 
 
 def _wait_for_acknowledgements(node: Node) -> None:
@@ -114,22 +115,20 @@ def _wait_for_acknowledgements(node: Node) -> None:
 
     A publisher destroyed with samples in flight drops them: a recorder starved of CPU by a
     SCHED_FIFO loop lost a run's last 0.1 s that way. Acknowledgements come with the
-    middleware's heartbeats (about a second here), so the publishers are awaited together,
-    at most ``_ACK_TIMEOUT`` in all, and only by a node that sets ``acknowledge_on_exit``: a
+    middleware's heartbeats (about a second here); the publishers share one deadline,
+    ``_ACK_TIMEOUT`` from the first, and only a node that sets ``acknowledge_on_exit`` waits: a
     wall-clock loop's nodes (in lockstep, each message is answered before the next is sent, so
     a run's end is known to have been received).
     """
     if not getattr(node, "acknowledge_on_exit", False):
         return
-    waits = [
-        threading.Thread(target=publisher.wait_for_all_acked, args=(_ACK_TIMEOUT,), daemon=True)
-        for publisher in list(node.publishers)
-        if publisher.topic_name not in _NOT_AWAITED
-    ]
-    for wait in waits:
-        wait.start()
-    for wait in waits:
-        wait.join()
+    deadline = time.monotonic() + _ACK_TIMEOUT.nanoseconds * 1e-9
+    for publisher in list(node.publishers):
+        remaining = deadline - time.monotonic()
+        if remaining <= 0.0:
+            return
+        if publisher.topic_name not in _NOT_AWAITED:
+            publisher.wait_for_all_acked(Duration(nanoseconds=round(remaining * 1e9)))
 
 
 _STOP_POLL = 0.1  # s: the longest a stop request waits for the executor to look at it
