@@ -1,0 +1,1 @@
+"""The DEA rig's driver. ``safety`` is ROS-free (standard library only)."""

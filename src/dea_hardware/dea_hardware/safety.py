@@ -1,0 +1,178 @@
+"""The safety layer between the controller and the high-voltage amplifier (ROS-free).
+
+Every voltage the driver sends goes through :meth:`SafetyLayer.output`, whatever the backend.
+Units: volts (across the DEA, after the amplifier's gain), seconds, metres.
+
+What it guarantees, for any sequence of inputs:
+
+- the output is in [0, ``max_voltage``], and ``max_voltage`` itself cannot be configured above
+  ``absolute_max_voltage`` (4.5 kV by default: the actuator breaks down near 4.5 kV; the paper
+  stays below 4.0 kV);
+- while no fault is active, the output moves towards the command at most ``slew_rate`` V/s, in
+  both directions;
+- with a fault active, the output is 0 V at once: discharging the actuator is the safe
+  direction, and a fault must reach 0 V within ``command_timeout`` plus one sample, which a
+  ramp at ``slew_rate`` from 4 kV (40 ms at the default) would not.
+
+Faults (:class:`Fault`), and what clears them:
+
+- ``NON_FINITE_COMMAND``: NaN or +-inf commanded; cleared by the next finite command.
+- ``COMMAND_TIMEOUT``: no valid command for ``command_timeout`` (the controller died or the
+  network dropped it); cleared by the next valid command.
+- ``SAMPLE_TIMEOUT``: no valid sensor sample for ``sample_timeout`` (the device link stopped);
+  cleared by the next valid sample.
+- ``SENSOR_FAULT``: a sample that is not finite, outside [``sensor_min``, ``sensor_max``], or at
+  either rail (the laser saturated or lost its target); latched until :meth:`reset`.
+- ``EMERGENCY_STOP``: :meth:`emergency_stop`; latched until :meth:`reset`.
+
+Negative and too-high commands are not faults: they are clipped to [0, ``max_voltage``] and
+counted. Before the first valid command and the first valid sample the output is 0 V.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+
+class Fault(enum.Flag):
+    """What keeps the output at 0 V."""
+
+    NONE = 0
+    NON_FINITE_COMMAND = enum.auto()
+    COMMAND_TIMEOUT = enum.auto()
+    SAMPLE_TIMEOUT = enum.auto()
+    SENSOR_FAULT = enum.auto()
+    EMERGENCY_STOP = enum.auto()
+
+
+LATCHED = Fault.SENSOR_FAULT | Fault.EMERGENCY_STOP
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Limits of the safety layer; refused with the reason if inconsistent."""
+
+    max_voltage: float = 4000.0  # V, the highest output
+    absolute_max_voltage: float = 4500.0  # V, the ceiling max_voltage cannot exceed
+    # V/s; a 0-4 kV sine at 4 Hz needs pi * 4 Hz * 4 kV = 5.0e4 V/s at its steepest
+    slew_rate: float = 1.0e5
+    command_timeout: float = 0.05  # s without a valid command -> 0 V
+    sample_timeout: float = 0.05  # s without a valid sample -> 0 V
+    sensor_min: float = -0.02  # m, the laser's range (the paper's LK-H085: +-20 mm)
+    sensor_max: float = 0.02  # m
+
+    def __post_init__(self) -> None:
+        """Refuse limits that would not protect the actuator."""
+        numbers = {
+            "max_voltage": self.max_voltage,
+            "absolute_max_voltage": self.absolute_max_voltage,
+            "slew_rate": self.slew_rate,
+            "command_timeout": self.command_timeout,
+            "sample_timeout": self.sample_timeout,
+        }
+        for name, value in numbers.items():
+            if not (math.isfinite(value) and value > 0.0):
+                msg = f"{name} must be positive and finite, got {value}"
+                raise ValueError(msg)
+        if self.max_voltage > self.absolute_max_voltage:
+            msg = (
+                f"max_voltage {self.max_voltage} V is above the absolute ceiling "
+                f"{self.absolute_max_voltage} V"
+            )
+            raise ValueError(msg)
+        if not (
+            math.isfinite(self.sensor_min)
+            and math.isfinite(self.sensor_max)
+            and self.sensor_min < self.sensor_max
+        ):
+            msg = f"sensor_min must be below sensor_max, got [{self.sensor_min}, {self.sensor_max}]"
+            raise ValueError(msg)
+
+
+@dataclass
+class SafetyCounts:
+    """How often each thing happened since start."""
+
+    non_finite_commands: int = 0
+    clipped_commands: int = 0
+    bad_samples: int = 0
+    faults_raised: dict[str, int] = field(default_factory=dict)
+
+
+class SafetyLayer:
+    """Commands and samples in, the voltage to apply out; ``now`` is a monotonic time in s."""
+
+    def __init__(self, config: SafetyConfig | None = None) -> None:
+        """Start with the output at 0 V and no valid command or sample yet."""
+        self.config = config or SafetyConfig()
+        self.counts = SafetyCounts()
+        self._target = 0.0  # V, the last valid command, clipped
+        self._output = 0.0  # V, the last output
+        self._output_time: float | None = None
+        self._command_time: float | None = None
+        self._sample_time: float | None = None
+        self._faults = Fault.NONE  # those raised by inputs (timeouts are derived in output())
+
+    @property
+    def last_output(self) -> float:
+        """The voltage :meth:`output` returned last, V."""
+        return self._output
+
+    def faults(self, now: float) -> Fault:
+        """The faults active at ``now``."""
+        faults = self._faults
+        c = self.config
+        if self._command_time is None or now - self._command_time > c.command_timeout:
+            faults |= Fault.COMMAND_TIMEOUT
+        if self._sample_time is None or now - self._sample_time > c.sample_timeout:
+            faults |= Fault.SAMPLE_TIMEOUT
+        return faults
+
+    def _raise(self, fault: Fault) -> None:
+        if not fault & self._faults:
+            name = str(fault.name)
+            self.counts.faults_raised[name] = self.counts.faults_raised.get(name, 0) + 1
+        self._faults |= fault
+
+    def command(self, voltage: float, now: float) -> None:
+        """A voltage command from the controller, V; non-finite ones raise a fault."""
+        if not math.isfinite(voltage):
+            self.counts.non_finite_commands += 1
+            self._raise(Fault.NON_FINITE_COMMAND)
+            return
+        clipped = min(max(voltage, 0.0), self.config.max_voltage)
+        if clipped != voltage:
+            self.counts.clipped_commands += 1
+        self._faults &= ~Fault.NON_FINITE_COMMAND
+        self._target = clipped
+        self._command_time = now
+
+    def sample(self, position: float, now: float) -> None:
+        """A displacement sample from the sensor, m; a bad one latches ``SENSOR_FAULT``."""
+        c = self.config
+        if not (math.isfinite(position) and c.sensor_min < position < c.sensor_max):
+            self.counts.bad_samples += 1
+            self._raise(Fault.SENSOR_FAULT)
+            return
+        self._sample_time = now
+
+    def emergency_stop(self) -> None:
+        """Hold 0 V until :meth:`reset`."""
+        self._raise(Fault.EMERGENCY_STOP)
+
+    def reset(self) -> None:
+        """Clear the latched faults (emergency stop, sensor); the output ramps up from 0 V."""
+        self._faults &= ~LATCHED
+
+    def output(self, now: float) -> float:
+        """The voltage to apply at ``now``, V: 0 under a fault, else slew-limited to the command."""
+        elapsed = 0.0 if self._output_time is None else max(0.0, now - self._output_time)
+        self._output_time = now
+        if self.faults(now) != Fault.NONE:
+            self._output = 0.0
+            return 0.0
+        step = self.config.slew_rate * elapsed
+        self._output = min(max(self._target, self._output - step), self._output + step)
+        return self._output

@@ -1,0 +1,13 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>dea_hardware</name>
+  <version>0.1.0</version>
+  <description>The DEA rig's driver: voltage commands to the high-voltage amplifier, laser displacement samples back, behind a ROS-free safety layer. So far: the safety layer.</description>
+  <maintainer email="maintainers@dea-control.org">DEA control maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
