@@ -58,6 +58,7 @@ class DropReason(enum.Enum):
     CHECKSUM = "checksum"
     OUT_OF_ORDER = "out_of_order"
     FOREIGN_SOURCE = "foreign_source"
+    FRAMING = "framing"  # serial: a bad SLIP escape, or no END within a few frames' length
 
 
 class FrameError(ValueError):

@@ -1,0 +1,194 @@
+"""Device links (backends): UDP datagrams and a SLIP-framed serial port (ROS-free).
+
+One small interface, :class:`DeviceLink`: ``send`` a command, ``receive`` the next valid sample
+or None after ``timeout``, ``close``. A link never takes a ROS node and never exits the process:
+it raises :class:`LinkError` (or a subclass) and counts every dropped frame by reason in
+``drops``. The frames are those of :mod:`dea_hardware.wire`.
+"""
+
+from __future__ import annotations
+
+import select
+import socket
+import time
+from typing import Protocol
+
+import serial
+
+from dea_hardware.wire import (
+    FRAME_SIZE,
+    Command,
+    DropCounts,
+    DropReason,
+    Sample,
+    SampleReceiver,
+    SlipDecoder,
+    encode_command,
+    slip_encode,
+)
+
+Address = tuple[str, int]
+
+
+class LinkError(RuntimeError):
+    """The device link failed (could not open, or broke)."""
+
+
+class LinkClosedError(LinkError):
+    """The link was used after :meth:`DeviceLink.close`."""
+
+
+class DeviceLink(Protocol):
+    """What the driver needs of a link to the real-time I/O device."""
+
+    @property
+    def drops(self) -> DropCounts:
+        """Frames received and dropped, by reason."""
+        ...
+
+    def send(self, command: Command) -> None:
+        """Send one command frame."""
+        ...
+
+    def receive(self, timeout: float) -> Sample | None:
+        """The next valid sample, or None if none came within ``timeout`` s."""
+        ...
+
+    def close(self) -> None:
+        """Release the device; further use raises :class:`LinkClosedError`."""
+        ...
+
+
+class UdpLink:
+    """Datagrams to and from a device at a fixed address; anything from elsewhere is dropped."""
+
+    def __init__(self, local: Address, device: Address) -> None:
+        """Bind ``local`` (port 0: any free port) and talk only to ``device``."""
+        self.device = device
+        self._receiver = SampleReceiver()
+        try:
+            self._socket: socket.socket | None = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            self._socket.bind(local)
+        except OSError as error:
+            msg = f"cannot bind UDP {local[0]}:{local[1]}: {error}"
+            raise LinkError(msg) from error
+        self._socket.setblocking(False)
+
+    @property
+    def local_address(self) -> Address:
+        """The bound address (the port chosen when binding port 0)."""
+        host, port = self._open().getsockname()[:2]
+        return str(host), int(port)
+
+    @property
+    def drops(self) -> DropCounts:
+        """Dropped datagrams, by reason (``FOREIGN_SOURCE`` for other senders)."""
+        return self._receiver.drops
+
+    def _open(self) -> socket.socket:
+        if self._socket is None:
+            msg = "the UDP link is closed"
+            raise LinkClosedError(msg)
+        return self._socket
+
+    def send(self, command: Command) -> None:
+        """One datagram to the device."""
+        try:
+            self._open().sendto(encode_command(command), self.device)
+        except OSError as error:
+            msg = f"UDP send to {self.device[0]}:{self.device[1]} failed: {error}"
+            raise LinkError(msg) from error
+
+    def receive(self, timeout: float) -> Sample | None:
+        """The next valid sample from the device address, or None after ``timeout`` s."""
+        sock = self._open()
+        deadline = time.monotonic() + timeout
+        while True:
+            remaining = deadline - time.monotonic()
+            readable, _, _ = select.select([sock], [], [], max(0.0, remaining))
+            if not readable:
+                return None
+            try:
+                data, source = sock.recvfrom(4 * FRAME_SIZE)
+            except BlockingIOError:
+                continue
+            except OSError as error:  # e.g. ICMP port unreachable reported on Linux
+                msg = f"UDP receive failed: {error}"
+                raise LinkError(msg) from error
+            if (str(source[0]), int(source[1])) != self.device:
+                self.drops.add(DropReason.FOREIGN_SOURCE)
+                continue
+            sample = self._receiver.receive(data)
+            if sample is not None:
+                return sample
+
+    def close(self) -> None:
+        """Close the socket."""
+        if self._socket is not None:
+            self._socket.close()
+            self._socket = None
+
+
+class SerialLink:
+    """SLIP-framed frames over a (USB) serial port, through pyserial."""
+
+    def __init__(self, port: str, baudrate: int = 921_600) -> None:
+        """Open ``port`` (e.g. ``/dev/ttyACM0``) at ``baudrate``."""
+        self._receiver = SampleReceiver()
+        self._decoder = SlipDecoder()
+        self._frames: list[bytes] = []
+        try:
+            self._serial: serial.Serial | None = serial.Serial(port, baudrate, timeout=0)
+        except (serial.SerialException, ValueError) as error:
+            msg = f"cannot open serial port {port}: {error}"
+            raise LinkError(msg) from error
+
+    @property
+    def drops(self) -> DropCounts:
+        """Dropped frames, by reason (``FRAMING`` for bytes that made no SLIP frame)."""
+        return self._receiver.drops
+
+    def _open(self) -> serial.Serial:
+        if self._serial is None:
+            msg = "the serial link is closed"
+            raise LinkClosedError(msg)
+        return self._serial
+
+    def send(self, command: Command) -> None:
+        """One SLIP-framed command."""
+        try:
+            self._open().write(slip_encode(encode_command(command)))
+        except serial.SerialException as error:
+            msg = f"serial write failed: {error}"
+            raise LinkError(msg) from error
+
+    def receive(self, timeout: float) -> Sample | None:
+        """The next valid sample, or None after ``timeout`` s."""
+        port = self._open()
+        deadline = time.monotonic() + timeout
+        while True:
+            while self._frames:
+                sample = self._receiver.receive(self._frames.pop(0))
+                if sample is not None:
+                    return sample
+            remaining = deadline - time.monotonic()
+            if remaining < 0.0:
+                return None
+            try:
+                readable, _, _ = select.select([port.fileno()], [], [], remaining)
+                data = port.read(port.in_waiting or 1) if readable else b""
+            except (serial.SerialException, OSError) as error:
+                msg = f"serial read failed: {error}"
+                raise LinkError(msg) from error
+            if not readable:
+                return None
+            before = self._decoder.bad_frames
+            self._frames += self._decoder.feed(data)
+            for _ in range(self._decoder.bad_frames - before):
+                self.drops.add(DropReason.FRAMING)
+
+    def close(self) -> None:
+        """Close the port."""
+        if self._serial is not None:
+            self._serial.close()
+            self._serial = None

@@ -1,0 +1,190 @@
+"""The device links over real transports: loopback UDP sockets and a pseudo-terminal pair.
+
+The device side here is a bare socket or the pty's master end speaking the wire format: what a
+lab's firmware would send, good and bad.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import tty
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dea_hardware.links import LinkClosedError, LinkError, SerialLink, UdpLink
+from dea_hardware.wire import (
+    Command,
+    DropReason,
+    Sample,
+    SlipDecoder,
+    decode_command,
+    encode_sample,
+    slip_encode,
+)
+
+LOOPBACK = "127.0.0.1"
+
+
+def sample(sequence: int) -> bytes:
+    return encode_sample(Sample(adc_code=-5, sequence=sequence, time_ns=sequence * 1000))
+
+
+@contextmanager
+def udp_pair() -> Iterator[tuple[UdpLink, socket.socket]]:
+    """A link and the device's socket, both on loopback, each knowing the other."""
+    device = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    device.bind((LOOPBACK, 0))
+    link = UdpLink((LOOPBACK, 0), device.getsockname())
+    device.connect(link.local_address)
+    try:
+        yield link, device
+    finally:
+        link.close()
+        device.close()
+
+
+@pytest.fixture
+def udp() -> Iterator[tuple[UdpLink, socket.socket]]:
+    with udp_pair() as pair:
+        yield pair
+
+
+def test_udp_commands_out_samples_in(udp: tuple[UdpLink, socket.socket]) -> None:
+    link, device = udp
+    link.send(Command(dac_code=26214, sequence=1, time_ns=5))
+    assert decode_command(device.recv(64)).dac_code == 26214
+    device.send(sample(1))
+    received = link.receive(timeout=2.0)
+    assert received is not None
+    assert received.adc_code == -5
+    assert link.receive(timeout=0.01) is None  # nothing more: a timeout, not an error
+
+
+def test_udp_drops_and_counts_every_bad_datagram(udp: tuple[UdpLink, socket.socket]) -> None:
+    """Malformed, truncated, wrong-checksum, out-of-order and foreign datagrams are dropped,
+    each counted under its reason, and the next good sample still comes through."""
+    link, device = udp
+    foreign = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    foreign.sendto(sample(100), link.local_address)  # valid, but not from the device
+    foreign.close()
+    good = sample(10)
+    for datagram in (
+        b"hello",
+        good[:-4],
+        good[:-1] + bytes([good[-1] ^ 1]),
+        b"NOPE" + good[4:],
+    ):
+        device.send(datagram)
+    device.send(good)
+    device.send(sample(9))  # older
+    device.send(sample(10))  # replayed
+    device.send(sample(11))
+    first = link.receive(timeout=2.0)
+    second = link.receive(timeout=2.0)
+    assert first is not None
+    assert second is not None
+    assert (first.sequence, second.sequence) == (10, 11)
+    assert link.drops.by_reason == {
+        DropReason.FOREIGN_SOURCE: 1,
+        DropReason.LENGTH: 2,
+        DropReason.CHECKSUM: 1,
+        DropReason.MAGIC: 1,
+        DropReason.OUT_OF_ORDER: 2,
+    }
+
+
+def test_a_closed_link_says_so() -> None:
+    link = UdpLink((LOOPBACK, 0), (LOOPBACK, 9))
+    link.close()
+    with pytest.raises(LinkClosedError):
+        link.send(Command(0, 0, 0))
+
+
+def test_an_unusable_address_raises_a_link_error() -> None:
+    with pytest.raises(LinkError, match="cannot bind"):
+        UdpLink(("203.0.113.1", 0), (LOOPBACK, 9))  # not an address of this machine
+    with pytest.raises(LinkError, match="cannot open serial port"):
+        SerialLink("/dev/does-not-exist")
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.binary(min_size=1, max_size=64), min_size=1, max_size=20))
+def test_udp_fuzz_never_crashes(datagrams: list[bytes]) -> None:
+    """Random datagrams over a real socket: each is a sample or a counted drop, and a good
+    sample sent after them still arrives."""
+    with udp_pair() as (link, device):
+        for datagram in datagrams:
+            device.send(datagram)
+        marker = 2**31 + len(datagrams)  # newer than any fuzzed sequence number but 0
+        device.send(sample(marker))
+        got = []
+        while (s := link.receive(timeout=1.0)) is not None:
+            got.append(s)
+            if s.sequence == marker:
+                break
+        assert got
+        assert got[-1].sequence == marker
+
+
+@contextmanager
+def serial_pair() -> Iterator[tuple[SerialLink, int]]:
+    """A serial link on a pseudo-terminal's slave end; the device holds the master end."""
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    link = SerialLink(os.ttyname(slave))
+    try:
+        yield link, master
+    finally:
+        link.close()
+        os.close(slave)
+        os.close(master)
+
+
+@pytest.fixture
+def pty_pair() -> Iterator[tuple[SerialLink, int]]:
+    with serial_pair() as pair:
+        yield pair
+
+
+def test_serial_commands_out_samples_in_over_a_pty(pty_pair: tuple[SerialLink, int]) -> None:
+    link, master = pty_pair
+    link.send(Command(dac_code=1234, sequence=3, time_ns=7))
+    decoder = SlipDecoder()
+    frames: list[bytes] = []
+    while not frames:
+        frames = decoder.feed(os.read(master, 256))
+    assert decode_command(frames[0]).dac_code == 1234
+    bad = sample(5)
+    os.write(master, b"\xdb\x42noise" + slip_encode(bad[:-1] + b"\x00"))  # broken, bad CRC
+    os.write(master, slip_encode(sample(5)) + slip_encode(sample(4)) + slip_encode(sample(6)))
+    first = link.receive(timeout=2.0)
+    second = link.receive(timeout=2.0)
+    assert first is not None
+    assert second is not None
+    assert (first.sequence, second.sequence) == (5, 6)
+    assert link.drops.by_reason == {
+        DropReason.FRAMING: 1,
+        DropReason.CHECKSUM: 1,
+        DropReason.OUT_OF_ORDER: 1,
+    }
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.binary(max_size=600))
+def test_serial_fuzz_never_crashes(noise: bytes) -> None:
+    """Random bytes on the wire, then a good frame: the good frame still arrives."""
+    with serial_pair() as (link, master):
+        marker = 2**31 + len(noise)
+        os.write(master, noise + slip_encode(sample(marker)))
+        got = []
+        while (s := link.receive(timeout=1.0)) is not None:
+            got.append(s)
+            if s.sequence == marker:
+                break
+        assert got
+        assert got[-1].sequence == marker
