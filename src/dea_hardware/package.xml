@@ -7,6 +7,10 @@
   <maintainer email="maintainers@dea-control.org">DEA control maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- the device emulator runs the plant model; the serial link uses pyserial -->
+  <exec_depend>dea_plant_sim</exec_depend>
+  <exec_depend>python3-serial</exec_depend>
+
   <export>
     <build_type>ament_python</build_type>
   </export>
