@@ -184,3 +184,21 @@ def test_metrics_command_table(tmp_path: Path, capsys: pytest.CaptureFixture[str
 def test_a_negative_skip_is_refused(tmp_path: Path) -> None:
     with pytest.raises(BagError, match="skip must be >= 0"):
         bag_metrics(loop_bag(tmp_path / "run"), skip=-1)
+
+
+@pytest.mark.parametrize("topic", ["displacement", "reference"])
+def test_non_finite_samples_are_refused_not_measured(tmp_path: Path, topic: str) -> None:
+    """A NaN displacement or an inf reference: refused naming the topic, no number."""
+    t_ns = np.arange(0, 3001, dtype=np.int64) * 1_000_000
+    t_ref = t_ns[::10]
+    measured = reference_at(t_ns * 1e-9, 1.0)[0]
+    position, velocity = reference_at(t_ref * 1e-9, 1.0)
+    if topic == "displacement":
+        measured[1500] = math.nan
+    else:
+        position[50] = math.inf
+    write_loop_bag(
+        tmp_path / "run", displacement=(t_ns, measured), reference=(t_ref, position, velocity)
+    )
+    with pytest.raises(BagError, match=f"1 non-finite values on /dea/{topic}"):
+        bag_metrics(tmp_path / "run", period=1.0)

@@ -141,3 +141,18 @@ def test_flushed_messages_survive_a_crash_and_are_recovered(tmp_path: Path) -> N
     assert yaml.safe_load(custom["node_parameters"]) == {
         "plant_sim": {"ros__parameters": {"mode": "lockstep", "k": 32.196}}
     }
+
+
+def test_a_bag_cut_before_its_first_chunk_has_nothing_to_recover(tmp_path: Path) -> None:
+    """An MCAP file with only its header: refused with the reason, no empty 'recovered' bag."""
+    bag = BagWriter(tmp_path / "live")
+    store = typestore_for([DISPLACEMENT_TYPE])
+    bag.add_topic("/dea/displacement", DISPLACEMENT_TYPE, store)
+    bag.storage.bio.flush()  # the header is on disk, the first chunk is not
+    crashed = tmp_path / "crashed"
+    crashed.mkdir()
+    shutil.copy(mcap_of(tmp_path / "live"), crashed / "crashed.mcap")
+    with pytest.raises(BagError, match="nothing to recover"):
+        recover_bag(crashed)
+    assert not (tmp_path / "crashed_recovered").exists()
+    bag.close()

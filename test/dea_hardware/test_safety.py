@@ -207,3 +207,11 @@ def test_reset_clears_only_the_latched_faults() -> None:
     layer.sample(1e-4, 0.012)
     assert layer.output(0.012) == 0.0
     assert layer.faults(0.012) == Fault.NON_FINITE_COMMAND
+
+
+def test_a_non_finite_clock_reading_is_a_timeout_not_fresh_input() -> None:
+    layer = running()
+    drive(layer, [2000.0] * 10)
+    layer.command(2000.0, math.nan)
+    assert layer.output(math.nan) == 0.0
+    assert layer.faults(0.011) & Fault.COMMAND_TIMEOUT

@@ -142,6 +142,11 @@ def bag_metrics(path: Path, period: float | None = None, skip: int = 1) -> BagMe
     t_r, r_pos, r_vel = _unique_in_time(
         stamps_ns(ref), ref["position"].astype(float), ref["velocity"].astype(float)
     )
+    for topic, columns in ((DISPLACEMENT, (y_a,)), (REFERENCE, (r_pos, r_vel))):
+        bad = int(sum(np.count_nonzero(~np.isfinite(c)) for c in columns))
+        if bad:
+            msg = f"{path}: {bad} non-finite values on {topic}: eq. (17) cannot be computed"
+            raise BagError(msg)
     if t_r.size < 2:
         msg = f"{path}: one reference sample is not a trajectory to measure against"
         raise BagError(msg)

@@ -176,6 +176,12 @@ def recover_bag(source: Path, output: Path | None = None) -> Recovery:
         except (McapError, EOFError, ValueError, struct.error) as error:
             truncated = True
             del error  # the tail after the last complete record is what the crash cut off
+    if not messages:
+        msg = (
+            f"{source}: nothing to recover, no complete chunk reached the disk (the recording "
+            "was cut within its first chunk_period)"
+        )
+        raise BagError(msg)
     store = get_typestore(Stores.ROS2_JAZZY)
     writer = Writer(output, version=ROSBAG2_VERSION, storage_plugin=StoragePlugin.MCAP)
     writer.open()

@@ -124,9 +124,10 @@ class SafetyLayer:
         """The faults active at ``now``."""
         faults = self._faults
         c = self.config
-        if self._command_time is None or now - self._command_time > c.command_timeout:
+        # written so that a NaN time counts as timed out, never as fresh
+        if self._command_time is None or not now - self._command_time <= c.command_timeout:
             faults |= Fault.COMMAND_TIMEOUT
-        if self._sample_time is None or now - self._sample_time > c.sample_timeout:
+        if self._sample_time is None or not now - self._sample_time <= c.sample_timeout:
             faults |= Fault.SAMPLE_TIMEOUT
         return faults
 
