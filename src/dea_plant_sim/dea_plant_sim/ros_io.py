@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import rclpy
 from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -165,10 +166,14 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
             # only start-up refusals: an exception in a callback is a bug and shows its trace
             print(f"[FATAL] {error}", file=sys.stderr)
             return 2
+        # One steady timer wakes the executor every _STOP_POLL s, so that a signal's handler
+        # runs even in an idle node (it runs only when the wait returns). Not spin_once with a
+        # timeout: that creates a timer for every call, i.e. for every message.
+        node.create_timer(_STOP_POLL, lambda: None, clock=Clock(clock_type=ClockType.STEADY_TIME))
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok() and not getattr(node, "finished", False):
-            executor.spin_once(timeout_sec=_STOP_POLL)
+            executor.spin_once()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
