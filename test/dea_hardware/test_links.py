@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dea_hardware.links import LinkClosedError, LinkError, SerialLink, UdpLink
+from dea_hardware.links import DeviceLink, LinkClosedError, LinkError, SerialLink, UdpLink
 from dea_hardware.wire import (
     Command,
     DropReason,
@@ -32,6 +32,23 @@ LOOPBACK = "127.0.0.1"
 
 def sample(sequence: int) -> bytes:
     return encode_sample(Sample(adc_code=-5, sequence=sequence, time_ns=sequence * 1000))
+
+
+def sequences(link: DeviceLink, count: int) -> list[int]:
+    """The sequence numbers of the next ``count`` samples (each must come within 2 s)."""
+    received = [link.receive(timeout=2.0) for _ in range(count)]
+    assert all(s is not None for s in received)
+    return [s.sequence for s in received if s is not None]
+
+
+def received_until(link: DeviceLink, marker: int) -> list[Sample]:
+    """Samples until the one numbered ``marker`` (or until none comes within 1 s)."""
+    got = []
+    while (s := link.receive(timeout=1.0)) is not None:
+        got.append(s)
+        if s.sequence == marker:
+            break
+    return got
 
 
 @contextmanager
@@ -84,11 +101,7 @@ def test_udp_drops_and_counts_every_bad_datagram(udp: tuple[UdpLink, socket.sock
     device.send(sample(9))  # older
     device.send(sample(10))  # replayed
     device.send(sample(11))
-    first = link.receive(timeout=2.0)
-    second = link.receive(timeout=2.0)
-    assert first is not None
-    assert second is not None
-    assert (first.sequence, second.sequence) == (10, 11)
+    assert sequences(link, 2) == [10, 11]
     assert link.drops.by_reason == {
         DropReason.FOREIGN_SOURCE: 1,
         DropReason.LENGTH: 2,
@@ -122,11 +135,7 @@ def test_udp_fuzz_never_crashes(datagrams: list[bytes]) -> None:
             device.send(datagram)
         marker = 2**31 + len(datagrams)  # newer than any fuzzed sequence number but 0
         device.send(sample(marker))
-        got = []
-        while (s := link.receive(timeout=1.0)) is not None:
-            got.append(s)
-            if s.sequence == marker:
-                break
+        got = received_until(link, marker)
         assert got
         assert got[-1].sequence == marker
 
@@ -162,11 +171,7 @@ def test_serial_commands_out_samples_in_over_a_pty(pty_pair: tuple[SerialLink, i
     bad = sample(5)
     os.write(master, b"\xdb\x42noise" + slip_encode(bad[:-1] + b"\x00"))  # broken, bad CRC
     os.write(master, slip_encode(sample(5)) + slip_encode(sample(4)) + slip_encode(sample(6)))
-    first = link.receive(timeout=2.0)
-    second = link.receive(timeout=2.0)
-    assert first is not None
-    assert second is not None
-    assert (first.sequence, second.sequence) == (5, 6)
+    assert sequences(link, 2) == [5, 6]
     assert link.drops.by_reason == {
         DropReason.FRAMING: 1,
         DropReason.CHECKSUM: 1,
@@ -181,10 +186,6 @@ def test_serial_fuzz_never_crashes(noise: bytes) -> None:
     with serial_pair() as (link, master):
         marker = 2**31 + len(noise)
         os.write(master, noise + slip_encode(sample(marker)))
-        got = []
-        while (s := link.receive(timeout=1.0)) is not None:
-            got.append(s)
-            if s.sequence == marker:
-                break
+        got = received_until(link, marker)
         assert got
         assert got[-1].sequence == marker

@@ -48,7 +48,8 @@ from dea_controller.sweep_plan import (
     summary_markdown,
 )
 
-LOOP_TOPICS = (DISPLACEMENT, VOLTAGE_COMMAND, CONTROLLER_STATE)
+# the loop's own topics: a stall on one fails the run; their last stamps mark its end
+WATCHED_TOPICS = (DISPLACEMENT, VOLTAGE_COMMAND, CONTROLLER_STATE)
 STATUS_PERIOD = 0.25  # s between the recorder's status reports during a sweep
 
 
@@ -163,14 +164,20 @@ class Run:
             what = "refused to start" if status == 2 else f"exited with status {status}"
             raise RunFailedError(f"{name} {what}: {_tail(node)}")
 
-    def _wait(self, what: str, condition: Callable[[], bool], culprit: str) -> None:
+    def _wait(
+        self,
+        monitor: RunMonitor,
+        what: str,
+        condition: Callable[[RecorderStatus], bool],
+        culprit: str,
+    ) -> None:
+        """Until the recorder's status satisfies ``condition``; a node exiting meanwhile fails."""
         deadline = time.monotonic() + self.options.start_timeout
-        while not condition():
+        while monitor.wait_for_status(condition, timeout=0.5) is None:
             self._check_processes()
             if time.monotonic() > deadline:
                 msg = f"{culprit}: {what} after {self.options.start_timeout:g} s"
                 raise RunFailedError(msg)
-            time.sleep(0.05)  # the ROS graph has no event to wait on
 
     def execute(self, monitor: RunMonitor) -> None:
         """Start the nodes, follow the run to its end, stop them, leave a finished bag."""
@@ -206,17 +213,17 @@ class Run:
         )
         priority = {"realtime_priority": self.options.realtime_priority}
         self._start("dea_controller", controller, {"use_sim_time": sim, **priority})
-        self._wait("no status from the recorder", lambda: monitor.status.reports > 0, "recorder")
+        self._wait(monitor, "no status from the recorder", lambda s: s.reports > 0, "recorder")
         self._wait(
+            monitor,
             "the recorder hears no publisher of the reference",
-            lambda: monitor.status.publishers.get(REFERENCE, 0) > 0,
+            lambda s: s.publishers.get(REFERENCE, 0) > 0,
             "reference_generator",
         )
         self._wait(
+            monitor,
             "the recorder hears no publisher of the controller's topics",
-            lambda: all(
-                monitor.status.publishers.get(t, 0) > 0 for t in (VOLTAGE_COMMAND, CONTROLLER_STATE)
-            ),
+            lambda s: all(s.publishers.get(t, 0) > 0 for t in (VOLTAGE_COMMAND, CONTROLLER_STATE)),
             controller,
         )
         self._start(
@@ -262,7 +269,7 @@ class Run:
         owner[CONTROLLER_STATE] = controller
         sim, spec = self.sim, self.spec
         last_counts: dict[str, int] = {}
-        changed = dict.fromkeys(LOOP_TOPICS, time.monotonic())
+        changed = dict.fromkeys(WATCHED_TOPICS, time.monotonic())
         loop_started: float | None = None
         reports = monitor.status.reports
         plant = self.nodes["plant_sim"]
@@ -272,7 +279,7 @@ class Run:
             self._check_processes(finished_ok=("plant_sim", "reference_generator"))
             now = time.monotonic()
             reports = status.reports
-            for topic in LOOP_TOPICS:
+            for topic in WATCHED_TOPICS:
                 count = status.messages.get(topic, 0)
                 if count != last_counts.get(topic):
                     last_counts[topic] = count
@@ -291,7 +298,7 @@ class Run:
                 wall = spec.duration + spec.period
                 done = 0.0 if loop_started is None else (now - loop_started) / wall
             self.progress(min(done, 1.0))
-            if sim and all(status.last_stamp_ns.get(t, 0) >= end_ns for t in LOOP_TOPICS):
+            if sim and all(status.last_stamp_ns.get(t, 0) >= end_ns for t in WATCHED_TOPICS):
                 return  # the last sample and its answer are in the bag; the plant is finishing
 
     def stop_all(self) -> None:

@@ -14,6 +14,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from dea_controller.bag_metrics import CONTROLLER_STATE, DISPLACEMENT, REFERENCE, VOLTAGE_COMMAND
+
 CONTROLLERS = ("none", "pid", "pbsmc")
 CONTROLLER_EXECUTABLES = {
     "none": "open_loop_controller",
@@ -147,12 +149,7 @@ class RunResult:
         }
 
 
-LOOP_TOPICS = (
-    "/dea/displacement",
-    "/dea/voltage_command",
-    "/dea/controller_state",
-    "/dea/reference",
-)
+COUNTED_TOPICS = (DISPLACEMENT, VOLTAGE_COMMAND, CONTROLLER_STATE, REFERENCE)
 
 
 def recorded(result: RunResult) -> str:
@@ -162,7 +159,7 @@ def recorded(result: RunResult) -> str:
     missing) is said to be so, never counted as complete.
     """
     published, written = result.published or {}, result.written or {}
-    unknown = [t for t in LOOP_TOPICS if t not in published]
+    unknown = [t for t in COUNTED_TOPICS if t not in published]
     differ = {t: n - written.get(t, 0) for t, n in published.items() if written.get(t, 0) != n}
     notes = [f"{t} {n} missing" if n > 0 else f"{t} {-n} more" for t, n in differ.items()]
     notes += [f"{t} published count unknown" for t in unknown]
