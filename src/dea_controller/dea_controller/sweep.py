@@ -284,11 +284,14 @@ class Run:
                 if count != last_counts.get(topic):
                     last_counts[topic] = count
                     changed[topic] = now
-                elif now - changed[topic] > self.options.stall_timeout:
-                    msg = (
-                        f"{owner[topic]} stopped publishing {topic}: {count} messages, none for "
-                        f"{self.options.stall_timeout:g} s"
-                    )
+                    continue
+                # before its first message a topic waits for the loop to start (start_timeout:
+                # the plant holds its first sample until every endpoint is matched)
+                started = count > 0
+                allowed = self.options.stall_timeout if started else self.options.start_timeout
+                if now - changed[topic] > allowed:
+                    what = "stopped publishing" if started else "never published"
+                    msg = f"{owner[topic]} {what} {topic}: {count} messages, none for {allowed:g} s"
                     raise RunFailedError(msg)
             if loop_started is None and status.messages.get(DISPLACEMENT, 0) > 0:
                 loop_started = now
