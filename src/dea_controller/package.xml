@@ -13,6 +13,8 @@
   <!-- the actuator's topics and the node runtime (ros_io), the plant model for the open-loop
        baseline's static inverse and for the ROS-free closed loop -->
   <exec_depend>dea_plant_sim</exec_depend>
+  <!-- the sweep runs its hardware_driver in place of plant_sim with plant:=hardware -->
+  <exec_depend>dea_hardware</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

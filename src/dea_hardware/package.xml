@@ -3,11 +3,18 @@
 <package format="3">
   <name>dea_hardware</name>
   <version>0.1.0</version>
-  <description>The DEA rig's driver: voltage commands to the high-voltage amplifier, laser displacement samples back, behind a ROS-free safety layer. So far: the safety layer.</description>
+  <description>The DEA rig's driver: voltage commands to the high-voltage amplifier, laser displacement samples back, behind a ROS-free safety layer.</description>
   <maintainer email="maintainers@dea-control.org">DEA control maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- the device emulator runs the plant model; the serial link uses pyserial -->
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>dea_interfaces</exec_depend>
+  <!-- the node runtime and loop topics, and the plant model the device emulator runs -->
   <exec_depend>dea_plant_sim</exec_depend>
   <exec_depend>python3-serial</exec_depend>
 

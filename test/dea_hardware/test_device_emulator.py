@@ -63,7 +63,7 @@ def test_emulator_over_udp() -> None:
     link = UdpLink(("127.0.0.1", 0), ("127.0.0.1", 9))
     host = "{}:{}".format(*link.local_address)
     try:
-        with emulator("udp", "--host", host) as (process, address):
+        with emulator("udp", "--bind", "127.0.0.1:0", "--host", host) as (process, address):
             name, _, port = address.rpartition(":")
             link.device = (name, int(port))
             check_tracks(link)
@@ -80,3 +80,52 @@ def test_emulator_over_a_pty() -> None:
             check_tracks(link)
         finally:
             link.close()
+
+
+def test_emulator_answers_whoever_commands_it_and_samples_on_a_grid() -> None:
+    """Without --host it sends to the newest commander; sample times are whole periods."""
+    link = UdpLink(("127.0.0.1", 0), ("127.0.0.1", 9))
+    try:
+        with emulator("udp", "--bind", "127.0.0.1:0") as (_, address):
+            name, _, port = address.rpartition(":")
+            link.device = (name, int(port))
+            assert link.receive(timeout=0.2) is None  # it does not know us yet
+            link.send(Command(0, 1, time.monotonic_ns()))
+            samples = [link.receive(timeout=1.0) for _ in range(50)]
+        times = [s.time_ns for s in samples if s is not None]
+        assert len(times) == 50
+        assert all(t % 1_000_000 == times[0] % 1_000_000 for t in times)
+    finally:
+        link.close()
+
+
+def test_emulator_drives_zero_volts_when_commands_stop() -> None:
+    """Its watchdog: 2 kV while commanded; the output-enabled flag falls once commands stop."""
+    with emulator("serial", "--watchdog", "0.05") as (_, path):
+        link = SerialLink(path)
+        try:
+            drive(link, 2000.0, 0.2)
+            flags = []
+            end = time.monotonic() + 0.3
+            while time.monotonic() < end:
+                sample = link.receive(timeout=1.0)
+                assert sample is not None
+                flags.append((time.monotonic(), sample.output_enabled))
+        finally:
+            link.close()
+    assert flags[0][1]
+    assert not flags[-1][1]
+
+
+def test_emulator_refuses_an_address_in_use_with_the_reason() -> None:
+    with emulator("udp", "--bind", "127.0.0.1:0") as (_, address):
+        taken = subprocess.run(
+            [sys.executable, "-m", "dea_hardware.device_emulator", "udp", "--bind", address],
+            capture_output=True,
+            text=True,
+            timeout=30,
+            check=False,
+        )
+    assert taken.returncode == 2
+    assert "cannot bind" in taken.stderr
+    assert "Traceback" not in taken.stderr

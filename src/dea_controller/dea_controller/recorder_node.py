@@ -49,6 +49,7 @@ from rosbags.interfaces import (
 
 from dea_controller.bag_writer import BagWriteError, BagWriter, typestore_for
 from dea_controller.ros_io import (
+    APPLIED_VOLTAGE_TOPIC,
     CONTROLLER_STATE_TOPIC,
     DISPLACEMENT_TOPIC,
     LOOP_QOS,
@@ -64,7 +65,6 @@ from dea_controller.ros_io import (
     stamp_to_ns,
 )
 
-APPLIED_VOLTAGE_TOPIC = "dea/applied_voltage"
 DEFAULT_TOPICS = [
     DISPLACEMENT_TOPIC,
     VOLTAGE_COMMAND_TOPIC,

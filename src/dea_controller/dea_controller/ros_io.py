@@ -9,6 +9,7 @@ from __future__ import annotations
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from dea_plant_sim.ros_io import (
+    APPLIED_VOLTAGE_TOPIC,
     DISPLACEMENT_TOPIC,
     LATEST_QOS,
     LOOP_QOS,
@@ -25,6 +26,7 @@ from dea_plant_sim.ros_io import (
 )
 
 __all__ = [
+    "APPLIED_VOLTAGE_TOPIC",
     "CONTROLLER_STATE_TOPIC",
     "DISPLACEMENT_TOPIC",
     "LATEST_QOS",

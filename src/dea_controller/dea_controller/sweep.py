@@ -2,8 +2,10 @@
 
 Every run is four processes over DDS on a ROS domain of its own: the recorder, the reference
 generator, one controller and the simulated plant (lockstep by default, ``--realtime`` for the
-wall clock). Each run writes one bag; e_m and e_rms come from that bag afterwards, as
-``ros2 run dea_controller metrics`` computes them. The sweep prints our Table 3 beside the
+wall clock), or with ``--plant hardware`` the hardware driver in its place (on the wall clock;
+the rig, or the device emulator, is configured through ``--params-file``). Each run writes one
+bag; e_m and e_rms come from that bag afterwards, as ``ros2 run dea_controller metrics``
+computes them. The sweep prints our Table 3 beside the
 paper's and writes ``summary.md`` and ``summary.json`` in its folder under ``bags/``.
 
 A run whose node fails to start, exits, or stops publishing ends with an error naming the node;
@@ -51,6 +53,11 @@ from dea_controller.sweep_plan import (
 # the loop's own topics: a stall on one fails the run; their last stamps mark its end
 WATCHED_TOPICS = (DISPLACEMENT, VOLTAGE_COMMAND, CONTROLLER_STATE)
 STATUS_PERIOD = 0.25  # s between the recorder's status reports during a sweep
+# --plant: the node that stands for the actuator (same topics), as (package, executable)
+PLANT_EXECUTABLES = {
+    "sim": ("dea_plant_sim", "plant_sim"),
+    "hardware": ("dea_hardware", "hardware_driver"),
+}
 
 
 class RunFailedError(RuntimeError):
@@ -62,6 +69,7 @@ class SweepOptions:
     """How every run of a sweep is run."""
 
     mode: str = "lockstep"  # or "realtime"
+    plant: str = "sim"  # or "hardware" (realtime only)
     params_file: Path | None = None  # a ROS parameter file given to every node
     start_timeout: float = 30.0  # s for a node to come up
     stall_timeout: float = 15.0  # s without a new message on a loop topic = stopped publishing
@@ -133,6 +141,7 @@ class Run:
         self.custom_data = custom_data
         self.progress = progress
         self.sim = options.mode == "lockstep"
+        self.plant = PLANT_EXECUTABLES[options.plant]
         self.nodes: dict[str, NodeProcess] = {}
         self.stats_file = logs / f"{spec.name}_plant_stats.json"
 
@@ -226,11 +235,13 @@ class Run:
             lambda s: all(s.publishers.get(t, 0) > 0 for t in (VOLTAGE_COMMAND, CONTROLLER_STATE)),
             controller,
         )
+        package, executable = self.plant
+        mode = {"mode": self.options.mode} if self.options.plant == "sim" else {}
         self._start(
-            "dea_plant_sim",
-            "plant_sim",
+            package,
+            executable,
             {
-                "mode": self.options.mode,
+                **mode,
                 "stats_file": str(self.stats_file),
                 "wait_for_subscribers": 2,  # the controller and the recorder
                 # on the wall clock one period more: the loop starts mid-period
@@ -248,7 +259,7 @@ class Run:
         rest = [self.nodes[name] for name in (controller, "reference_generator")]
         for node in rest:
             node.interrupt()
-        for node in [self.nodes["plant_sim"], *rest]:
+        for node in [self.nodes[executable], *rest]:
             node.stop()
         published = self.published()
         monitor.wait_for_status(
@@ -265,18 +276,19 @@ class Run:
         The end: in lockstep, the answer to the last sample recorded; on the wall clock, the
         plant gone (it ends its run itself, ``duration`` after its first sample).
         """
-        owner = {DISPLACEMENT: "plant_sim", VOLTAGE_COMMAND: controller}
+        plant_name = self.plant[1]
+        owner = {DISPLACEMENT: plant_name, VOLTAGE_COMMAND: controller}
         owner[CONTROLLER_STATE] = controller
         sim, spec = self.sim, self.spec
         last_counts: dict[str, int] = {}
         changed = dict.fromkeys(WATCHED_TOPICS, time.monotonic())
         loop_started: float | None = None
         reports = monitor.status.reports
-        plant = self.nodes["plant_sim"]
+        plant = self.nodes[plant_name]
         end_ns = round(spec.duration * 1e9)
         while plant.returncode != 0:
             status = monitor.wait_for_status(_newer_than(reports), timeout=1.0) or monitor.status
-            self._check_processes(finished_ok=("plant_sim", "reference_generator"))
+            self._check_processes(finished_ok=(plant_name, "reference_generator"))
             now = time.monotonic()
             reports = status.reports
             for topic in WATCHED_TOPICS:
@@ -365,6 +377,7 @@ def run_sweep(
             "waveform": spec.waveform,
             "frequency": f"{spec.frequency:g}",
             "mode": options.mode,
+            "plant": options.plant,
             "git_commit": commit,
         }
         run = Run(spec, bag, logs, domain_for(base, index), options, custom, progress)
@@ -430,6 +443,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--realtime", action="store_true", help="run on the wall clock instead of lockstep"
     )
     parser.add_argument(
+        "--plant",
+        default="sim",
+        choices=tuple(PLANT_EXECUTABLES),
+        help="sim: dea_plant_sim plant_sim; hardware: dea_hardware hardware_driver, configured "
+        "by --params-file (implies --realtime)",
+    )
+    parser.add_argument(
         "--realtime-priority",
         type=int,
         default=0,
@@ -460,7 +480,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.params_file is not None and not args.params_file.is_file():
         parser.error(f"--params-file {args.params_file}: no such file")
     options = SweepOptions(
-        mode="realtime" if args.realtime else "lockstep",
+        mode="realtime" if args.realtime or args.plant == "hardware" else "lockstep",
+        plant=args.plant,
         params_file=args.params_file.absolute() if args.params_file else None,
         stall_timeout=args.stall_timeout,
         realtime_priority=args.realtime_priority,
@@ -472,7 +493,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     start = time.monotonic()
     results = run_sweep(runs, sweep_dir, options, domain_base=args.domain_base)
     elapsed = time.monotonic() - start
-    title = f"Table 3 in simulation ({options.mode}, {args.waveform})"
+    where = "in simulation" if options.plant == "sim" else "on the hardware driver"
+    title = f"Table 3 {where} ({options.mode}, {args.waveform})"
     markdown = summary_markdown(results, title)
     verdict = pbsmc_verdict(results)
     footer = (f"\n{verdict}\n" if verdict else "") + (
@@ -482,6 +504,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     (sweep_dir / "summary.md").write_text(markdown + footer, encoding="utf-8")
     info = {
         "mode": options.mode,
+        "plant": options.plant,
         "waveform": args.waveform,
         "params_file": str(options.params_file) if options.params_file else None,
         "git_commit": git_commit(Path.cwd()),

@@ -23,6 +23,8 @@ Faults (:class:`Fault`), and what clears them:
   cleared by the next valid sample.
 - ``SENSOR_FAULT``: a sample that is not finite, outside [``sensor_min``, ``sensor_max``], or at
   either rail (the laser saturated or lost its target); latched until :meth:`reset`.
+- ``LINK_DOWN``: :meth:`link_down`, the device link broke (a port vanished, a socket failed);
+  cleared by :meth:`link_up`, after which a valid sample and a valid command are needed again.
 - ``EMERGENCY_STOP``: :meth:`emergency_stop`; latched until :meth:`reset`.
 
 Negative and too-high commands are not faults: they are clipped to [0, ``max_voltage``] and
@@ -44,6 +46,7 @@ class Fault(enum.Flag):
     COMMAND_TIMEOUT = enum.auto()
     SAMPLE_TIMEOUT = enum.auto()
     SENSOR_FAULT = enum.auto()
+    LINK_DOWN = enum.auto()
     EMERGENCY_STOP = enum.auto()
 
 
@@ -54,14 +57,34 @@ LATCHED = Fault.SENSOR_FAULT | Fault.EMERGENCY_STOP
 class SafetyConfig:
     """Limits of the safety layer; refused with the reason if inconsistent."""
 
-    max_voltage: float = 4000.0  # V, the highest output
-    absolute_max_voltage: float = 4500.0  # V, the ceiling max_voltage cannot exceed
-    # V/s; a 0-4 kV sine at 4 Hz needs pi * 4 Hz * 4 kV = 5.0e4 V/s at its steepest
-    slew_rate: float = 1.0e5
-    command_timeout: float = 0.05  # s without a valid command -> 0 V
-    sample_timeout: float = 0.05  # s without a valid sample -> 0 V
-    sensor_min: float = -0.02  # m, the laser's range (the paper's LK-H085: +-20 mm)
-    sensor_max: float = 0.02  # m
+    max_voltage: float = field(default=4000.0, metadata={"doc": "V; the highest output"})
+    absolute_max_voltage: float = field(
+        default=4500.0,
+        metadata={"doc": "V; the ceiling max_voltage cannot exceed (the DEA breaks down near it)"},
+    )
+    slew_rate: float = field(
+        default=1.0e6,
+        # A 0-4 kV sine at 4 Hz needs pi * 4 Hz * 4 kV = 5.0e4 V/s at its steepest, but the
+        # loop needs more: PBSMC's corrections are fast, and in simulation (1 kHz, 0.5 ms
+        # delay) it tracks the 1 Hz sine within 0.5 % at >= 3e5 V/s and chatters at 37 % e_m
+        # under 1e5 V/s. 1e6 V/s (a full 4 kV swing in 4 ms) is far below the Trek 10/10B-HS's
+        # 350 V/us and still bounds a step's current into the DEA's capacitance.
+        metadata={"doc": "V/s; the fastest the output follows the command, up or down"},
+    )
+    command_timeout: float = field(
+        default=0.05, metadata={"doc": "s without a valid command, then 0 V"}
+    )
+    sample_timeout: float = field(
+        default=0.05, metadata={"doc": "s without a valid sensor sample, then 0 V"}
+    )
+    sensor_min: float = field(
+        default=-0.02,
+        metadata={"doc": "m; samples at or below it latch a sensor fault (LK-H085: -20 mm)"},
+    )
+    sensor_max: float = field(
+        default=0.02,
+        metadata={"doc": "m; samples at or above it latch a sensor fault (LK-H085: +20 mm)"},
+    )
 
     def __post_init__(self) -> None:
         """Refuse limits that would not protect the actuator."""
@@ -150,14 +173,29 @@ class SafetyLayer:
         self._target = clipped
         self._command_time = now
 
-    def sample(self, position: float, now: float) -> None:
-        """A displacement sample from the sensor, m; a bad one latches ``SENSOR_FAULT``."""
+    def sample(self, position: float, now: float, *, at_rail: bool = False) -> None:
+        """A displacement sample, m; a bad one (or one ``at_rail``) latches ``SENSOR_FAULT``."""
         c = self.config
-        if not (math.isfinite(position) and c.sensor_min < position < c.sensor_max):
+        in_range = math.isfinite(position) and c.sensor_min < position < c.sensor_max
+        if at_rail or not in_range:
             self.counts.bad_samples += 1
             self._raise(Fault.SENSOR_FAULT)
             return
         self._sample_time = now
+
+    def link_down(self) -> None:
+        """The device link broke: 0 V (nothing can be sent) until :meth:`link_up`."""
+        self._raise(Fault.LINK_DOWN)
+        self._sample_time = None
+
+    def link_up(self) -> None:
+        """The link is open again; the output waits for a fresh sample and command."""
+        self._faults &= ~Fault.LINK_DOWN
+
+    def disarm(self) -> None:
+        """Forget the command in force (output disabled): 0 V until a new command comes."""
+        self._target = self._output = 0.0
+        self._command_time = None
 
     def emergency_stop(self) -> None:
         """Hold 0 V until :meth:`reset`."""

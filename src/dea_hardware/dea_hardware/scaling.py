@@ -8,22 +8,35 @@ The paper's rig is the default: a 16-bit DAC (0-10 V) drives a Trek 10/10B-HS am
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 
 @dataclass(frozen=True)
 class RigScaling:
     """How codes on the wire relate to volts across the DEA and metres of displacement."""
 
-    amplifier_gain: float = 1000.0  # V across the DEA per V of amplifier input
-    dac_bits: int = 16
-    dac_min_volts: float = 0.0  # V of amplifier input at code 0
-    dac_max_volts: float = 10.0  # V at the top code
-    adc_bits: int = 16
-    adc_min_volts: float = -10.0  # V at the lowest code (-2^(bits-1))
-    adc_max_volts: float = 10.0  # V one code above the top code
-    sensor_metres_per_volt: float = 0.002  # LK-H085: 20 mm per 10 V
-    sensor_offset: float = 0.0  # m at 0 V of sensor output
+    amplifier_gain: float = field(
+        default=1000.0, metadata={"doc": "V across the DEA per V of amplifier input"}
+    )
+    dac_bits: int = field(default=16, metadata={"doc": "DAC resolution, bits (2-16)"})
+    dac_min_volts: float = field(default=0.0, metadata={"doc": "V of amplifier input at code 0"})
+    dac_max_volts: float = field(
+        default=10.0, metadata={"doc": "V of amplifier input at the top DAC code"}
+    )
+    adc_bits: int = field(default=16, metadata={"doc": "ADC resolution, bits (2-16)"})
+    adc_min_volts: float = field(
+        default=-10.0, metadata={"doc": "V of sensor output at the lowest ADC code"}
+    )
+    adc_max_volts: float = field(
+        default=10.0, metadata={"doc": "V of sensor output one code above the top ADC code"}
+    )
+    sensor_metres_per_volt: float = field(
+        default=0.002,
+        metadata={"doc": "m of displacement per V of sensor output (LK-H085: 2 mm/V)"},
+    )
+    sensor_offset: float = field(
+        default=0.0, metadata={"doc": "m of displacement at 0 V of sensor output"}
+    )
 
     def __post_init__(self) -> None:
         """Refuse scalings that cannot be inverted."""
@@ -67,10 +80,13 @@ class RigScaling:
         return (self.adc_max_volts - self.adc_min_volts) / (1 << self.adc_bits)
 
     def dac_code(self, voltage: float) -> int:
-        """The DAC code nearest to ``voltage`` across the DEA (V), clamped to the DAC's range."""
+        """The highest DAC code not above ``voltage`` across the DEA (V), clamped to the range.
+
+        Rounded down, so that quantisation never takes the output above a voltage limit.
+        """
         amplifier_input = voltage / self.amplifier_gain
         span = self.dac_max_volts - self.dac_min_volts
-        code = round((amplifier_input - self.dac_min_volts) / span * self.dac_top)
+        code = math.floor((amplifier_input - self.dac_min_volts) / span * self.dac_top)
         return min(max(code, 0), self.dac_top)
 
     def dac_voltage(self, code: int) -> float:

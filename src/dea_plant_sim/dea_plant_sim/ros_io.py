@@ -28,6 +28,8 @@ from rclpy.signals import SignalHandlerOptions
 
 DISPLACEMENT_TOPIC = "dea/displacement"
 VOLTAGE_COMMAND_TOPIC = "dea/voltage_command"
+# the hardware driver's record of what it sent after its safety layer (VoltageCommand)
+APPLIED_VOLTAGE_TOPIC = "dea/applied_voltage"
 
 # The loop's topics: reliable and volatile like the ROS default profile, but publishers keep the
 # last second at 1 kHz: a reliable reader that falls behind (a recorder, while the loop's nodes

@@ -1,0 +1,282 @@
+"""The driver's loop, one exchange per device sample (ROS-free): sample in, safe command out.
+
+:class:`HardwareDriver` owns a :class:`~dea_hardware.links.DeviceLink`, the rig's
+:class:`~dea_hardware.scaling.RigScaling` and the :class:`~dea_hardware.safety.SafetyLayer`. Its
+I/O thread calls :meth:`HardwareDriver.exchange` in a loop: wait up to one sample period for
+the next sample and feed it to the safety layer. Voltage commands from the controller come in
+from another thread through :meth:`HardwareDriver.command` and go out at once, through the
+safety layer (waiting for the next sample would add a sample period to the loop's delay; at
+2 ms the paper's PBSMC gains no longer hold the loop). The exchange sends a frame only when the
+safety layer's output changed (a fault, a slew in progress) or no frame went out for a sample
+period: so the device gets one frame per sample while the controller answers, and still one
+per period when it does not, or when the device has gone silent, which is how a timeout's
+0 V reaches it. A lock keeps the two threads apart.
+
+Units: volts across the DEA, metres, seconds (``now`` is a monotonic time).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from dea_hardware.links import DeviceLink, LinkError
+from dea_hardware.safety import Fault, SafetyLayer
+from dea_hardware.scaling import RigScaling
+from dea_hardware.wire import Command, DropReason
+
+
+class DeviceClock:
+    """Maps the device's sample times onto the host's clock, for the samples' stamps.
+
+    A sample's stamp must be the instant it was taken, as in the simulation: the controllers
+    differentiate the displacement over the stamps, and the arrival time carries the network's
+    and the scheduler's jitter (arrivals 0.1 ms apart for samples taken 1 ms apart made PBSMC
+    chatter). The offset host - device is the smallest (arrival - device time) seen over the
+    last one to two ``window`` s: the least-delayed samples tell the clocks' offset best, and
+    the window follows a drift between the two clocks. Stamps never go backwards; a device
+    clock that does (the device restarted) starts the estimate afresh.
+    """
+
+    def __init__(self, window_ns: int = 2_000_000_000) -> None:
+        """No sample seen yet."""
+        self._window_ns = window_ns
+        self._window_start: int | None = None
+        self._current = self._previous = 0  # the minima of this and the previous window
+        self._last = -1
+        self._last_device = -1
+
+    def stamp(self, device_ns: int, arrival_ns: int) -> int:
+        """The host time (ns) at which the device took the sample it stamped ``device_ns``."""
+        offset = arrival_ns - device_ns
+        if self._window_start is None or device_ns < self._last_device:
+            self._window_start, self._current, self._previous = arrival_ns, offset, offset
+        elif arrival_ns - self._window_start >= self._window_ns:
+            self._window_start, self._previous, self._current = arrival_ns, self._current, offset
+        else:
+            self._current = min(self._current, offset)
+        self._last_device = device_ns
+        stamp = device_ns + min(self._current, self._previous)
+        self._last = max(stamp, self._last + 1)
+        return self._last
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One valid sample from the device, in SI units."""
+
+    position: float  # m
+    adc_code: int
+    device_time_ns: int
+    at_rail: bool
+
+
+@dataclass(frozen=True)
+class Exchange:
+    """What one step of the loop did: the sample it got (if any) and the voltage it sent."""
+
+    now: float  # s, monotonic, when the command was computed
+    reading: Reading | None
+    applied_voltage: float | None  # V, of the frame sent (0 when disabled); None: none sent
+    faults: Fault
+
+
+@dataclass
+class DriverCounts:
+    """Since the driver started."""
+
+    samples: int = 0  # valid samples received
+    commands_received: int = 0  # from the controller, valid or not
+    commands_ignored: int = 0  # received while the output was disabled
+    frames_sent: int = 0
+    link_errors: int = 0
+
+
+class HardwareDriver:
+    """The loop between the controller's commands and the device link."""
+
+    def __init__(
+        self,
+        link: DeviceLink,
+        scaling: RigScaling,
+        safety: SafetyLayer,
+        sample_period: float,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        """Drive ``link``; with the output disabled until :meth:`enable`."""
+        if not sample_period > 0.0:
+            msg = f"sample_period must be positive, got {sample_period}"
+            raise ValueError(msg)
+        self.link = link
+        self.scaling = scaling
+        self.safety = safety
+        self.sample_period = sample_period
+        self.counts = DriverCounts()
+        self._clock = clock
+        self._lock = threading.Lock()
+        self._enabled = False
+        self._sequence = 0
+        self._applied = 0.0
+        self._code = 0  # the DAC code of the last frame sent
+        self._sent_at = -math.inf  # when it was sent, s
+        self._retired_drops: dict[DropReason, int] = {}  # of links replaced since
+
+    @property
+    def enabled(self) -> bool:
+        """Whether commands are applied (a lifecycle node's active state)."""
+        return self._enabled
+
+    @property
+    def applied_voltage(self) -> float:
+        """The voltage of the last command frame sent, V."""
+        return self._applied
+
+    def enable(self) -> None:
+        """Apply the controller's commands from now on (after a fresh command and sample)."""
+        with self._lock:
+            self.safety.disarm()
+            self._enabled = True
+
+    def disable(self) -> float:
+        """Drive 0 V with the output-enable flag clear, at once; the voltage sent (0 V).
+
+        A broken link cannot carry the frame; that is not an error here (``LINK_DOWN``).
+        """
+        with self._lock:
+            self._enabled = False
+            self.safety.disarm()
+            try:
+                return self._send(self._clock(), 0.0, enabled=False)
+            except LinkError:
+                self._lose_link()
+                return 0.0
+
+    def command(self, voltage: float) -> float | None:
+        """A voltage command from the controller, V: sent at once, through the safety layer.
+
+        Returns the voltage of the frame sent, or None when nothing was sent (disabled: the
+        command is counted and ignored). Raises :class:`~dea_hardware.links.LinkError` if the
+        link breaks (the I/O thread notices too, at its next exchange).
+        """
+        with self._lock:
+            self.counts.commands_received += 1
+            if not self._enabled:
+                self.counts.commands_ignored += 1
+                return None
+            now = self._clock()
+            self.safety.command(voltage, now)
+            return self._send_output(now)
+
+    def emergency_stop(self) -> float | None:
+        """Latch 0 V until :meth:`reset`, and send it at once; the voltage sent (None: none).
+
+        A broken link cannot carry the frame; the latch holds all the same.
+        """
+        with self._lock:
+            self.safety.emergency_stop()
+            try:
+                return self._send_output(self._clock())
+            except LinkError:
+                return None
+
+    def reset(self) -> Fault:
+        """Clear the latched faults; the faults still active."""
+        with self._lock:
+            self.safety.reset()
+            return self.safety.faults(self._clock())
+
+    def faults(self) -> Fault:
+        """The faults active now."""
+        with self._lock:
+            return self.safety.faults(self._clock())
+
+    def reading(self, adc_code: int, device_time_ns: int, *, rail_flag: bool) -> Reading:
+        """An ADC code in SI; at a rail if the device says so or the code is the ADC's end."""
+        return Reading(
+            position=self.scaling.position(adc_code),
+            adc_code=adc_code,
+            device_time_ns=device_time_ns,
+            at_rail=rail_flag or self.scaling.at_rail(adc_code),
+        )
+
+    @property
+    def link_down(self) -> bool:
+        """Whether the link broke (and was not restored since)."""
+        with self._lock:
+            return bool(self.safety.faults(self._clock()) & Fault.LINK_DOWN)
+
+    def exchange(self) -> Exchange:
+        """Wait up to one sample period for a sample, then send a frame if one is due.
+
+        Raises :class:`~dea_hardware.links.LinkError` if the link breaks; the safety layer then
+        holds 0 V (``LINK_DOWN``) until :meth:`link_restored`.
+        """
+        try:
+            sample = self.link.receive(self.sample_period)
+        except LinkError:
+            with self._lock:
+                self._lose_link()
+            raise
+        reading = None
+        with self._lock:
+            now = self._clock()
+            if sample is not None:
+                reading = self.reading(sample.adc_code, sample.time_ns, rail_flag=sample.adc_rail)
+                self.counts.samples += 1
+                self.safety.sample(reading.position, now, at_rail=reading.at_rail)
+            sent = self._send_output(now, keepalive=True)
+            return Exchange(now, reading, sent, self.safety.faults(now))
+
+    def drops(self) -> dict[DropReason, int]:
+        """Frames dropped by reason, over every link this driver has had."""
+        total = dict(self._retired_drops)
+        for reason, count in dict(self.link.drops.by_reason).items():
+            total[reason] = total.get(reason, 0) + count
+        return total
+
+    def link_restored(self, link: DeviceLink) -> None:
+        """Carry on over a reopened ``link``; 0 V until a fresh sample and command."""
+        with self._lock:
+            self._retired_drops = self.drops()
+            self.link = link
+            self.safety.link_up()
+            self.safety.disarm()
+
+    def _lose_link(self) -> None:
+        """0 V until the link is restored (the caller holds the lock)."""
+        self.safety.link_down()
+        self.counts.link_errors += 1
+        self._applied = 0.0
+
+    def _send_output(self, now: float, *, keepalive: bool = False) -> float | None:
+        """Send the safety layer's output (the caller holds the lock); the voltage sent.
+
+        With ``keepalive`` (the I/O thread, once per sample period) a frame goes out only if
+        the output changed (a fault dropped it) or none went out for a sample period: the
+        controller's commands are sent as they come, one per sample, so the device gets one
+        frame per sample either way, and one per period when the controller is silent.
+        """
+        voltage = self.safety.output(now) if self._enabled else 0.0
+        if keepalive and (
+            self.scaling.dac_code(voltage) == self._code
+            and now - self._sent_at < self.sample_period
+        ):
+            return None
+        try:
+            return self._send(now, voltage, enabled=self._enabled)
+        except LinkError:
+            self._lose_link()
+            raise
+
+    def _send(self, now: float, voltage: float, *, enabled: bool) -> float:
+        """One command frame (the caller holds the lock); the voltage its DAC code stands for."""
+        code = self.scaling.dac_code(voltage) if enabled else 0
+        self._sequence = (self._sequence + 1) & 0xFFFFFFFF
+        self.link.send(Command(code, self._sequence, round(now * 1e9), output_enabled=enabled))
+        self._code, self._sent_at = code, now
+        self.counts.frames_sent += 1
+        self._applied = self.scaling.dac_voltage(code)
+        return self._applied

@@ -1,0 +1,455 @@
+"""``ros2 run dea_hardware hardware_driver``: the rig in place of ``plant_sim``, same topics.
+
+Subscribes ``dea/voltage_command`` and publishes ``dea/displacement`` with the types, QoS and
+stamp meaning of the simulated plant (the stamp is the ROS time the sample arrived), so the
+reference generator, controllers and recorder cannot tell the two apart. It adds:
+
+- ``dea/applied_voltage`` (``dea_interfaces/VoltageCommand``): the voltage of every command frame
+  sent to the device, after the safety layer and the DAC's quantisation, stamped when sent;
+- ``/diagnostics``: link state, sample rate, frames dropped by reason, faults, counters;
+- the emergency stop: the services ``~/emergency_stop`` and ``~/reset`` (``std_srvs/Trigger``)
+  and the topic ``dea/emergency_stop`` (``std_msgs/Bool``, ``true`` stops; only the service
+  resets).
+
+A managed (lifecycle) node: *configure* opens the device link and starts the I/O thread, which
+sends 0 V with the output disabled; *activate* applies the controller's commands through the
+safety layer; *deactivate*, *cleanup* and *shutdown* send 0 V with the output disabled before
+they return, and so does SIGINT/SIGTERM. With ``autostart`` (the default, so that it runs like
+``plant_sim``) it configures and activates itself; ``autostart:=false`` waits for a lifecycle
+manager (``ros2 lifecycle set /hardware_driver configure``). A link that breaks while
+configured is 0 V at once and is reopened every ``reconnect_period``; the node keeps running.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import threading
+import time
+from pathlib import Path
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+
+from dea_hardware.driver import DeviceClock, Exchange, HardwareDriver
+from dea_hardware.links import LinkError
+from dea_hardware.safety import Fault, SafetyLayer
+from dea_hardware.settings import BACKENDS, DriverSettings, group_parameters
+from dea_interfaces.msg import Displacement, VoltageCommand
+from dea_plant_sim.loop_timing import LoopTiming
+from dea_plant_sim.ros_io import (
+    APPLIED_VOLTAGE_TOPIC,
+    DISPLACEMENT_TOPIC,
+    LATEST_QOS,
+    LOOP_QOS,
+    REALTIME_PRIORITY_DESCRIPTION,
+    REALTIME_PRIORITY_PARAMETER,
+    VOLTAGE_COMMAND_TOPIC,
+    NodeStartError,
+    ParameterSpec,
+    declare_parameters,
+    run_node,
+    set_stamp,
+    stamp_to_ns,
+)
+
+NODE_NAME = "hardware_driver"
+EMERGENCY_STOP_TOPIC = "dea/emergency_stop"
+DIAGNOSTICS_TOPIC = "/diagnostics"
+# faults that are the normal state of an idle loop (no controller yet), not an alarm
+_IDLE = Fault.COMMAND_TIMEOUT
+
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("backend", "udp", f"device link: {' or '.join(BACKENDS)}", read_only=True),
+    *(ParameterSpec(p.name, p.default, p.description, read_only=True) for p in group_parameters()),
+    ParameterSpec(
+        "sample_rate",
+        1000.0,
+        "Hz; the device's sample rate: without a sample for 1/sample_rate s the driver sends "
+        "its (safe) output anyway",
+        read_only=True,
+    ),
+    ParameterSpec(
+        "reconnect_period", 1.0, "s between attempts to reopen a broken link", read_only=True
+    ),
+    ParameterSpec("frame_id", "dea_laser", "frame_id of the displacement samples", read_only=True),
+    ParameterSpec("status_period", 0.5, "s between /diagnostics reports", read_only=True),
+    ParameterSpec("autostart", True, "configure and activate at start (false: wait for a manager)"),
+    ParameterSpec(
+        "duration",
+        0.0,
+        "s from the first sample published, then 0 V and exit (a finite run); 0 = until stopped",
+        read_only=True,
+    ),
+    ParameterSpec(
+        "wait_for_subscribers",
+        0,
+        "publish samples only once dea/displacement has this many subscribers and "
+        "dea/voltage_command a publisher (as plant_sim)",
+        read_only=True,
+    ),
+    ParameterSpec(
+        "stats_file", "", "path; at exit, the loop's timing statistics as JSON", read_only=True
+    ),
+    ParameterSpec(REALTIME_PRIORITY_PARAMETER, 0, REALTIME_PRIORITY_DESCRIPTION, read_only=True),
+)
+
+
+def _positive(name: str, value: float) -> float:
+    if not (math.isfinite(value) and value > 0.0):
+        msg = f"{name} must be positive, got {value}"
+        raise ValueError(msg)
+    return value
+
+
+def fault_names(faults: Fault) -> str:
+    """``A|B`` for a set of faults, ``none`` for none."""
+    names = [f.name for f in Fault if f and f in faults and f.name]
+    return "|".join(names) if names else "none"
+
+
+class HardwareDriverNode(LifecycleNode):
+    """The device link behind the loop's topics, through the safety layer."""
+
+    def __init__(self) -> None:
+        """Declare and validate the parameters; configure and activate with ``autostart``."""
+        super().__init__(NODE_NAME)
+        value = declare_parameters(self, PARAMETERS)
+        self.settings = DriverSettings.from_parameters(value)
+        self._period = 1.0 / _positive("sample_rate", float(value["sample_rate"]))
+        self._reconnect_period = _positive("reconnect_period", float(value["reconnect_period"]))
+        status_period = _positive("status_period", float(value["status_period"]))
+        duration = float(value["duration"])
+        if not (math.isfinite(duration) and duration >= 0.0):
+            msg = f"duration must be >= 0 (0 = until stopped), got {duration}"
+            raise ValueError(msg)
+        self._duration_ns = round(duration * 1e9) if duration > 0.0 else None
+        self._wait_for_subscribers = int(value["wait_for_subscribers"])
+        if self._wait_for_subscribers < 0:
+            msg = f"wait_for_subscribers must be >= 0, got {self._wait_for_subscribers}"
+            raise ValueError(msg)
+        self._frame_id = str(value["frame_id"])
+        self._stats_file = str(value["stats_file"])
+        self.finished = False  # run_node stops the node once it is set
+        self.acknowledge_on_exit = True  # a wall-clock loop: let the recorder have the end
+        self._first_sample_ns: int | None = None
+        self._device_clock = DeviceClock()
+        self._timing = LoopTiming(self._period)
+        self._timing_lock = threading.Lock()
+        # the safety layer outlives configure/cleanup: an emergency stop stays latched
+        self._safety = SafetyLayer(self.settings.safety)
+        self._driver: HardwareDriver | None = None
+        self._state = "unconfigured"
+        self._io_thread: threading.Thread | None = None
+        self._io_stop = threading.Event()
+        self._status_samples = 0
+        self._status_time = time.monotonic()
+
+        self._displacement_pub = self.create_publisher(Displacement, DISPLACEMENT_TOPIC, LOOP_QOS)
+        self._applied_pub = self.create_publisher(VoltageCommand, APPLIED_VOLTAGE_TOPIC, LOOP_QOS)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self._command_sub = self.create_subscription(
+            VoltageCommand, VOLTAGE_COMMAND_TOPIC, self._on_command, LATEST_QOS
+        )
+        self.create_subscription(Bool, EMERGENCY_STOP_TOPIC, self._on_stop_topic, 10)
+        self.create_service(Trigger, "~/emergency_stop", self._on_emergency_stop)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(status_period, self._publish_diagnostics, clock=steady)
+        limits = self.settings.safety
+        self.get_logger().info(
+            f"hardware_driver up: {self.settings.device}, output 0..{limits.max_voltage:g} V, "
+            f"slew {limits.slew_rate:g} V/s, command timeout {limits.command_timeout * 1e3:g} ms"
+        )
+        if bool(value["autostart"]):
+            for transition in (self.trigger_configure, self.trigger_activate):
+                if transition() != TransitionCallbackReturn.SUCCESS:
+                    self._stop_io()
+                    msg = f"autostart failed in state {self._state}: see the log above"
+                    raise NodeStartError(msg)
+
+    # -- lifecycle ----------------------------------------------------------------------------
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Open the device link and start exchanging frames (output disabled)."""
+        del state
+        try:
+            link = self.settings.open_link()
+        except LinkError as error:
+            self.get_logger().error(f"configure: {error}")
+            return TransitionCallbackReturn.FAILURE
+        self._driver = HardwareDriver(link, self.settings.scaling, self._safety, self._period)
+        self._io_stop.clear()
+        self._io_thread = threading.Thread(target=self._io_loop, name="device_io", daemon=True)
+        self._io_thread.start()
+        self._state = "inactive"
+        self.get_logger().info(f"configured: {self.settings.device} open, output disabled")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Apply the controller's commands, through the safety layer."""
+        del state
+        if self._driver is None:
+            return TransitionCallbackReturn.FAILURE
+        self._driver.enable()
+        self._state = "active"
+        self.get_logger().info("active: output enabled (0 V until a command and a sample)")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """0 V, output disabled, before returning."""
+        del state
+        self._disable()
+        self._state = "inactive"
+        self.get_logger().info("inactive: 0 V, output disabled")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """0 V, then stop the I/O thread and close the link."""
+        del state
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """0 V, then stop the I/O thread and close the link."""
+        del state
+        self._release()
+        self._state = "finalized"
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """0 V and release the device; back to unconfigured."""
+        del state
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def destroy_node(self) -> None:
+        """0 V and release the device (SIGINT, SIGTERM, end of ``duration``), then tear down."""
+        self._release()
+        with self._timing_lock:
+            timing = self._timing.summary()
+        self.get_logger().info(
+            f"hardware_driver done: {timing.samples} samples published, {timing.sample_rate:.0f}"
+            f" samples/s, latency median {timing.latency_median * 1e3:.3f} ms, p99 "
+            f"{timing.latency_p99 * 1e3:.3f} ms"
+        )
+        if self._stats_file:
+            stats = {"mode": "hardware", "resent_samples": 0, **timing.as_dict()}
+            try:
+                Path(self._stats_file).write_text(
+                    json.dumps(stats, indent=2) + "\n", encoding="utf-8"
+                )
+            except OSError as error:
+                self.get_logger().error(f"could not write stats_file {self._stats_file}: {error}")
+        super().destroy_node()
+
+    def _disable(self) -> None:
+        if self._driver is not None:
+            self._publish_applied(self._driver.disable())
+
+    def _stop_io(self) -> None:
+        self._io_stop.set()
+        if self._io_thread is not None and self._io_thread is not threading.current_thread():
+            self._io_thread.join(timeout=5.0)
+        self._io_thread = None
+
+    def _release(self) -> None:
+        """0 V with the output disabled, then stop exchanging and close the link."""
+        driver, self._driver = self._driver, None
+        if driver is None:
+            return
+        self._stop_io()
+        self._publish_applied(driver.disable())
+        with contextlib.suppress(LinkError, OSError):
+            driver.link.close()
+        self._state = "unconfigured"
+        self.get_logger().info(f"released {self.settings.device}: 0 V sent, link closed")
+
+    # -- the device's side --------------------------------------------------------------------
+
+    def _io_loop(self) -> None:
+        """One exchange per sample period until stopped; a broken link is reopened."""
+        while not self._io_stop.is_set():
+            driver = self._driver
+            if driver is None:
+                return
+            if driver.link_down:
+                self._reconnect(driver)
+                continue
+            try:
+                exchange = driver.exchange()
+            except LinkError as error:
+                self._link_lost(error)
+                continue
+            self._on_exchange(exchange)
+
+    def _link_lost(self, error: LinkError) -> None:
+        self._publish_applied(0.0)
+        self.get_logger().error(f"device link lost, holding 0 V: {error}")
+
+    def _reconnect(self, driver: HardwareDriver) -> None:
+        with contextlib.suppress(LinkError, OSError):
+            driver.link.close()
+        if self._io_stop.wait(self._reconnect_period):
+            return
+        try:
+            link = self.settings.open_link()
+        except LinkError as error:
+            self.get_logger().warning(f"device link still down: {error}", throttle_duration_sec=10)
+            return
+        driver.link_restored(link)
+        self.get_logger().info(f"device link restored: {self.settings.device}")
+
+    def _on_exchange(self, exchange: Exchange) -> None:
+        reading = exchange.reading
+        if reading is not None and self._publishing():
+            # stamped with the instant the device took it, on the ROS clock
+            arrival_ns = self.get_clock().now().nanoseconds
+            now_ns = self._device_clock.stamp(reading.device_time_ns, arrival_ns)
+            if self._first_sample_ns is None:
+                self._first_sample_ns = now_ns
+            if self._duration_ns is not None and now_ns - self._first_sample_ns > self._duration_ns:
+                if not self.finished:
+                    self.get_logger().info("duration reached; exiting")
+                self.finished = True
+            else:
+                msg = Displacement()
+                set_stamp(msg.header.stamp, now_ns)
+                msg.header.frame_id = self._frame_id
+                msg.position = reading.position
+                self._displacement_pub.publish(msg)
+                with self._timing_lock:
+                    self._timing.sent(now_ns, time.monotonic())
+        if exchange.applied_voltage is not None:
+            self._publish_applied(exchange.applied_voltage)
+
+    def _publishing(self) -> bool:
+        """Active, and (with ``wait_for_subscribers``) the loop's other ends matched."""
+        if self._state != "active" or self.finished:
+            return False
+        if self._wait_for_subscribers:
+            if (
+                self._displacement_pub.get_subscription_count() < self._wait_for_subscribers
+                or self._command_sub.get_publisher_count() < 1
+            ):
+                return False
+            self._wait_for_subscribers = 0  # started: never stop for a subscriber leaving
+        return True
+
+    def _publish_applied(self, voltage: float) -> None:
+        msg = VoltageCommand()
+        set_stamp(msg.header.stamp, self.get_clock().now().nanoseconds)
+        msg.voltage = voltage
+        self._applied_pub.publish(msg)
+
+    # -- the controller's side ----------------------------------------------------------------
+
+    def _on_command(self, msg: VoltageCommand) -> None:
+        with self._timing_lock:
+            self._timing.answered(stamp_to_ns(msg.header.stamp), time.monotonic())
+        if self._driver is None:
+            return
+        try:
+            sent = self._driver.command(msg.voltage)
+        except LinkError as error:
+            self._link_lost(error)  # the I/O thread reopens it
+            return
+        if sent is not None:
+            self._publish_applied(sent)
+
+    def _emergency_stop(self, source: str) -> None:
+        if self._driver is not None:
+            sent = self._driver.emergency_stop()
+            if sent is not None:
+                self._publish_applied(sent)
+        else:
+            self._safety.emergency_stop()
+        self.get_logger().warning(f"EMERGENCY STOP ({source}): 0 V until ~/reset")
+
+    def _on_stop_topic(self, msg: Bool) -> None:
+        if msg.data:
+            self._emergency_stop(EMERGENCY_STOP_TOPIC)
+
+    def _on_emergency_stop(
+        self, request: Trigger.Request, response: Trigger.Response
+    ) -> Trigger.Response:
+        del request
+        self._emergency_stop("service")
+        response.success = True
+        response.message = "output latched at 0 V until ~/reset"
+        return response
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        del request
+        if self._driver is not None:
+            active = self._driver.reset()
+        else:
+            self._safety.reset()
+            active = self._safety.faults(time.monotonic())
+        self.get_logger().info(f"reset: latched faults cleared; active: {fault_names(active)}")
+        response.success = True
+        response.message = f"latched faults cleared; still active: {fault_names(active)}"
+        return response
+
+    # -- diagnostics --------------------------------------------------------------------------
+
+    def _publish_diagnostics(self) -> None:
+        driver = self._driver
+        now = time.monotonic()
+        faults = driver.faults() if driver is not None else self._safety.faults(now)
+        counts = driver.counts if driver is not None else None
+        samples = counts.samples if counts is not None else 0
+        elapsed = now - self._status_time
+        rate = (samples - self._status_samples) / elapsed if elapsed > 0 else 0.0
+        self._status_samples, self._status_time = samples, now
+        drops = driver.drops() if driver is not None else {}
+        safety = self._safety.counts
+        link = "closed" if driver is None else "down" if driver.link_down else "up"
+        values = {
+            "state": self._state,
+            "link": link,
+            "device": self.settings.device,
+            "sample_rate": f"{rate:.1f}",
+            "samples": str(samples),
+            "frames_sent": str(counts.frames_sent if counts else 0),
+            "commands_received": str(counts.commands_received if counts else 0),
+            "commands_ignored": str(counts.commands_ignored if counts else 0),
+            "link_errors": str(counts.link_errors if counts else 0),
+            "applied_voltage": f"{driver.applied_voltage if driver else 0.0:.1f}",
+            "faults": fault_names(faults),
+            "non_finite_commands": str(safety.non_finite_commands),
+            "clipped_commands": str(safety.clipped_commands),
+            "bad_samples": str(safety.bad_samples),
+            "dropped": str(sum(drops.values())),
+            **{f"dropped {reason.value}": str(n) for reason, n in drops.items()},
+            **{f"raised {name}": str(n) for name, n in safety.faults_raised.items()},
+        }
+        alarms = faults & ~_IDLE
+        if self._state == "active" and alarms:
+            level, message = DiagnosticStatus.ERROR, f"0 V: {fault_names(alarms)}"
+        elif link == "down":
+            level, message = DiagnosticStatus.ERROR, "device link down"
+        elif drops:
+            level, message = DiagnosticStatus.WARN, f"{sum(drops.values())} frames dropped"
+        else:
+            level, message = DiagnosticStatus.OK, self._state
+        status = DiagnosticStatus(
+            level=level,
+            name=self.get_fully_qualified_name().lstrip("/"),
+            message=message,
+            hardware_id=self.settings.device,
+            values=[KeyValue(key=k, value=v) for k, v in values.items()],
+        )
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        array.status = [status]
+        self._diagnostics_pub.publish(array)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of the ``hardware_driver`` executable."""
+    return run_node(HardwareDriverNode, args)
