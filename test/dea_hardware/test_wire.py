@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import re
 import zlib
+from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
@@ -127,3 +129,11 @@ def test_random_serial_bytes_never_crash_and_never_hide_a_good_frame(
     good_frames = [good(s) for s in sequences]
     recovered = decoder.feed(b"".join(slip_encode(f) for f in good_frames))
     assert recovered[len(recovered) - len(good_frames) :] == good_frames
+
+
+def test_the_readme_example_frame() -> None:
+    """The package README's example sample frame is what the encoder writes, byte for byte."""
+    readme = Path(__file__).parents[2] / "src" / "dea_hardware" / "README.md"
+    match = re.search(r"`((?:[0-9a-f]{2} ){23}[0-9a-f]{2})`", readme.read_text(encoding="utf-8"))
+    assert match is not None
+    assert encode_sample(Sample(-5, 1, 1000)) == bytes.fromhex(match.group(1))

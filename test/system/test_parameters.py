@@ -9,6 +9,7 @@ import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 
+from dea_controller.controllers.pbsmc import DEFAULT_PBSMC_GAINS
 from dea_controller.processes import NodeProcess, find_executable, ros_arguments
 
 from .harness import env_for, new_domain_id, ros_side
@@ -93,7 +94,8 @@ def test_gains_change_at_run_time_only_when_valid(tmp_path: Path) -> None:
             accepted = call(setter, SetParameters.Request(parameters=[double("kp", 80.0)]))
             assert accepted.results[0].successful, accepted.results[0].reason
             values = call(getter, GetParameters.Request(names=["kp", "ki"]))
-            assert [v.double_value for v in values.values] == [80.0, 1.0e5]
+            # kp changed; ki still the default
+            assert [v.double_value for v in values.values] == [80.0, DEFAULT_PBSMC_GAINS.ki]
         finally:
             node.stop()
     assert "parameters changed: kp=80.0" in node.output()

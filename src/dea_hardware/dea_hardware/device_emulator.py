@@ -63,6 +63,7 @@ class Rig:
         self.voltage = 0.0
         self.drops = DropCounts()
         self.commands = 0
+        self.last_command: Command | None = None
         self.skipped = 0  # sample ticks this process slept through
         self._sequence = 0
         self._start = time.monotonic()
@@ -84,6 +85,7 @@ class Rig:
             return
         self.advance(now)  # the old voltage up to the instant the new one arrives
         self.commands += 1
+        self.last_command = command
         self._command_time = now
         enabled = command.output_enabled
         self.voltage = self.scaling.dac_voltage(command.dac_code) if enabled else 0.0
@@ -244,9 +246,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.close(master)
         os.close(slave)
     drops = ", ".join(f"{r.value} {n}" for r, n in rig.drops.by_reason.items()) or "none"
+    last = rig.last_command
+    state = (
+        "none"
+        if last is None
+        else (
+            f"dac_code {last.dac_code}, output {'enabled' if last.output_enabled else 'disabled'}"
+        )
+    )
     print(
         f"device_emulator done: {rig.commands} commands, {rig.skipped} sample ticks skipped, "
-        f"dropped: {drops}",
+        f"dropped: {drops}; last command: {state}",
         flush=True,
     )
     return 0

@@ -28,6 +28,7 @@ from dea_hardware.wire import (
 )
 
 Address = tuple[str, int]
+WRITE_TIMEOUT = 0.05  # s, for one frame to the serial port
 
 
 class LinkError(RuntimeError):
@@ -138,7 +139,11 @@ class SerialLink:
         self._decoder = SlipDecoder()
         self._frames: list[bytes] = []
         try:
-            self._serial: serial.Serial | None = serial.Serial(port, baudrate, timeout=0)
+            # a device that stops reading must not block the driver (its 0 V included):
+            # a write that cannot complete within WRITE_TIMEOUT is a broken link
+            self._serial: serial.Serial | None = serial.Serial(
+                port, baudrate, timeout=0, write_timeout=WRITE_TIMEOUT
+            )
         except (serial.SerialException, ValueError) as error:
             msg = f"cannot open serial port {port}: {error}"
             raise LinkError(msg) from error

@@ -1,0 +1,198 @@
+"""The hardware driver against the device emulator, both as separate processes.
+
+The emulator is the only fake (the physical rig cannot exist here): it speaks the real wire
+protocols over a real loopback UDP socket or a real pseudo-terminal. The test process listens
+over DDS on a domain of its own to what the driver publishes.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import threading
+import time
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.qos import QoSProfile
+
+from dea_controller.processes import NodeProcess, find_executable
+from dea_controller.ros_io import APPLIED_VOLTAGE_TOPIC, DISPLACEMENT_TOPIC, stamp_to_ns
+from dea_controller.run_monitor import BackgroundNode
+from dea_interfaces.msg import Displacement, VoltageCommand
+
+from .harness import env_for, new_domain_id
+
+DEEP = QoSProfile(depth=5000)
+DRIVER = "hardware_driver"
+
+
+@dataclass
+class Emulator:
+    """A running device emulator: its process and the address it printed."""
+
+    process: subprocess.Popen[str]
+    backend: str
+    address: str  # host:port, or the pty's path
+
+    def driver_params(self) -> dict[str, object]:
+        """The hardware_driver parameters that reach this emulator."""
+        if self.backend == "udp":
+            host, _, port = self.address.rpartition(":")
+            return {
+                "backend": "udp",
+                "udp.local_port": 0,
+                "udp.device_address": host,
+                "udp.device_port": int(port),
+            }
+        return {"backend": "serial", "serial.port": self.address}
+
+    def stop(self) -> str:
+        """SIGTERM; what it printed after its ready line."""
+        if self.process.poll() is None:
+            self.process.terminate()
+        out, _ = self.process.communicate(timeout=10)
+        return out
+
+
+@contextmanager
+def emulator(backend: str, *args: str) -> Iterator[Emulator]:
+    """``dea_hardware device_emulator`` on ``backend``, once it says it is ready."""
+    extra = ("--bind", "127.0.0.1:0") if backend == "udp" else ()
+    process = subprocess.Popen(
+        [str(find_executable("dea_hardware", "device_emulator")), backend, *extra, *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        assert process.stdout is not None
+        ready = process.stdout.readline().split()
+        assert len(ready) == 2, ready
+        yield Emulator(process, backend, ready[1])
+    finally:
+        if process.poll() is None:
+            process.kill()
+        process.wait(timeout=10)
+
+
+@dataclass
+class Seen:
+    """What the test process received from the driver, by arrival."""
+
+    applied: list[tuple[int, float]] = field(default_factory=list)  # (stamp ns, V)
+    displacement: list[tuple[int, float]] = field(default_factory=list)
+    diagnostics: list[dict[str, str]] = field(default_factory=list)  # the driver's, as dicts
+    levels: list[int] = field(default_factory=list)
+    changed: threading.Condition = field(default_factory=threading.Condition)
+
+    def wait(self, condition: Callable[[Seen], bool], timeout: float) -> bool:
+        """Until ``condition`` holds (checked on every message) or ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        with self.changed:
+            while not condition(self):
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or not self.changed.wait(remaining):
+                    return condition(self)
+            return True
+
+    def latest_diagnostics(self) -> dict[str, str]:
+        with self.changed:
+            return dict(self.diagnostics[-1]) if self.diagnostics else {}
+
+
+class DriverSide(BackgroundNode):
+    """The test's node: listens to the driver; calls its services."""
+
+    def __init__(self, domain_id: int) -> None:
+        super().__init__("test_hardware_side", domain_id)
+        self.seen = Seen()
+
+        def keep(target: list[Any], value: Callable[[Any], Any]) -> Callable[[Any], None]:
+            def callback(msg: Any) -> None:
+                with self.seen.changed:
+                    target.append(value(msg))
+                    self.seen.changed.notify_all()
+
+            return callback
+
+        n = self.node
+        n.create_subscription(
+            VoltageCommand,
+            APPLIED_VOLTAGE_TOPIC,
+            keep(self.seen.applied, lambda m: (stamp_to_ns(m.header.stamp), m.voltage)),
+            DEEP,
+        )
+        n.create_subscription(
+            Displacement,
+            DISPLACEMENT_TOPIC,
+            keep(self.seen.displacement, lambda m: (stamp_to_ns(m.header.stamp), m.position)),
+            DEEP,
+        )
+        n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == DRIVER:
+                with self.seen.changed:
+                    self.seen.diagnostics.append({kv.key: kv.value for kv in status.values})
+                    self.seen.levels.append(int.from_bytes(status.level, "little"))
+                    self.seen.changed.notify_all()
+
+    def call(self, srv_type: Any, name: str, request: Any, timeout: float = 10.0) -> Any:
+        """Call a service of the driver and wait for the answer."""
+        client = self.node.create_client(srv_type, name)
+        try:
+            assert client.wait_for_service(timeout_sec=timeout), f"no service {name}"
+            future = client.call_async(request)
+            done = threading.Event()
+            future.add_done_callback(lambda _f: done.set())
+            assert done.wait(timeout), f"{name} did not answer"
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+
+@dataclass
+class HardwareRun:
+    """The processes of a run and the test's side of it."""
+
+    domain: int
+    side: DriverSide
+    nodes: dict[str, NodeProcess]
+    workdir: Path
+
+    def start(self, package: str, executable: str, params: Mapping[str, object]) -> NodeProcess:
+        log = self.workdir / f"{executable}_{self.domain}.log"
+        node = NodeProcess(package, executable, params, log_path=log, env=env_for(self.domain))
+        self.nodes[executable] = node
+        return node
+
+    def logs(self) -> str:
+        return "\n".join(f"--- {name}\n{node.output()}" for name, node in self.nodes.items())
+
+
+@contextmanager
+def hardware_run(workdir: Path) -> Iterator[HardwareRun]:
+    """A domain, the test's node on it, and every process started there stopped at the end."""
+    domain = new_domain_id()
+    side = DriverSide(domain)
+    run = HardwareRun(domain, side, {}, workdir)
+    try:
+        yield run
+    finally:
+        for node in reversed(list(run.nodes.values())):
+            node.stop()
+        side.close()
+
+
+def start_loop(
+    run: HardwareRun, device: Emulator, driver: Mapping[str, object] | None = None
+) -> None:
+    """Reference generator (1 Hz sine), PBSMC and the driver against ``device``."""
+    run.start("dea_controller", "reference_generator", {"frequency": 1.0})
+    run.start("dea_controller", "pbsmc_controller", {})
+    run.start("dea_hardware", DRIVER, {**device.driver_params(), **(driver or {})})

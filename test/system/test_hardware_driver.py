@@ -1,0 +1,476 @@
+"""hardware_driver as its own process against the device emulator (or a test acting as the
+device) over real loopback UDP and a real pseudo-terminal: it swaps in for plant_sim, survives
+hostile frames, and every fault ends at 0 V.
+
+Timing bounds here are the safety layer's own (command_timeout, sample_timeout) plus one
+sample, plus ALLOWANCE for DDS delivery and scheduling on this two-core machine; the measured
+figures are printed in the test summary.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import select
+import signal
+import socket
+import subprocess
+import time
+import tty
+from pathlib import Path
+
+import pytest
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+
+from dea_controller.bag_reader import node_parameters, read_bag
+from dea_controller.processes import NodeProcess, find_executable
+from dea_controller.ros_io import APPLIED_VOLTAGE_TOPIC
+from dea_hardware.scaling import RigScaling
+from dea_hardware.wire import FRAME_SIZE, Sample, encode_sample, slip_encode
+
+from .hardware_harness import DRIVER, HardwareRun, Seen, emulator, hardware_run, start_loop
+from .harness import env_for, new_domain_id
+
+ALLOWANCE = 0.05  # s: DDS delivery and scheduling, beyond the driver's own bound
+SAMPLE_PERIOD = 1e-3  # s, the emulator's and the driver's default
+TIMEOUT = 0.05  # s, command_timeout and sample_timeout (defaults)
+PAPER_PBSMC_1HZ = (4.81, 1.24)  # Table 3
+RIG = RigScaling()
+START = 30.0  # s for a loop to come up on a busy machine
+
+
+def loop_running(seen: Seen) -> bool:
+    """A second of samples, and the loop applying a voltage."""
+    return len(seen.displacement) > 1000 and any(v > 100.0 for _, v in seen.applied[-50:])
+
+
+def zero_after(seen: Seen, since_ns: int) -> int | None:
+    """The stamp from which every applied voltage after ``since_ns`` is 0 V (None: not yet)."""
+    with seen.changed:
+        after = [(s, v) for s, v in seen.applied if s > since_ns]
+    if not after or after[-1][1] != 0.0:
+        return None
+    nonzero = [s for s, v in after if v != 0.0]
+    return next(s for s, v in after if v == 0.0 and (not nonzero or s > nonzero[-1]))
+
+
+def held_at_zero(seen: Seen, since_ns: int, count: int) -> bool:
+    """``count`` applied voltages after ``since_ns``, every one 0 V."""
+    with seen.changed:
+        after = [v for s, v in seen.applied if s > since_ns]
+    return len(after) >= count and all(v == 0.0 for v in after)
+
+
+# -- swap ---------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("backend", ["udp", "serial"])
+def test_swap_for_plant_sim_tracks_within_the_papers_pbsmc_errors(
+    tmp_path: Path, backend: str, report: list[str]
+) -> None:
+    """``sweep --plant hardware``: the reference, PBSMC and the recorder of a plant_sim run,
+    with hardware_driver and the emulator in the plant's place, in realtime at 1 Hz."""
+    with emulator(backend, "--realtime-priority", "60") as device:
+        params = tmp_path / "rig.yaml"
+        lines = [f"    {k}: {json.dumps(v)}" for k, v in device.driver_params().items()]
+        params.write_text(f"{DRIVER}:\n  ros__parameters:\n" + "\n".join(lines) + "\n")
+        out = tmp_path / "sweep"
+        done = subprocess.run(
+            [
+                str(find_executable("dea_controller", "sweep")),
+                *("--plant", "hardware", "--controllers", "pbsmc", "--frequencies", "1"),
+                *("--params-file", str(params), "--output", str(out)),
+                *("--realtime-priority", "50", "--domain-base", str(new_domain_id())),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            check=False,
+        )
+        device_log = device.stop()
+    summary = json.loads((out / "summary.json").read_text())
+    (run,) = summary["runs"]
+    assert run["error"] is None, done.stdout + done.stderr
+    assert summary["plant"] == "hardware"
+    applied = "/" + APPLIED_VOLTAGE_TOPIC
+    contents = read_bag(Path(run["bag"]), {applied: ["voltage"]})
+    assert contents.counts[applied] > 1000
+    assert min(contents.fields[applied]["voltage"]) >= 0.0
+    assert max(contents.fields[applied]["voltage"]) <= 4000.0
+    assert node_parameters(contents)[DRIVER]["backend"] == backend
+    report.append(
+        f"hardware_driver + emulator over {backend}, PBSMC 1 Hz realtime: e_m {run['e_m']:.2f} %,"
+        f" e_rms {run['e_rms']:.2f} % (paper {PAPER_PBSMC_1HZ[0]} / {PAPER_PBSMC_1HZ[1]}); "
+        f"{device_log.strip().splitlines()[-1]}"
+    )
+    assert run["e_m"] <= PAPER_PBSMC_1HZ[0], done.stdout
+    assert run["e_rms"] <= PAPER_PBSMC_1HZ[1], done.stdout
+
+
+# -- hostile input -------------------------------------------------------------------------------
+
+
+def frame(sequence: int, position: float = 1e-4) -> bytes:
+    return encode_sample(Sample(RIG.adc_code(position), sequence, sequence * 1_000_000))
+
+
+def hostile_frames(sequence: int) -> dict[str, bytes]:
+    """One frame of each kind a receiver must drop, by the reason it is dropped for."""
+    good = bytearray(frame(sequence))
+    corrupt = bytearray(good)
+    corrupt[7] ^= 0x40
+    wrong_version = bytearray(good)
+    wrong_version[4] = 9
+    return {
+        "magic": b"XXXX" + bytes(good[4:]),
+        "length": bytes(good[:10]),
+        "checksum": bytes(corrupt),
+        "version": bytes(wrong_version),
+        "out_of_order": frame(max(1, sequence - 5)),
+    }
+
+
+def drop_counts(diagnostics: dict[str, str]) -> dict[str, int]:
+    return {
+        k.removeprefix("dropped "): int(v)
+        for k, v in diagnostics.items()
+        if k.startswith("dropped ")
+    }
+
+
+def test_hostile_datagrams_are_dropped_counted_and_survived(tmp_path: Path) -> None:
+    """Malformed, truncated, wrong-checksum, wrong-version, replayed and foreign datagrams,
+    then 2000 random ones: each dropped and counted by reason; samples keep flowing."""
+    device = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    device.bind(("127.0.0.1", 0))
+    device.settimeout(10.0)
+    stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    with hardware_run(tmp_path) as run:
+        port = device.getsockname()[1]
+        run.start(
+            "dea_hardware",
+            DRIVER,
+            {"udp.local_port": 0, "udp.device_port": port, "status_period": 0.1},
+        )
+        _, driver_address = device.recvfrom(64)  # its keepalive frames say where it listens
+        sent: dict[str, int] = {}
+        sequence = 0
+        for k in range(300):
+            sequence += 1
+            device.sendto(frame(sequence), driver_address)
+            if k % 10 == 5:
+                for reason, bad in hostile_frames(sequence).items():
+                    device.sendto(bad, driver_address)
+                    sent[reason] = sent.get(reason, 0) + 1
+                stranger.sendto(frame(sequence + 1000), driver_address)
+                sent["foreign_source"] = sent.get("foreign_source", 0) + 1
+            time.sleep(SAMPLE_PERIOD)  # a device's pace, not a wait for an event
+        rng = random.Random(4)
+        for k in range(2000):
+            junk = rng.randbytes(rng.choice([0, 1, 23, FRAME_SIZE, 25, 100]))
+            device.sendto(junk, driver_address)
+            if k % 20 == 19:  # 20 kHz of junk: not more than a socket buffer holds
+                time.sleep(SAMPLE_PERIOD)
+        before = len(run.side.seen.displacement)
+        for _ in range(200):  # the node still takes valid samples
+            sequence += 1
+            device.sendto(frame(sequence), driver_address)
+            time.sleep(SAMPLE_PERIOD)
+        seen = run.side.seen
+        assert seen.wait(lambda s: len(s.displacement) >= before + 150, 10.0), run.logs()
+        expected_total = sum(sent.values()) + 2000
+        assert seen.wait(
+            lambda s: bool(s.diagnostics) and int(s.diagnostics[-1]["dropped"]) >= expected_total,
+            10.0,
+        ), str(seen.latest_diagnostics())
+        counts = drop_counts(seen.latest_diagnostics())
+        for reason, n in sent.items():
+            assert counts[reason] >= n, (reason, counts)
+        assert int(seen.latest_diagnostics()["dropped"]) == expected_total
+        assert run.nodes[DRIVER].returncode is None
+    device.close()
+    stranger.close()
+
+
+def test_hostile_serial_bytes_are_dropped_counted_and_survived(tmp_path: Path) -> None:
+    """Over a pty pair: bad SLIP escapes, a lost END, bad checksums, short and replayed frames,
+    then 20 kB of random bytes; each counted, and valid frames still get through."""
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    os.set_blocking(master, False)
+
+    def put(data: bytes) -> None:  # as a UART does: wait while the other end's buffer is full
+        while data:
+            _, writable, _ = select.select([], [master], [], 10.0)
+            assert writable, "the driver stopped reading the port"
+            try:
+                data = data[os.write(master, data) :]
+            except BlockingIOError:
+                continue
+
+    def drain() -> None:  # the driver's commands: a device reads them
+        try:
+            while os.read(master, 4096):
+                pass
+        except BlockingIOError:
+            pass
+
+    with hardware_run(tmp_path) as run:
+        run.start(
+            "dea_hardware",
+            DRIVER,
+            {"backend": "serial", "serial.port": os.ttyname(slave), "status_period": 0.1},
+        )
+        seen = run.side.seen
+        sent = {"framing": 0, "checksum": 0, "length": 0, "out_of_order": 0}
+        sequence = 0
+
+        def stream(samples: int, with_hostile: bool) -> None:
+            nonlocal sequence
+            for k in range(samples):
+                sequence += 1
+                put(slip_encode(frame(sequence)))
+                if with_hostile and k % 10 == 5:
+                    bad = hostile_frames(sequence)
+                    put(slip_encode(bad["checksum"]))
+                    put(slip_encode(bad["length"]))
+                    put(slip_encode(bad["out_of_order"]))
+                    put(bytes([0xC0, 0x41, 0xDB, 0x00, 0xC0]))  # bad escape
+                    put(bytes([0xC0]) + bytes(200))  # an END lost, then the next
+                    sent["checksum"] += 1
+                    sent["length"] += 1
+                    sent["out_of_order"] += 1
+                    sent["framing"] += 2
+                drain()
+                time.sleep(SAMPLE_PERIOD)  # a device's pace, not a wait for an event
+
+        assert seen.wait(lambda s: bool(s.diagnostics), START), run.logs()
+        stream(300, with_hostile=True)
+        assert seen.wait(
+            lambda s: all(drop_counts(s.diagnostics[-1]).get(r, 0) >= n for r, n in sent.items()),
+            10.0,
+        ), (sent, seen.latest_diagnostics())
+        assert drop_counts(seen.latest_diagnostics()) == sent
+        rng = random.Random(5)
+        for _ in range(20):
+            put(rng.randbytes(1000))
+            drain()
+        before = len(seen.displacement)
+        stream(200, with_hostile=False)
+        assert seen.wait(lambda s: len(s.displacement) >= before + 150, 10.0), run.logs()
+        assert run.nodes[DRIVER].returncode is None
+    os.close(master)
+    os.close(slave)
+
+
+# -- faults --------------------------------------------------------------------------------------
+
+
+def kill_and_measure(
+    run: HardwareRun,
+    victim: subprocess.Popen[str] | NodeProcess,
+    bound: float,
+    how: int,
+    *,
+    link_lost: bool = False,
+) -> float:
+    """Signal ``victim`` mid-run; the s from then until the applied voltage is 0 V for good.
+
+    For good: 200 frames at 0 V after the longest the bound allows; or, with ``link_lost``
+    (no frame can be sent any more), the last frame at 0 V and the link reported down.
+    """
+    seen = run.side.seen
+    assert seen.wait(loop_running, START), run.logs()
+    t_kill = time.time_ns()
+    os.kill(victim.pid, how)
+    settled = t_kill + round((bound + SAMPLE_PERIOD + ALLOWANCE) * 1e9)
+
+    def for_good(s: Seen) -> bool:
+        if link_lost:
+            return s.diagnostics[-1]["link"] == "down" and s.applied[-1][1] == 0.0
+        return held_at_zero(s, settled, 200)
+
+    held = seen.wait(for_good, 10.0)
+    history = " ".join(
+        f"{(st - t_kill) * 1e-6:.1f} ms: {v:.0f} V" for st, v in seen.applied if st > t_kill
+    )
+    assert held, f"the applied voltage after the kill: {history[:2000]}"
+    first_zero = zero_after(seen, t_kill)
+    assert first_zero is not None, history[:2000]
+    return (first_zero - t_kill) * 1e-9
+
+
+def test_killing_the_controller_brings_zero_volts_within_the_command_timeout(
+    tmp_path: Path, report: list[str]
+) -> None:
+    """kill -9 of pbsmc_controller mid-run: 0 V within command_timeout + one sample, held."""
+    with emulator("udp") as device, hardware_run(tmp_path) as run:
+        start_loop(run, device)
+        elapsed = kill_and_measure(run, run.nodes["pbsmc_controller"], TIMEOUT, signal.SIGKILL)
+        report.append(
+            f"kill -9 of the controller -> 0 V after {elapsed * 1e3:.1f} ms (command_timeout "
+            f"{TIMEOUT * 1e3:g} ms + one sample {SAMPLE_PERIOD * 1e3:g} ms)"
+        )
+        assert elapsed <= TIMEOUT + SAMPLE_PERIOD + ALLOWANCE
+        seen = run.side.seen
+        assert seen.wait(lambda s: "COMMAND_TIMEOUT" in s.diagnostics[-1]["faults"], 5.0)
+        assert run.nodes[DRIVER].returncode is None
+
+
+def test_a_device_that_goes_silent_brings_zero_volts_within_the_sample_timeout(
+    tmp_path: Path, report: list[str]
+) -> None:
+    """SIGSTOP of the emulator (no sample arrives, as with a cut cable): 0 V within
+    sample_timeout + one sample; SIGCONT: the loop resumes by itself (not latched)."""
+    with emulator("udp") as device, hardware_run(tmp_path) as run:
+        start_loop(run, device)
+        elapsed = kill_and_measure(run, device.process, TIMEOUT, signal.SIGSTOP)
+        seen = run.side.seen
+        assert seen.wait(lambda s: "SAMPLE_TIMEOUT" in s.diagnostics[-1]["faults"], 5.0)
+        t_resume = time.time_ns()
+        os.kill(device.process.pid, signal.SIGCONT)
+        assert seen.wait(lambda s: any(st > t_resume and v > 0 for st, v in s.applied), 10.0)
+        report.append(
+            f"UDP device silent -> 0 V after {elapsed * 1e3:.1f} ms (sample_timeout "
+            f"{TIMEOUT * 1e3:g} ms + one sample); output resumed on SIGCONT"
+        )
+        assert elapsed <= TIMEOUT + SAMPLE_PERIOD + ALLOWANCE
+
+
+def test_a_serial_port_that_vanishes_is_zero_volts_and_the_node_keeps_running(
+    tmp_path: Path, report: list[str]
+) -> None:
+    """kill -9 of the emulator closes the pty: link lost, 0 V, diagnostics say so, node runs."""
+    with emulator("serial") as device, hardware_run(tmp_path) as run:
+        start_loop(run, device, {"reconnect_period": 0.2, "status_period": 0.1})
+        elapsed = kill_and_measure(run, device.process, TIMEOUT, signal.SIGKILL, link_lost=True)
+        seen = run.side.seen
+        assert seen.levels[-1] == 2  # ERROR
+        assert "LINK_DOWN" in seen.latest_diagnostics()["faults"]
+        assert seen.wait(lambda s: len(s.diagnostics) > 20, 10.0)  # still reporting
+        assert run.nodes[DRIVER].returncode is None
+        assert "device link lost" in run.nodes[DRIVER].output()
+        report.append(f"serial port vanished -> 0 V after {elapsed * 1e3:.1f} ms; node running")
+        assert elapsed <= TIMEOUT + SAMPLE_PERIOD + ALLOWANCE
+
+
+def test_emergency_stop_holds_zero_volts_until_reset(tmp_path: Path) -> None:
+    """The service and the topic latch 0 V while the controller keeps commanding; only
+    ~/reset lets the output back up."""
+    with emulator("udp") as device, hardware_run(tmp_path) as run:
+        start_loop(run, device)
+        seen, side = run.side.seen, run.side
+        assert seen.wait(loop_running, START), run.logs()
+        answer = side.call(Trigger, f"/{DRIVER}/emergency_stop", Trigger.Request())
+        stopped = time.time_ns()
+        assert answer.success
+        assert seen.wait(lambda s: held_at_zero(s, stopped, 500), 10.0), run.logs()
+        assert "EMERGENCY_STOP" in seen.latest_diagnostics()["faults"] or seen.wait(
+            lambda s: "EMERGENCY_STOP" in s.diagnostics[-1]["faults"], 5.0
+        )
+        side.call(Trigger, f"/{DRIVER}/reset", Trigger.Request())
+        reset = time.time_ns()
+        assert seen.wait(lambda s: any(st > reset and v > 100.0 for st, v in s.applied), 10.0)
+        publisher = side.node.create_publisher(Bool, "dea/emergency_stop", 10)
+        assert seen.wait(lambda _s: publisher.get_subscription_count() > 0, 10.0)
+        publisher.publish(Bool(data=True))
+        assert seen.wait(lambda s: zero_after(s, reset) is not None, 10.0)
+        latched = time.time_ns()
+        assert seen.wait(lambda s: held_at_zero(s, latched, 500), 10.0)
+        assert "EMERGENCY STOP (dea/emergency_stop)" in run.nodes[DRIVER].output()
+
+
+def lifecycle(run: HardwareRun, transition: int) -> None:
+    request = ChangeState.Request()
+    request.transition.id = transition
+    assert run.side.call(ChangeState, f"/{DRIVER}/change_state", request).success
+
+
+def state(run: HardwareRun) -> str:
+    answer = run.side.call(GetState, f"/{DRIVER}/get_state", GetState.Request())
+    return str(answer.current_state.label)
+
+
+def test_lifecycle_configure_activate_deactivate_cleanup_shutdown(tmp_path: Path) -> None:
+    """autostart:=false waits unconfigured; inactive sends only 0 V and publishes no sample;
+    active closes the loop; deactivate drives 0 V; cleanup closes the link; configure again."""
+    with emulator("udp") as device, hardware_run(tmp_path) as run:
+        start_loop(run, device, {"autostart": False})
+        seen = run.side.seen
+        assert state(run) == "unconfigured"
+        lifecycle(run, Transition.TRANSITION_CONFIGURE)
+        assert state(run) == "inactive"
+        assert seen.wait(lambda s: len(s.applied) > 200, 10.0)
+        assert not seen.displacement
+        assert all(v == 0.0 for _, v in seen.applied)
+        lifecycle(run, Transition.TRANSITION_ACTIVATE)
+        assert seen.wait(loop_running, START), run.logs()
+        lifecycle(run, Transition.TRANSITION_DEACTIVATE)
+        deactivated = time.time_ns()
+        assert seen.applied[-1][1] == 0.0 or seen.wait(lambda s: s.applied[-1][1] == 0.0, 5.0)
+        assert seen.wait(lambda s: held_at_zero(s, deactivated, 200), 10.0)
+        samples = len(seen.displacement)
+        lifecycle(run, Transition.TRANSITION_CLEANUP)
+        assert state(run) == "unconfigured"
+        assert seen.wait(lambda s: s.diagnostics[-1]["link"] == "closed", 5.0)
+        assert len(seen.displacement) <= samples + 5  # none after deactivate (in flight only)
+        lifecycle(run, Transition.TRANSITION_CONFIGURE)  # the port can be bound again
+        lifecycle(run, Transition.TRANSITION_ACTIVATE)
+        assert seen.wait(lambda s: len(s.displacement) > samples + 500, START)
+        lifecycle(run, Transition.TRANSITION_ACTIVE_SHUTDOWN)
+        assert state(run) == "finalized"
+        device_log = device.stop()
+    assert "last command: dac_code 0, output disabled" in device_log
+
+
+@pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_stops_the_driver_at_zero_volts(tmp_path: Path, how: int) -> None:
+    """SIGINT/SIGTERM mid-run: the driver's last frame is 0 V with the output disabled."""
+    with emulator("udp", "--watchdog", "1000") as device, hardware_run(tmp_path) as run:
+        start_loop(run, device)
+        assert run.side.seen.wait(loop_running, START), run.logs()
+        driver = run.nodes[DRIVER]
+        os.kill(driver.pid, how)
+        assert driver.wait(timeout=15.0) == 0
+        device_log = device.stop()
+    assert "last command: dac_code 0, output disabled" in device_log, device_log
+    assert "0 V sent, link closed" in driver.output()
+
+
+@pytest.mark.parametrize(
+    ("params", "reason"),
+    [
+        ({"safety.max_voltage": 5000.0}, "above the absolute ceiling 4500.0 V"),
+        ({"backend": "can"}, "backend must be one of udp, serial"),
+        ({"sample_rate": 0.0}, "sample_rate must be positive"),
+        ({"backend": "serial", "serial.port": "/dev/no_such_port"}, "autostart failed"),
+    ],
+)
+def test_bad_parameters_are_refused_with_the_reason(
+    tmp_path: Path, params: dict[str, object], reason: str
+) -> None:
+    domain = new_domain_id()
+    node = NodeProcess(
+        "dea_hardware", DRIVER, params, log_path=tmp_path / "driver.log", env=env_for(domain)
+    )
+    assert node.wait(timeout=30.0) == 2
+    assert reason in node.output()
+
+
+def test_an_unopenable_port_fails_configure_and_the_node_waits(tmp_path: Path) -> None:
+    """autostart:=false: configure fails with the reason; the node stays unconfigured."""
+    with hardware_run(tmp_path) as run:
+        run.start(
+            "dea_hardware",
+            DRIVER,
+            {"autostart": False, "backend": "serial", "serial.port": "/dev/no_such_port"},
+        )
+        request = ChangeState.Request()
+        request.transition.id = Transition.TRANSITION_CONFIGURE
+        assert not run.side.call(ChangeState, f"/{DRIVER}/change_state", request).success
+        assert state(run) == "unconfigured"
+        assert "cannot open serial port /dev/no_such_port" in run.nodes[DRIVER].output()
