@@ -215,3 +215,38 @@ def test_a_non_finite_clock_reading_is_a_timeout_not_fresh_input() -> None:
     layer.command(2000.0, math.nan)
     assert layer.output(math.nan) == 0.0
     assert layer.faults(0.011) & Fault.COMMAND_TIMEOUT
+
+
+def test_a_sample_at_the_adc_rail_latches_even_inside_the_range() -> None:
+    layer = running()
+    drive(layer, [1000.0] * 20)
+    layer.sample(1e-4, 0.021, at_rail=True)
+    assert layer.output(0.021) == 0.0
+    assert Fault.SENSOR_FAULT in layer.faults(0.021)
+
+
+def test_a_lost_link_holds_zero_until_restored_and_fresh_inputs_arrive() -> None:
+    layer = running()
+    drive(layer, [1000.0] * 20)
+    layer.link_down()
+    now = 0.021
+    layer.sample(1e-4, now)
+    layer.command(1000.0, now)
+    assert layer.output(now) == 0.0  # inputs while the link is down do not restart it
+    layer.link_up()
+    assert Fault.LINK_DOWN not in layer.faults(now)
+    drive(layer, [1000.0] * 5, t0=now)
+    assert layer.last_output > 0.0
+
+
+def test_disarm_forgets_the_command_in_force() -> None:
+    """After disarm (the output disabled), 0 V until a new command, then a ramp from 0 V."""
+    layer = running()
+    drive(layer, [3000.0] * 50)
+    layer.disarm()
+    layer.sample(1e-4, 0.051)
+    assert layer.output(0.051) == 0.0
+    assert Fault.COMMAND_TIMEOUT in layer.faults(0.051)
+    layer.command(3000.0, 0.052)
+    layer.sample(1e-4, 0.052)
+    assert layer.output(0.052) <= CONFIG.slew_rate * 0.001 * (1 + 1e-12)

@@ -23,11 +23,9 @@ configured is 0 V at once and is reopened every ``reconnect_period``; the node k
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import threading
 import time
-from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
@@ -55,6 +53,7 @@ from dea_plant_sim.ros_io import (
     run_node,
     set_stamp,
     stamp_to_ns,
+    write_stats_file,
 )
 
 NODE_NAME = "hardware_driver"
@@ -237,14 +236,8 @@ class HardwareDriverNode(LifecycleNode):
             f" samples/s, latency median {timing.latency_median * 1e3:.3f} ms, p99 "
             f"{timing.latency_p99 * 1e3:.3f} ms"
         )
-        if self._stats_file:
-            stats = {"mode": "hardware", "resent_samples": 0, **timing.as_dict()}
-            try:
-                Path(self._stats_file).write_text(
-                    json.dumps(stats, indent=2) + "\n", encoding="utf-8"
-                )
-            except OSError as error:
-                self.get_logger().error(f"could not write stats_file {self._stats_file}: {error}")
+        stats = {"mode": "hardware", "resent_samples": 0, **timing.as_dict()}
+        write_stats_file(self, self._stats_file, stats)
         super().destroy_node()
 
     def _disable(self) -> None:

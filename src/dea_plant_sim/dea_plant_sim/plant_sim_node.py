@@ -19,10 +19,8 @@ Timing, parameter ``mode``:
 
 from __future__ import annotations
 
-import json
 import math
 import time
-from pathlib import Path
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -46,6 +44,7 @@ from dea_plant_sim.ros_io import (
     run_node,
     set_stamp,
     stamp_to_ns,
+    write_stats_file,
 )
 from dea_plant_sim.sensor import LaserSensor
 
@@ -204,21 +203,15 @@ class PlantSimNode(Node):
             f"{self.stale_commands} stale commands, {self.resends} re-sent samples, "
             f"{self.non_finite_commands} non-finite commands"
         )
-        if self._stats_file:
-            stats = {
-                "mode": self._mode,
-                "simulated_time": self._plant.time,
-                "stale_commands": self.stale_commands,
-                "resent_samples": self.resends,
-                "non_finite_commands": self.non_finite_commands,
-                **timing.as_dict(),
-            }
-            try:
-                Path(self._stats_file).write_text(
-                    json.dumps(stats, indent=2) + "\n", encoding="utf-8"
-                )
-            except OSError as error:
-                self.get_logger().error(f"could not write stats_file {self._stats_file}: {error}")
+        stats = {
+            "mode": self._mode,
+            "simulated_time": self._plant.time,
+            "stale_commands": self.stale_commands,
+            "resent_samples": self.resends,
+            "non_finite_commands": self.non_finite_commands,
+            **timing.as_dict(),
+        }
+        write_stats_file(self, self._stats_file, stats)
         super().destroy_node()
 
     def _make_sample(self, stamp_ns: int) -> Displacement:

@@ -7,13 +7,15 @@ This is the lowest package the others depend on, so the node entry point lives h
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 
 import rclpy
 from builtin_interfaces.msg import Time
@@ -70,6 +72,20 @@ def declare_parameters(node: Node, specs: Iterable[ParameterSpec]) -> dict[str, 
         descriptor = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
         values[spec.name] = node.declare_parameter(spec.name, spec.default, descriptor).value
     return values
+
+
+def write_stats_file(node: Node, path: str, stats: Mapping[str, object]) -> None:
+    """Write a loop's statistics as JSON at ``path`` (the ``stats_file`` parameter); log failures.
+
+    An empty ``path`` writes nothing. A file that cannot be written is logged, not raised: the
+    node is exiting, and its other work (a bag, 0 V on a rig) must not be cut short by it.
+    """
+    if not path:
+        return
+    try:
+        Path(path).write_text(json.dumps(stats, indent=2) + "\n", encoding="utf-8")
+    except OSError as error:
+        node.get_logger().error(f"could not write stats_file {path}: {error}")
 
 
 def stamp_to_ns(stamp: Time) -> int:
