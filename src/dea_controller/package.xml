@@ -18,6 +18,8 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- the report's figures -->
+  <exec_depend>python3-matplotlib</exec_depend>
   <!-- the recorder's status -->
   <exec_depend>diagnostic_msgs</exec_depend>
   <!-- bags: rosbags and mcap (with mcap-ros2-support for the tests) come from PyPI

@@ -28,6 +28,7 @@ setup(
             f"recorder = {PACKAGE}.recorder_node:main",
             f"recover_bag = {PACKAGE}.bag_cli:recover_main",
             f"metrics = {PACKAGE}.bag_cli:metrics_main",
+            f"report = {PACKAGE}.report:main",
             f"sweep = {PACKAGE}.sweep:main",
         ],
     },

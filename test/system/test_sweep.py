@@ -68,6 +68,10 @@ def test_short_sweep_from_the_command_line(
     assert "| PBSMC (paper) | 8.72 / 3.88 |" in done.stdout
     summary = json.loads((out / "summary.json").read_text())
     assert (out / "summary.md").read_text().startswith("# Table 3 in simulation")
+    # the report: the figures of these runs (open loop and PBSMC at 4 Hz) and report.md
+    assert "](fig7_tracking.png)" in (out / "report.md").read_text()
+    for figure in ("fig7_tracking.png", "fig8_error.png", "fig9_loops.png", "fig3b_open_loop.png"):
+        assert (out / figure).stat().st_size > 10_000
     runs = {r["controller"]: r for r in summary["runs"]}
     assert set(runs) == {"none", "pbsmc"}
     for run in runs.values():

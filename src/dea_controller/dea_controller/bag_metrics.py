@@ -111,24 +111,54 @@ def _controller(contents: BagContents) -> str:
     return found[0] if len(found) == 1 else "unknown"
 
 
-def bag_metrics(path: Path, period: float | None = None, skip: int = 1) -> BagMetrics:
-    """e_m and e_rms (eq. 17) of the run recorded in the bag at ``path``.
+@dataclass(frozen=True)
+class RunSeries:
+    """One recorded run as aligned arrays: what eq. (17) and the figures are computed on.
 
-    ``period`` (s) overrides the reference period recorded in the bag. Raises
-    :class:`~dea_controller.bag_reader.BagError` (a ValueError) with the reason for a bag that
-    is not finished, lacks the displacement or reference topic or their samples, or has no
-    whole period to measure.
+    ``time`` is s of trajectory time (from the first reference sample), one entry per
+    displacement sample within the reference's span; ``reference`` is the cubic Hermite
+    interpolation of the recorded reference at those instants (the trajectory the controller
+    tracked); ``window`` marks the whole periods that eq. (17) measures.
+    """
+
+    bag: str
+    controller: str
+    waveform: str
+    period: float  # s
+    period_source: str
+    time: np.ndarray  # s
+    displacement: np.ndarray  # m
+    reference: np.ndarray  # m
+    window: np.ndarray  # bool
+    voltage: np.ndarray | None  # V, the command answering each sample (NaN: none); if asked
+    messages: dict[str, int]
+
+    @property
+    def frequency(self) -> float:
+        """Hz, of the reference."""
+        return 1.0 / self.period
+
+
+def run_series(
+    path: Path, period: float | None = None, skip: int = 1, *, with_voltage: bool = False
+) -> RunSeries:
+    """The run recorded in the bag at ``path``, aligned (see :class:`RunSeries`).
+
+    ``period`` (s) overrides the reference period recorded in the bag; ``with_voltage`` also
+    decodes the voltage commands. Raises :class:`~dea_controller.bag_reader.BagError` (a
+    ValueError) with the reason for a bag that is not finished, lacks the displacement or
+    reference topic or their samples, or has no whole period to measure.
     """
     if skip < 0:
         msg = f"skip must be >= 0 whole periods, got {skip}"
         raise BagError(msg)
-    contents = read_bag(
-        path,
-        {
-            DISPLACEMENT: (*STAMP_FIELDS, "position"),
-            REFERENCE: (*STAMP_FIELDS, "position", "velocity"),
-        },
-    )
+    wanted = {
+        DISPLACEMENT: (*STAMP_FIELDS, "position"),
+        REFERENCE: (*STAMP_FIELDS, "position", "velocity"),
+    }
+    if with_voltage:
+        wanted[VOLTAGE_COMMAND] = (*STAMP_FIELDS, "voltage")
+    contents = read_bag(path, wanted)
     for topic in (DISPLACEMENT, REFERENCE):
         if topic not in contents.fields:
             msg = f"{path}: the bag has no {topic} topic (it has: {', '.join(contents.counts)})"
@@ -167,23 +197,56 @@ def bag_metrics(path: Path, period: float | None = None, skip: int = 1) -> BagMe
     if not np.any(covered):
         msg = f"{path}: no displacement sample falls within the reference's time span"
         raise BagError(msg)
-    t, y_a = t[covered], y_a[covered]
+    t, y_a, t_y = t[covered], y_a[covered], t_y[covered]
     try:
         window = whole_periods(t, period, skip)
     except ValueError as error:
         raise BagError(f"{path}: {error}") from error
-    y_r = CubicHermiteSpline(ref_t, r_pos, r_vel)(t[window])
-    errors: TrackingErrors = tracking_errors(y_a[window], y_r)
-    return BagMetrics(
+    voltage = None
+    if with_voltage:
+        voltage = np.full(t.size, np.nan)
+        cmd = contents.fields.get(VOLTAGE_COMMAND)
+        if cmd is not None and cmd["voltage"].size:
+            # a command carries the stamp of the sample it answers
+            t_v, v = _unique_in_time(stamps_ns(cmd), cmd["voltage"].astype(float))
+            index = np.clip(np.searchsorted(t_v, t_y), 0, t_v.size - 1)
+            matched = t_v[index] == t_y
+            voltage[matched] = v[index[matched]]
+    return RunSeries(
         bag=str(path),
         controller=_controller(contents),
         waveform=waveform,
         period=float(period),
         period_source=source,
-        window_start=float(t[window][0]),
-        window_end=float(t[window][-1]),
+        time=t,
+        displacement=y_a,
+        reference=CubicHermiteSpline(ref_t, r_pos, r_vel)(t),
+        window=window,
+        voltage=voltage,
+        messages=dict(contents.counts),
+    )
+
+
+def bag_metrics(path: Path, period: float | None = None, skip: int = 1) -> BagMetrics:
+    """e_m and e_rms (eq. 17) of the run recorded in the bag at ``path`` (see :func:`run_series`).
+
+    ``period`` (s) overrides the reference period recorded in the bag. Raises
+    :class:`~dea_controller.bag_reader.BagError` (a ValueError) with the reason for a bag that
+    cannot be measured.
+    """
+    run = run_series(path, period, skip)
+    window = run.window
+    errors: TrackingErrors = tracking_errors(run.displacement[window], run.reference[window])
+    return BagMetrics(
+        bag=run.bag,
+        controller=run.controller,
+        waveform=run.waveform,
+        period=run.period,
+        period_source=run.period_source,
+        window_start=float(run.time[window][0]),
+        window_end=float(run.time[window][-1]),
         e_m=errors.max_error_percent,
         e_rms=errors.rms_error_percent,
         samples=errors.samples,
-        messages=dict(contents.counts),
+        messages=run.messages,
     )

@@ -169,16 +169,25 @@ def write_loop_bag(
     *,
     displacement: tuple[Iterable[int], Iterable[float]] | None,
     reference: tuple[Iterable[int], Iterable[float], Iterable[float]] | None,
+    voltage: tuple[Iterable[int], Iterable[float]] | None = None,
     custom_data: Mapping[str, str] | None = None,
     node_parameters: Mapping[str, Mapping[str, Any]] | None = None,
     frame_id: str = "dea_laser",
 ) -> None:
-    """Write a bag of given displacement ``(stamps_ns, m)`` and reference ``(stamps_ns, m, m/s)``.
+    """Write a bag of given displacement, reference and voltage command samples.
 
-    Synthetic runs with known errors (tests, benchmarks), in exactly the layout the recorder
-    writes; messages are serialized by rosbags. ``None`` leaves that topic out of the bag.
+    Displacement ``(stamps_ns, m)``, reference ``(stamps_ns, m, m/s)``, voltage commands
+    ``(stamps_ns, V)``: synthetic runs with known errors (tests, benchmarks), in exactly the
+    layout the recorder writes; messages are serialized by rosbags. ``None`` leaves that topic
+    out of the bag.
     """
-    store = typestore_for(["dea_interfaces/msg/Displacement", "dea_interfaces/msg/Reference"])
+    store = typestore_for(
+        [
+            "dea_interfaces/msg/Displacement",
+            "dea_interfaces/msg/Reference",
+            "dea_interfaces/msg/VoltageCommand",
+        ]
+    )
     header_type = store.types["std_msgs/msg/Header"]
     time_type = store.types["builtin_interfaces/msg/Time"]
 
@@ -210,4 +219,11 @@ def write_loop_bag(
                 acceleration=0.0,
             )
             bag.write("/dea/reference", int(stamp), store.serialize_cdr(message, msgtype))
+    if voltage is not None:
+        msgtype = "dea_interfaces/msg/VoltageCommand"
+        bag.add_topic("/dea/voltage_command", msgtype, store)
+        cls = store.types[msgtype]
+        for stamp, volts in zip(*voltage, strict=True):
+            message = cls(header=header(int(stamp)), voltage=float(volts))
+            bag.write("/dea/voltage_command", int(stamp), store.serialize_cdr(message, msgtype))
     bag.close()

@@ -6,7 +6,8 @@ wall clock), or with ``--plant hardware`` the hardware driver in its place (on t
 the rig, or the device emulator, is configured through ``--params-file``). Each run writes one
 bag; e_m and e_rms come from that bag afterwards, as ``ros2 run dea_controller metrics``
 computes them. The sweep prints our Table 3 beside the
-paper's and writes ``summary.md`` and ``summary.json`` in its folder under ``bags/``.
+paper's and writes ``summary.md`` and ``summary.json`` in its folder under ``bags/``, and the
+report (:mod:`dea_controller.report`: the paper's figures and ``report.md``) beside them.
 
 A run whose node fails to start, exits, or stops publishing ends with an error naming the node;
 the sweep goes on with the next run, and every process of a run is stopped before the next
@@ -36,6 +37,7 @@ from dea_controller.bag_metrics import (
 )
 from dea_controller.bag_reader import BagError
 from dea_controller.processes import ExecutableNotFoundError, NodeProcess
+from dea_controller.report import write_report
 from dea_controller.run_monitor import RecorderStatus, RunMonitor
 from dea_controller.sweep_plan import (
     CONTROLLER_EXECUTABLES,
@@ -515,6 +517,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     print()
     print(markdown + footer, end="")
+    finished = [Path(r.bag) for r in results if r.error is None]
+    if finished:
+        try:
+            report = write_report(finished, sweep_dir, title)
+        except BagError as error:
+            print(f"no report: {error}", file=sys.stderr)
+            return 1
+        print(f"figures and {report.name} (the paper's Figs. 3B, 7-10): {report}")
     return 1 if any(r.error for r in results) else 0
 
 
