@@ -29,6 +29,7 @@ setup(
             f"recover_bag = {PACKAGE}.bag_cli:recover_main",
             f"metrics = {PACKAGE}.bag_cli:metrics_main",
             f"report = {PACKAGE}.report:main",
+            f"identify = {PACKAGE}.identify_cli:main",
             f"sweep = {PACKAGE}.sweep:main",
         ],
     },

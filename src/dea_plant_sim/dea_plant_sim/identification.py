@@ -1,0 +1,208 @@
+"""Identifying the parameters of eq. (15) from open-loop records (ROS-free; numpy and scipy).
+
+The paper fits the 14 parameters of its model to open-loop responses at 0.1, 1.0 and 4.0 Hz by
+minimising the loss of eq. (16), a weighted sum of the mean squared error and the largest
+error, with Bayesian optimisation. Here the optimiser is scipy's differential evolution (a
+well-kept global optimiser; fixed seed, bounded search, a time budget), over the logarithms of
+the parameters (they span six decades), and each record's errors are taken in % of its range,
+so that the frequencies weigh alike:
+
+    J = w1 * mean over every sample of every record of e^2 + w2 * max |e|,
+    e = 100 (y_a - y_r) / (max y_a - min y_a)   [%]
+
+A record is a run from rest: the voltage applied over each sample period (V) and the
+displacement measured at each sample (m). The model is simulated from rest under the same
+voltage (zero-order hold); after its first ``EXACT_START`` s a long record is simulated on a
+coarser step (at least ``STEPS_PER_PERIOD`` steps per period of the record, each holding the
+RMS of the voltages it spans, since the force goes as U^2), which keeps a loss evaluation near
+0.1 s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import Bounds, OptimizeResult, differential_evolution
+
+from dea_plant_sim.model import DeaModelParams
+from dea_plant_sim.plant import DeaPlant
+
+FloatArray = NDArray[np.float64]
+STEPS_PER_PERIOD = 200
+EXACT_START = 0.2  # s simulated one sample per step at the start of a record
+PARAMETERS = DeaModelParams.field_names()
+
+
+@dataclass(frozen=True)
+class OpenLoopRecord:
+    """One open-loop run from rest, sampled every ``dt`` s."""
+
+    voltage: FloatArray  # V, applied over each sample period (from that sample on)
+    displacement: FloatArray  # m, measured at each sample (before its voltage applies)
+    dt: float  # s
+    frequency: float  # Hz, of the reference that produced it
+    name: str = ""
+    steps_per_period: int = STEPS_PER_PERIOD  # the coarsest simulation step allowed
+
+    def __post_init__(self) -> None:
+        """Refuse records that cannot be simulated."""
+        if self.voltage.shape != self.displacement.shape or self.voltage.ndim != 1:
+            msg = "voltage and displacement must be 1-D and of one length"
+            raise ValueError(msg)
+        if self.voltage.size < 2:
+            msg = f"record {self.name!r} has fewer than two samples"
+            raise ValueError(msg)
+        if not (np.all(np.isfinite(self.voltage)) and np.all(np.isfinite(self.displacement))):
+            msg = f"record {self.name!r} has non-finite samples"
+            raise ValueError(msg)
+        if not (self.dt > 0.0 and self.frequency > 0.0):
+            msg = f"dt and frequency must be positive, got {self.dt}, {self.frequency}"
+            raise ValueError(msg)
+
+    @property
+    def stride(self) -> int:
+        """Samples per simulation step: at least ``steps_per_period`` steps per period."""
+        return max(1, math.floor(1.0 / (self.frequency * self.steps_per_period * self.dt)))
+
+
+def predict(params: DeaModelParams, record: OpenLoopRecord) -> FloatArray:
+    """The model's displacement (m) at the record's samples, from rest, under its voltage.
+
+    The first ``EXACT_START`` s are simulated one sample per step (the run starts with a step
+    of voltage that the fast branches follow within a millisecond), the rest on steps of
+    ``stride`` samples, each holding the RMS of its voltages; between steps the displacement
+    is interpolated linearly.
+    """
+    n, stride = record.voltage.size, record.stride
+    exact = min(n, max(1, round(EXACT_START / record.dt)))
+    lengths = [1] * exact
+    rest = n - exact
+    lengths += [stride] * (rest // stride) + ([rest % stride] if rest % stride else [])
+    edges = np.concatenate(([0], np.cumsum(lengths)))
+    squares = np.concatenate(([0.0], np.cumsum(record.voltage**2)))
+    held = np.sqrt((squares[edges[1:]] - squares[edges[:-1]]) / np.diff(edges))
+    after = np.empty(held.size)
+    plant = DeaPlant(params, max_voltage=1e9)
+    for i, (voltage, length) in enumerate(zip(held.tolist(), lengths, strict=True)):
+        plant.step(voltage, length * record.dt)
+        after[i] = plant.position
+    return np.interp(np.arange(n), edges, np.concatenate(([0.0], after)))
+
+
+def errors_percent(measured: FloatArray, predicted: FloatArray) -> FloatArray:
+    """(measured - predicted) in % of the measured range."""
+    span = float(np.max(measured) - np.min(measured))
+    if span <= 0.0:
+        msg = "a record whose displacement never changes cannot be fitted"
+        raise ValueError(msg)
+    return 100.0 * (measured - predicted) / span
+
+
+def loss(
+    params: DeaModelParams, records: Sequence[OpenLoopRecord], w1: float = 1.0, w2: float = 1.0
+) -> float:
+    """Eq. (16) on the records, errors in % of each record's range (module docstring)."""
+    errors = [errors_percent(r.displacement, predict(params, r)) for r in records]
+    every = np.concatenate(errors)
+    if not np.all(np.isfinite(every)):
+        return math.inf
+    return float(w1 * np.mean(every**2) + w2 * np.max(np.abs(every)))
+
+
+@dataclass(frozen=True)
+class Fit:
+    """What the search found."""
+
+    params: DeaModelParams
+    loss: float
+    evaluations: int
+    generations: int
+    seconds: float
+    stopped_by_budget: bool
+
+
+def identify(
+    records: Sequence[OpenLoopRecord],
+    *,
+    start: DeaModelParams | None = None,
+    free: Sequence[str] = PARAMETERS,
+    bounds_factor: float = 10.0,
+    w1: float = 1.0,
+    w2: float = 1.0,
+    seed: int = 0,
+    popsize: int = 8,
+    maxiter: int = 60,
+    budget: float = 600.0,
+    progress: Callable[[int, float, float], None] | None = None,
+) -> Fit:
+    """Fit the ``free`` parameters of eq. (15) to ``records`` by differential evolution.
+
+    Each free parameter is searched in [start / bounds_factor, start * bounds_factor] on a log
+    scale (``start``: Table 1 unless given); the others keep ``start``'s values. The search
+    stops after ``maxiter`` generations or once ``budget`` s have passed; ``progress`` is
+    called after each generation with (generation, best loss, seconds so far).
+    """
+    if not records:
+        msg = "no record to fit"
+        raise ValueError(msg)
+    unknown = sorted(set(free) - set(PARAMETERS))
+    if unknown or not free:
+        msg = f"free must name parameters of eq. (15) ({', '.join(PARAMETERS)}), got {unknown}"
+        raise ValueError(msg)
+    if not bounds_factor > 1.0:
+        msg = f"bounds_factor must be above 1, got {bounds_factor}"
+        raise ValueError(msg)
+    base = start or DeaModelParams()
+    centre = np.log10([getattr(base, name) for name in free])
+    half = math.log10(bounds_factor)
+
+    def params_of(x: FloatArray) -> DeaModelParams:
+        return dataclasses.replace(base, **dict(zip(free, (10.0**x).tolist(), strict=True)))
+
+    def objective(x: FloatArray) -> float:
+        # a candidate whose actuator pulls in (the state runs away) is as bad as can be
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):
+                return loss(params_of(x), records, w1, w2)
+        except (ValueError, RuntimeError):
+            return math.inf
+
+    began = time.monotonic()
+    generations = 0
+    stopped = False
+
+    def callback(intermediate_result: OptimizeResult) -> None:
+        nonlocal generations, stopped
+        generations += 1
+        elapsed = time.monotonic() - began
+        if progress is not None:
+            progress(generations, float(intermediate_result.fun), elapsed)
+        if elapsed > budget:
+            stopped = True
+            raise StopIteration  # scipy ends the search and returns the best so far
+
+    result = differential_evolution(
+        objective,
+        bounds=Bounds(centre - half, centre + half),
+        seed=seed,
+        popsize=popsize,
+        maxiter=maxiter,
+        tol=1e-8,
+        polish=False,
+        init="sobol",
+        callback=callback,
+    )
+    return Fit(
+        params=params_of(np.asarray(result.x)),
+        loss=float(result.fun),
+        evaluations=int(result.nfev),
+        generations=generations,
+        seconds=time.monotonic() - began,
+        stopped_by_budget=stopped,
+    )

@@ -1,0 +1,92 @@
+"""Identification of eq. (15): the loss is zero on the truth and grows off it, the search
+recovers a known model's parameters from short noiseless records, and bad input is refused."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from dea_plant_sim.identification import OpenLoopRecord, identify, loss, predict
+from dea_plant_sim.model import DeaModelParams
+from dea_plant_sim.plant import simulate_open_loop
+
+# Parameters with distinct effects on short records: d the gain, k the stiffness (at 1-4 Hz
+# the slow branches act as springs in parallel with it, so k and k3 only separate over longer
+# records), eta3 the creep after the start (tau3 = eta3 / k3 = 1.3 s)
+TRUTH = dataclasses.replace(DeaModelParams(), k=40.0, d=0.55, eta3=4.5)
+FREE = ("k", "d", "eta3")
+DT = 1e-3
+
+
+def record(frequency: float, periods: float, steps_per_period: int = 10**9) -> OpenLoopRecord:
+    """A raised-cosine voltage from rest and the displacement it gives (as a lockstep bag);
+    by default simulated one sample per step, as it was made."""
+    t = np.arange(0.0, periods / frequency, DT)
+    voltage = 1000.0 * np.sqrt(2.0 + 1.5 * np.sin(2 * np.pi * frequency * t - np.pi / 2))
+    after = simulate_open_loop(voltage, DT, TRUTH)
+    displacement = np.concatenate(([0.0], after[:-1]))
+    return OpenLoopRecord(
+        voltage, displacement, DT, frequency, f"{frequency:g} Hz", steps_per_period
+    )
+
+
+RECORDS = [record(4.0, 2.0), record(1.0, 2.0)]
+
+
+def test_the_prediction_of_the_truth_is_the_record() -> None:
+    for r in RECORDS:
+        assert r.stride == 1
+        np.testing.assert_allclose(predict(TRUTH, r), r.displacement, atol=1e-15)
+    assert loss(TRUTH, RECORDS) < 1e-9
+    assert loss(DeaModelParams(), RECORDS) > 1.0
+
+
+def test_a_coarse_step_stays_close_on_a_long_record() -> None:
+    """0.1 Hz at 1 kHz simulated on 50 ms steps: within 1 % of the range of the exact one."""
+    slow = record(0.1, 1.0, steps_per_period=200)
+    assert slow.stride == 50
+    exact = dataclasses.replace(slow, steps_per_period=10**9)
+    span = np.ptp(slow.displacement)
+    assert np.max(np.abs(predict(TRUTH, slow) - predict(TRUTH, exact))) < 0.01 * span
+
+
+def test_the_search_recovers_a_known_model_from_table_1() -> None:
+    """Three parameters, 12-30 % off Table 1, searched within a decade of it: each within 2 %."""
+    fit = identify(RECORDS, free=FREE, seed=1, popsize=6, maxiter=25, budget=240.0)
+    for name in FREE:
+        assert getattr(fit.params, name) == pytest.approx(getattr(TRUTH, name), rel=0.02), name
+    for name in set(DeaModelParams.field_names()) - set(FREE):  # the fixed ones untouched
+        assert getattr(fit.params, name) == getattr(DeaModelParams(), name)
+    assert fit.loss < 0.05
+
+
+def test_the_budget_stops_the_search() -> None:
+    generations = []
+    fit = identify(
+        RECORDS, free=FREE, maxiter=100, budget=0.0, progress=lambda g, b, s: generations.append(g)
+    )
+    assert fit.stopped_by_budget
+    assert generations == [1]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"free": ["spring"]}, "free must name parameters"),
+        ({"bounds_factor": 1.0}, "bounds_factor must be above 1"),
+    ],
+)
+def test_bad_settings_are_refused(kwargs: dict[str, object], match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        identify(RECORDS, **kwargs)  # type: ignore[arg-type]
+
+
+def test_bad_records_are_refused() -> None:
+    with pytest.raises(ValueError, match="non-finite"):
+        OpenLoopRecord(np.array([1.0, np.nan]), np.zeros(2), DT, 1.0)
+    with pytest.raises(ValueError, match="one length"):
+        OpenLoopRecord(np.zeros(3), np.zeros(2), DT, 1.0)
+    with pytest.raises(ValueError, match="no record"):
+        identify([])
