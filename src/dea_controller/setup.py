@@ -30,6 +30,7 @@ setup(
             f"metrics = {PACKAGE}.bag_cli:metrics_main",
             f"report = {PACKAGE}.report:main",
             f"identify = {PACKAGE}.identify_cli:main",
+            f"tune_gains = {PACKAGE}.tuning:main",
             f"sweep = {PACKAGE}.sweep:main",
         ],
     },

@@ -49,9 +49,9 @@ class PbsmcGains:
 
 
 # Tuned on the simulated plant (Table 1) for the reference generator's default sine (0.1 mm
-# amplitude about 0.15 mm) with bench/tune_gains.py, then rounded, then ki and kd lowered (from
-# 1e5 and 0.7) so that the loop holds a wall-clock loop's delay: bench/delay_robustness.py; see
-# the README.
+# amplitude about 0.15 mm) with dea_controller.tuning (`tune_gains`), then rounded, then ki and
+# kd lowered (from 1e5 and 0.7) so that the loop holds a wall-clock loop's delay:
+# bench/delay_robustness.py; see the README.
 DEFAULT_PBSMC_GAINS = PbsmcGains(lambda_=0.002, force_bound=0.009, kp=65.0, ki=3.0e4, kd=0.4)
 
 

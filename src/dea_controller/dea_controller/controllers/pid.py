@@ -38,7 +38,7 @@ class PidGains:
             require_non_negative(name, float(getattr(self, name)))
 
 
-# Tuned like the PBSMC defaults, with the same optimiser, budget and cost (bench/tune_gains.py).
+# Tuned like the PBSMC defaults, with the same optimiser, budget and cost (dea_controller.tuning).
 DEFAULT_PID_GAINS = PidGains(kp=120.0, ki=1.0e5, kd=0.55)
 
 
