@@ -101,6 +101,12 @@ def _by_frequency(runs: Sequence[ReportRun]) -> dict[float, list[ReportRun]]:
     return groups
 
 
+def _panel_title(series: RunSeries) -> str:
+    if series.waveform == "triangle":
+        return f"triangle, period {series.period:.3g} s"
+    return f"{series.frequency:.3g} Hz"
+
+
 def _save(figure: Figure, path: Path) -> Path:
     figure.tight_layout()
     figure.savefig(path, dpi=110)
@@ -112,7 +118,7 @@ def figure_tracking(runs: Sequence[ReportRun], path: Path, *, error: bool = Fals
     groups = _by_frequency(runs)
     what = "Tracking error x_d - x" if error else "Reference and displacement"
     figure, axes = _panels(len(groups), f"{what} (eq. 17 window)")
-    for ax, (frequency, group) in zip(axes, groups.items(), strict=True):
+    for ax, group in zip(axes, groups.values(), strict=True):
         reference_drawn = False
         for run in group:
             t, y, r = _window(run)
@@ -125,7 +131,7 @@ def figure_tracking(runs: Sequence[ReportRun], path: Path, *, error: bool = Fals
                     ax.plot(t, r * MM, "k--", lw=1.0, label="reference")
                     reference_drawn = True
                 ax.plot(t, y * MM, color=COLOURS.get(c, "k"), lw=0.9, label=label)
-        ax.set_title(f"{frequency:g} Hz")
+        ax.set_title(_panel_title(group[0].series))
         ax.set_xlabel("time in the window (s)")
         ax.set_ylabel("error (um)" if error else "displacement (mm)")
         ax.grid(alpha=0.3)
@@ -139,7 +145,7 @@ def figure_loops(runs: Sequence[ReportRun], path: Path) -> Path:
     figure = Figure(figsize=(3.2 * len(groups) + 0.6, 3.6))
     axes = figure.subplots(1, len(groups), squeeze=False)
     figure.suptitle("Displacement against reference")
-    for ax, (frequency, group) in zip(axes[0], groups.items(), strict=True):
+    for ax, group in zip(axes[0], groups.values(), strict=True):
         low, high = np.inf, -np.inf
         for run in group:
             _, y, r = _window(run)
@@ -147,7 +153,7 @@ def figure_loops(runs: Sequence[ReportRun], path: Path) -> Path:
             ax.plot(r * MM, y * MM, color=COLOURS.get(c, "k"), lw=0.9, label=LABELS.get(c, c))
             low, high = min(low, float(r.min())), max(high, float(r.max()))
         ax.plot([low * MM, high * MM], [low * MM, high * MM], "k:", lw=0.8, label="x = x_d")
-        ax.set_title(f"{frequency:g} Hz")
+        ax.set_title(_panel_title(group[0].series))
         ax.set_xlabel("reference (mm)")
         ax.set_ylabel("displacement (mm)")
         ax.grid(alpha=0.3)
