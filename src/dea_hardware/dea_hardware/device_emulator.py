@@ -63,6 +63,7 @@ class Rig:
         self.voltage = 0.0
         self.drops = DropCounts()
         self.commands = 0
+        self.samples = 0
         self.last_command: Command | None = None
         self.skipped = 0  # sample ticks this process slept through
         self._sequence = 0
@@ -93,6 +94,7 @@ class Rig:
     def sample(self, now: float) -> bytes:
         """The sample frame of the plant at ``now``."""
         self.advance(now)
+        self.samples += 1
         code = self.scaling.adc_code(self.plant.measure())
         self._sequence = (self._sequence + 1) & 0xFFFFFFFF
         return encode_sample(
@@ -255,7 +257,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     )
     print(
-        f"device_emulator done: {rig.commands} commands, {rig.skipped} sample ticks skipped, "
+        f"device_emulator done: {rig.samples} samples, {rig.commands} commands, "
+        f"{rig.skipped} sample ticks skipped, "
         f"dropped: {drops}; last command: {state}",
         flush=True,
     )
