@@ -25,6 +25,7 @@ import yaml
 from dea_controller.bag_cli import expand_bags
 from dea_controller.bag_metrics import run_series
 from dea_controller.bag_reader import BagError
+from dea_controller.bag_writer import parameters_file
 from dea_controller.metrics import tracking_errors
 from dea_plant_sim.identification import PARAMETERS, Fit, OpenLoopRecord, identify, predict
 from dea_plant_sim.model import DeaModelParams
@@ -166,8 +167,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.output.mkdir(parents=True, exist_ok=True)
     values = {n: float(getattr(fit.params, n)) for n in PARAMETERS}
     (args.output / "identified_plant.yaml").write_text(
-        yaml.safe_dump({"plant_sim": {"ros__parameters": values}}, sort_keys=False),
-        encoding="utf-8",
+        parameters_file({"plant_sim": values}), encoding="utf-8"
     )
     table = table2(fit, fitted, held_out, start, truth)
     (args.output / "table2.md").write_text(table, encoding="utf-8")

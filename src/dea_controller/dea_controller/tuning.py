@@ -22,10 +22,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 from numpy.typing import NDArray
 from scipy.optimize import Bounds, OptimizeResult, differential_evolution
 
+from dea_controller.bag_writer import parameters_file
 from dea_controller.closed_loop import simulate
 from dea_controller.controllers import PbsmcController, PbsmcGains, PidController, PidGains
 from dea_controller.controllers.base import Controller
@@ -228,10 +228,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(str(error))
     output = args.output or Path(f"{args.kind}_gains.yaml")
     node = NODES[args.kind]
-    output.write_text(
-        yaml.safe_dump({node: {"ros__parameters": tuning.gains}}, sort_keys=False),
-        encoding="utf-8",
-    )
+    output.write_text(parameters_file({node: tuning.gains}), encoding="utf-8")
     print(
         f"{args.kind}: cost {tuning.cost:.3f} (the defaults: {tuning.start_cost:.3f}; 1.0 is the "
         f"paper's PBSMC row) after {tuning.evaluations} runs, {tuning.seconds:.0f} s"
