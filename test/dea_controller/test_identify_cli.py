@@ -74,3 +74,16 @@ def test_identify_writes_the_parameter_file_and_table_2(
 def test_no_open_loop_bag_is_an_error(tmp_path: Path) -> None:
     open_loop_bag(tmp_path / "pid_4hz", 4.0, 2.0, controller="pid")
     assert main([str(tmp_path), "--output", str(tmp_path / "out")]) == 1
+
+
+def test_a_truth_file_without_the_plant_is_refused_with_the_reason(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    open_loop_bag(tmp_path / "none_4hz", 4.0, 3.0)
+    wrong = tmp_path / "wrong.yaml"
+    wrong.write_text("pid_controller:\n  ros__parameters:\n    kp: 1.0\n")
+    args = [str(tmp_path), "--truth", str(wrong), "--output", str(tmp_path / "out")]
+    assert main(args) == 2
+    assert "no plant_sim: ros__parameters: section" in capsys.readouterr().err
+    assert main([*args[:2], str(tmp_path / "missing.yaml"), *args[3:]]) == 2
+    assert "cannot be read as a parameter file" in capsys.readouterr().err

@@ -48,8 +48,20 @@ def record_of(bag: Path) -> OpenLoopRecord | None:
 
 
 def _params_file(path: Path, node: str = "plant_sim") -> DeaModelParams:
-    values = yaml.safe_load(path.read_text(encoding="utf-8"))[node]["ros__parameters"]
-    return DeaModelParams(**{n: float(values[n]) for n in PARAMETERS if n in values})
+    """Eq. (15)'s parameters from ``node``'s section of a ROS parameter file (others: Table 1).
+
+    Raises ValueError with the reason for a file that is missing, not YAML, or has no section.
+    """
+    try:
+        loaded = yaml.safe_load(path.read_text(encoding="utf-8"))
+        values = loaded[node]["ros__parameters"]
+        return DeaModelParams(**{n: float(values[n]) for n in PARAMETERS if n in values})
+    except (OSError, yaml.YAMLError) as error:
+        msg = f"{path}: cannot be read as a parameter file: {error}"
+        raise ValueError(msg) from error
+    except (KeyError, TypeError) as error:
+        msg = f"{path}: no {node}: ros__parameters: section"
+        raise ValueError(msg) from error
 
 
 def table2(
@@ -137,8 +149,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not fitted:
         print("identify: no open-loop bag to fit", file=sys.stderr)
         return 1
-    start = _params_file(args.start) if args.start else DeaModelParams()
-    truth = _params_file(args.truth) if args.truth else None
+    try:
+        start = _params_file(args.start) if args.start else DeaModelParams()
+        truth = _params_file(args.truth) if args.truth else None
+    except ValueError as error:
+        print(f"identify: {error}", file=sys.stderr)
+        return 2
     print(
         f"identify: fitting {', '.join(args.free)} to {len(fitted)} records "
         f"({', '.join(f'{r.frequency:g} Hz' for r in fitted)}), {len(held_out)} held out"
