@@ -124,6 +124,18 @@ def test_emergency_stop_holds_zero_until_reset() -> None:
     assert drive(layer, [3000.0], t0=0.14)[0] == pytest.approx(CONFIG.slew_rate * PERIOD)
 
 
+def test_an_internal_error_drops_to_zero_at_once_and_holds_it_until_reset() -> None:
+    """Not ramped down: 0 V at the next output; fresh commands and samples do not clear it."""
+    layer = running()
+    drive(layer, [3000.0] * 40)
+    layer.internal_error()
+    assert set(drive(layer, [3000.0] * 100, t0=0.04)) == {0.0}
+    assert layer.faults(0.14) == Fault.INTERNAL_ERROR
+    assert layer.counts.faults_raised["INTERNAL_ERROR"] == 1
+    layer.reset()
+    assert drive(layer, [3000.0], t0=0.14)[0] == pytest.approx(CONFIG.slew_rate * PERIOD)
+
+
 def test_zero_volts_before_the_first_command_and_sample() -> None:
     layer = SafetyLayer()
     assert layer.output(0.0) == 0.0
@@ -146,6 +158,7 @@ def test_the_default_slew_rate_lets_a_4_hz_0_to_4_kv_sine_through() -> None:
         ({"max_voltage": 5000.0}, "above the absolute ceiling"),
         ({"max_voltage": -1.0}, "max_voltage must be positive"),
         ({"max_voltage": math.nan}, "max_voltage must be positive"),
+        ({"command_max_age": 0.0}, "command_max_age must be positive"),
         ({"slew_rate": 0.0}, "slew_rate must be positive"),
         ({"command_timeout": math.inf}, "command_timeout must be positive and finite"),
         ({"sensor_min": 0.02, "sensor_max": -0.02}, "sensor_min must be below"),

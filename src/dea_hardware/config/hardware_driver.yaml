@@ -29,5 +29,6 @@ hardware_driver:
       slew_rate: 1000000.0          # V/s; PBSMC chatters under 1e5 (package README)
       command_timeout: 0.05         # s
       sample_timeout: 0.05          # s
+      command_max_age: 0.005        # s; only answers to samples this recent act (5 samples)
       sensor_min: -0.02             # m
       sensor_max: 0.02              # m

@@ -26,6 +26,11 @@ Faults (:class:`Fault`), and what clears them:
 - ``LINK_DOWN``: :meth:`link_down`, the device link broke (a port vanished, a socket failed);
   cleared by :meth:`link_up`, after which a valid sample and a valid command are needed again.
 - ``EMERGENCY_STOP``: :meth:`emergency_stop`; latched until :meth:`reset`.
+- ``INTERNAL_ERROR``: :meth:`internal_error`, an exception in the driver's own code (a bug, or
+  a library that failed in a way nobody foresaw): whatever state it left behind cannot be
+  trusted to follow a command, so the output is 0 V, latched until :meth:`reset` (an operator
+  looks at the reason first; a cleanup/configure cycle does not clear it, since the layer
+  outlives the link).
 
 Negative and too-high commands are not faults: they are clipped to [0, ``max_voltage``] and
 counted. Before the first valid command and the first valid sample the output is 0 V.
@@ -48,9 +53,10 @@ class Fault(enum.Flag):
     SENSOR_FAULT = enum.auto()
     LINK_DOWN = enum.auto()
     EMERGENCY_STOP = enum.auto()
+    INTERNAL_ERROR = enum.auto()
 
 
-LATCHED = Fault.SENSOR_FAULT | Fault.EMERGENCY_STOP
+LATCHED = Fault.SENSOR_FAULT | Fault.EMERGENCY_STOP | Fault.INTERNAL_ERROR
 
 
 @dataclass(frozen=True)
@@ -77,6 +83,17 @@ class SafetyConfig:
     sample_timeout: float = field(
         default=0.05, metadata={"doc": "s without a valid sensor sample, then 0 V"}
     )
+    command_max_age: float = field(
+        default=0.005,
+        # Five sample periods at 1 kHz: a controller answers within one, and the margin takes
+        # a scheduler's hiccup. A command whose stamp is not one of the driver's samples of
+        # the last command_max_age is dropped (a replayed bag, a stale or foreign publisher).
+        # The node checks it against the sample period and command_timeout
+        # (dea_plant_sim.command_freshness.validate_max_age), which this layer does not know.
+        metadata={
+            "doc": "s; a command is applied only if it answers a sample published this recently"
+        },
+    )
     sensor_min: float = field(
         default=-0.02,
         metadata={"doc": "m; samples at or below it latch a sensor fault (LK-H085: -20 mm)"},
@@ -94,6 +111,7 @@ class SafetyConfig:
             "slew_rate": self.slew_rate,
             "command_timeout": self.command_timeout,
             "sample_timeout": self.sample_timeout,
+            "command_max_age": self.command_max_age,
         }
         for name, value in numbers.items():
             if not (math.isfinite(value) and value > 0.0):
@@ -201,8 +219,13 @@ class SafetyLayer:
         """Hold 0 V until :meth:`reset`."""
         self._raise(Fault.EMERGENCY_STOP)
 
+    def internal_error(self) -> None:
+        """The driver's own code failed: hold 0 V until :meth:`reset`."""
+        self._raise(Fault.INTERNAL_ERROR)
+
     def reset(self) -> None:
-        """Clear the latched faults (emergency stop, sensor); the output ramps up from 0 V."""
+        """Clear the latched faults (emergency stop, sensor, internal error); the output ramps
+        up from 0 V."""
         self._faults &= ~LATCHED
 
     def output(self, now: float) -> float:
