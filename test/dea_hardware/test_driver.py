@@ -1,6 +1,8 @@
 """The driver's loop over a real loopback UDP link, the device side a bare socket: commands go
 out at once through the safety layer, a silent controller or device brings 0 V within a sample
-period of its timeout, and the device's clock is mapped onto the host's for the stamps."""
+period of its timeout, and the device's clock is mapped onto the host's for the stamps. A flood
+of commands is coalesced to one frame per sample (checked over a fake link that records every
+frame, with the fake clock: how many frames per sample is the point, not the socket)."""
 
 from __future__ import annotations
 
@@ -16,7 +18,7 @@ from dea_hardware.driver import DeviceClock, HardwareDriver
 from dea_hardware.links import LinkClosedError, LinkError, UdpLink
 from dea_hardware.safety import Fault, SafetyConfig, SafetyLayer
 from dea_hardware.scaling import RigScaling
-from dea_hardware.wire import Command, Sample, decode_command, encode_sample
+from dea_hardware.wire import Command, DropCounts, Sample, decode_command, encode_sample
 
 LOOPBACK = "127.0.0.1"
 PERIOD = 1e-3
@@ -287,3 +289,164 @@ def test_device_clock_starts_afresh_when_the_device_restarts() -> None:
 @pytest.mark.parametrize("voltage", [0.0, 1e-3, 1234.5678, 3999.99, 4000.0, math.pi * 1000])
 def test_the_applied_voltage_is_the_dac_codes_and_never_above_the_command(voltage: float) -> None:
     assert RIG.dac_voltage(RIG.dac_code(voltage)) <= voltage
+
+
+# -- coalescing: at most one command frame per device sample ------------------------------------
+
+
+class RecordingLink:
+    """A link whose device is the test: samples handed in by hand, every frame kept with the
+    fake clock's time."""
+
+    def __init__(self, clock: FakeClock) -> None:
+        self.clock = clock
+        self.pending: list[Sample] = []
+        self.frames: list[tuple[float, Command]] = []
+        self._drops = DropCounts()
+
+    @property
+    def drops(self) -> DropCounts:
+        return self._drops
+
+    def send(self, command: Command) -> None:
+        self.frames.append((self.clock.now, command))
+
+    def receive(self, timeout: float) -> Sample | None:
+        del timeout
+        return self.pending.pop(0) if self.pending else None
+
+    def close(self) -> None:
+        pass
+
+
+@contextmanager
+def recorded_rig(
+    config: SafetyConfig | None = None,
+) -> Iterator[tuple[HardwareDriver, RecordingLink, FakeClock]]:
+    clock = FakeClock()
+    link = RecordingLink(clock)
+    yield HardwareDriver(link, RIG, SafetyLayer(config), PERIOD, clock=clock), link, clock
+
+
+def sample_arrives(driver: HardwareDriver, link: RecordingLink, sequence: int) -> None:
+    code = RIG.adc_code(1e-4)
+    link.pending.append(Sample(code, sequence, sequence * 1_000_000, adc_rail=False))
+    assert driver.exchange().reading is not None
+
+
+def volts(frame: Command) -> float:
+    return RIG.dac_voltage(frame.dac_code)
+
+
+def test_a_burst_of_ten_commands_per_sample_sends_one_frame_per_sample_the_newest_winning() -> None:
+    """Ten commands 0.05 ms apart after each sample: the first goes at once, the other nine
+    become the target in turn; when the burst stops, the keepalive carries the newest."""
+    with recorded_rig() as (driver, link, clock):
+        driver.enable()
+        sample_arrives(driver, link, 1)  # the keepalive of the first exchange
+        before = len(link.frames)
+        for k in range(2, 52):
+            clock.now += 0.1 * PERIOD
+            for j in range(10):
+                driver.command(1000.0 + 10.0 * j)  # the newest is 1090 V
+                clock.now += 0.05 * PERIOD
+            clock.now += 0.4 * PERIOD
+            sample_arrives(driver, link, k)
+        frames = link.frames[before:]
+        assert len(frames) == 50  # one per sample period, no keepalive on top
+        assert driver.counts.commands_coalesced == 50 * 9
+        clock.now += PERIOD
+        sample_arrives(driver, link, 52)  # no command for a period: the keepalive
+        assert len(link.frames) == before + 51
+        assert volts(link.frames[-1][1]) == RIG.dac_voltage(RIG.dac_code(1090.0))
+
+
+def test_a_coalesced_command_goes_out_with_the_keepalive_when_no_newer_command_comes() -> None:
+    with recorded_rig() as (driver, link, clock):
+        driver.enable()
+        sample_arrives(driver, link, 1)
+        clock.now += 0.3 * PERIOD
+        first = driver.command(100.0)
+        assert first is not None
+        clock.now += 0.1 * PERIOD
+        assert driver.command(300.0) is None  # coalesced
+        sent = len(link.frames)
+        clock.now += 0.6 * PERIOD
+        sample_arrives(driver, link, 2)  # 0.7 periods since the last frame: none due yet
+        assert len(link.frames) == sent
+        clock.now += PERIOD
+        sample_arrives(driver, link, 3)  # the controller stayed silent: the keepalive
+        assert len(link.frames) == sent + 1
+        assert volts(link.frames[-1][1]) == RIG.dac_voltage(RIG.dac_code(300.0))
+
+
+def test_a_non_finite_command_in_a_burst_drops_to_zero_at_once() -> None:
+    """Coalescing never holds back a drop to 0 V, and a flood of NaN sends it once."""
+    with recorded_rig() as (driver, link, clock):
+        driver.enable()
+        sample_arrives(driver, link, 1)
+        clock.now += 0.3 * PERIOD
+        driver.command(500.0)
+        sent = len(link.frames)
+        for _ in range(100):
+            clock.now += 0.001 * PERIOD
+            driver.command(math.nan)
+        assert len(link.frames) == sent + 1
+        assert link.frames[-1][1].dac_code == 0
+
+
+def test_a_flood_of_zero_to_4_kv_steps_never_moves_a_frame_faster_than_the_slew_rate() -> None:
+    config = SafetyConfig()
+    with recorded_rig(config) as (driver, link, clock):
+        driver.enable()
+        sample_arrives(driver, link, 1)
+        for k in range(2, 202):
+            for j in range(10):
+                clock.now += 0.05 * PERIOD * (1 + j % 3)  # 0.05-0.15 ms apart
+                driver.command(4000.0 if (k + j) % 2 else 0.0)
+            sample_arrives(driver, link, k)
+        frames = link.frames
+        assert len(frames) <= 201 + 1  # a frame per sample, a keepalive at most at the start
+        for (t0, a), (t1, b) in itertools.pairwise(frames):
+            assert abs(volts(b) - volts(a)) <= config.slew_rate * (t1 - t0) + RIG.dac_voltage(1)
+        assert max(volts(f) for _, f in frames) > 0.0  # the commands did act
+
+
+def test_the_snapshot_matches_the_counters_and_is_a_copy() -> None:
+    with recorded_rig() as (driver, link, clock):
+        driver.enable()
+        sample_arrives(driver, link, 1)
+        driver.command(100.0)
+        driver.command(200.0)
+        driver.emergency_stop()
+        snap = driver.snapshot()
+        assert (snap.counts.commands_received, snap.counts.commands_coalesced) == (2, 1)
+        assert snap.counts.frames_sent == len(link.frames)
+        assert snap.faults_raised == {"EMERGENCY_STOP": 1}
+        assert Fault.EMERGENCY_STOP in snap.faults
+        clock.now += PERIOD
+        sample_arrives(driver, link, 2)
+        assert snap.counts.samples == 1  # taken then, not a view of the live counters
+        snap.faults_raised["X"] = 1
+        assert "X" not in driver.snapshot().faults_raised
+
+
+def test_an_internal_error_sends_zero_with_the_output_disabled_and_latches_until_reset() -> None:
+    with recorded_rig() as (driver, link, clock):
+        driver.enable()
+        sample_arrives(driver, link, 1)
+        clock.now += 0.3 * PERIOD
+        driver.command(800.0)
+        assert driver.internal_error() == 0.0
+        _, frame = link.frames[-1]
+        assert (frame.dac_code, frame.output_enabled) == (0, False)
+        for k in range(2, 6):
+            clock.now += PERIOD
+            sample_arrives(driver, link, k)
+            assert driver.command(800.0) == 0.0
+        driver.reset()
+        clock.now += PERIOD
+        sample_arrives(driver, link, 6)
+        sent = driver.command(800.0)
+        assert sent is not None
+        assert sent > 0.0

@@ -6,11 +6,15 @@ I/O thread calls :meth:`HardwareDriver.exchange` in a loop: wait up to one sampl
 the next sample and feed it to the safety layer. Voltage commands from the controller come in
 from another thread through :meth:`HardwareDriver.command` and go out at once, through the
 safety layer (waiting for the next sample would add a sample period to the loop's delay; at
-2 ms the paper's PBSMC gains no longer hold the loop). The exchange sends a frame only when the
-safety layer's output changed (a fault, a slew in progress) or no frame went out for a sample
-period: so the device gets one frame per sample while the controller answers, and still one
-per period when it does not, or when the device has gone silent, which is how a timeout's
-0 V reaches it. A lock keeps the two threads apart.
+2 ms the paper's PBSMC gains no longer hold the loop), but at most one command frame per
+device sample: a command that comes when a frame already went out since the last sample
+(a flood, a burst, a second publisher) is coalesced: it becomes the safety layer's target (the
+newest wins, the slew limit still applies) and goes out with the next frame. The exchange
+sends a frame when a fault dropped the output to 0 V (never held back) or no frame went out for
+a sample period (the keepalive, which carries a coalesced command): so the device gets one
+frame per sample while the controller answers, and still one per period when it does not, or
+when the device has gone silent, which is how a timeout's 0 V reaches it. A lock keeps the
+two threads apart; :meth:`HardwareDriver.snapshot` reads the counters under it.
 
 Units: volts across the DEA, metres, seconds (``now`` is a monotonic time).
 """
@@ -21,7 +25,7 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from dea_hardware.links import DeviceLink, LinkError
 from dea_hardware.safety import Fault, SafetyLayer
@@ -93,6 +97,22 @@ class DriverCounts:
     commands_ignored: int = 0  # received while the output was disabled
     frames_sent: int = 0
     link_errors: int = 0
+    commands_coalesced: int = 0  # not sent at once: a frame had gone out since the last sample
+
+
+@dataclass(frozen=True)
+class DriverSnapshot:
+    """The driver's state and counters at one instant, taken under its lock."""
+
+    counts: DriverCounts
+    faults: Fault
+    faults_raised: dict[str, int]
+    non_finite_commands: int
+    clipped_commands: int
+    bad_samples: int
+    applied_voltage: float  # V, of the last frame sent
+    link_down: bool
+    drops: dict[DropReason, int]
 
 
 class HardwareDriver:
@@ -123,6 +143,7 @@ class HardwareDriver:
         self._code = 0  # the DAC code of the last frame sent
         self._sent_at = -math.inf  # when it was sent, s
         self._retired_drops: dict[DropReason, int] = {}  # of links replaced since
+        self._sent_since_sample = False  # a frame went out since the last sample arrived
 
     @property
     def enabled(self) -> bool:
@@ -155,11 +176,13 @@ class HardwareDriver:
                 return 0.0
 
     def command(self, voltage: float) -> float | None:
-        """A voltage command from the controller, V: sent at once, through the safety layer.
+        """A voltage command from the controller, V, through the safety layer: sent at once.
 
-        Returns the voltage of the frame sent, or None when nothing was sent (disabled: the
-        command is counted and ignored). Raises :class:`~dea_hardware.links.LinkError` if the
-        link breaks (the I/O thread notices too, at its next exchange).
+        Unless a frame already went out since the last sample: then it is coalesced (the
+        safety layer's target until a newer command, sent with the next frame). Returns the
+        voltage of the frame sent, or None when nothing was sent (disabled: the command is
+        counted and ignored; or coalesced). Raises :class:`~dea_hardware.links.LinkError` if
+        the link breaks (the I/O thread notices too, at its next exchange).
         """
         with self._lock:
             self.counts.commands_received += 1
@@ -168,7 +191,50 @@ class HardwareDriver:
                 return None
             now = self._clock()
             self.safety.command(voltage, now)
-            return self._send_output(now)
+            # a frame per sample is what the device's loop can use; more is a flood: held back
+            # unless a fault drops the output to 0 V (a NaN) or a period passed (as a keepalive)
+            sent = self._send_output(now, keepalive=self._sent_since_sample)
+            if sent is None:
+                self.counts.commands_coalesced += 1
+            return sent
+
+    def snapshot(self) -> DriverSnapshot:
+        """The counters, faults and link state, taken together under the lock.
+
+        The I/O thread writes them: read one by one, they could disagree, or a dict could change
+        size while /diagnostics iterates it.
+        """
+        with self._lock:
+            now = self._clock()
+            counts = self.safety.counts
+            faults = self.safety.faults(now)
+            return DriverSnapshot(
+                counts=replace(self.counts),
+                faults=faults,
+                faults_raised=dict(counts.faults_raised),
+                non_finite_commands=counts.non_finite_commands,
+                clipped_commands=counts.clipped_commands,
+                bad_samples=counts.bad_samples,
+                applied_voltage=self._applied,
+                link_down=bool(faults & Fault.LINK_DOWN),
+                drops=self.drops(),
+            )
+
+    def internal_error(self) -> float | None:
+        """The caller's code failed: latch 0 V (``INTERNAL_ERROR``) and send it at once.
+
+        Returns the voltage sent (None: the link could not carry it, or it raised too).
+        """
+        with self._lock:
+            self.safety.internal_error()
+            try:
+                # output disabled too: the device drives 0 V whatever the code
+                return self._send(self._clock(), 0.0, enabled=False)
+            except LinkError:
+                self._lose_link()
+                return None
+            except Exception:  # whatever failed may fail again; the latch holds
+                return None
 
     def emergency_stop(self) -> float | None:
         """Latch 0 V until :meth:`reset`, and send it at once; the voltage sent (None: none).
@@ -227,7 +293,10 @@ class HardwareDriver:
                 reading = self.reading(sample.adc_code, sample.time_ns, rail_flag=sample.adc_rail)
                 self.counts.samples += 1
                 self.safety.sample(reading.position, now, at_rail=reading.at_rail)
+            # a keepalive due now belongs to the sample period that just ended without a frame
             sent = self._send_output(now, keepalive=True)
+            if sample is not None:
+                self._sent_since_sample = False  # the answer to this sample may go at once
             return Exchange(now, reading, sent, self.safety.faults(now))
 
     def drops(self) -> dict[DropReason, int]:
@@ -255,21 +324,27 @@ class HardwareDriver:
         """Send the safety layer's output (the caller holds the lock); the voltage sent.
 
         With ``keepalive`` (the I/O thread, once per sample period) a frame goes out only if
-        the output changed (a fault dropped it) or none went out for a sample period: the
-        controller's commands are sent as they come, one per sample, so the device gets one
-        frame per sample either way, and one per period when the controller is silent.
+        a fault dropped the output to 0 V (never held back) or none went out for a
+        sample period: the controller's commands are sent as they come, one per sample, so the
+        device gets one frame per sample either way, and one per period when the controller is
+        silent. A slew in progress waits for the next command or keepalive: a frame of its own
+        at a sample would take that sample's answer's place.
         """
         voltage = self.safety.output(now) if self._enabled else 0.0
-        if keepalive and (
-            self.scaling.dac_code(voltage) == self._code
-            and now - self._sent_at < self.sample_period
-        ):
+        fault_dropped = (
+            voltage == 0.0
+            and self.scaling.dac_code(voltage) != self._code
+            and self.safety.faults(now) != Fault.NONE
+        )
+        if keepalive and not fault_dropped and now - self._sent_at < self.sample_period:
             return None
         try:
-            return self._send(now, voltage, enabled=self._enabled)
+            sent = self._send(now, voltage, enabled=self._enabled)
         except LinkError:
             self._lose_link()
             raise
+        self._sent_since_sample = True
+        return sent
 
     def _send(self, now: float, voltage: float, *, enabled: bool) -> float:
         """One command frame (the caller holds the lock); the voltage its DAC code stands for."""

@@ -224,8 +224,10 @@ class SafetyLayer:
         self._raise(Fault.INTERNAL_ERROR)
 
     def reset(self) -> None:
-        """Clear the latched faults (emergency stop, sensor, internal error); the output ramps
-        up from 0 V."""
+        """Clear the latched faults (emergency stop, sensor, internal error).
+
+        The output then ramps up from 0 V.
+        """
         self._faults &= ~LATCHED
 
     def output(self, now: float) -> float:
