@@ -18,26 +18,56 @@ they return, and so does SIGINT/SIGTERM. With ``autostart`` (the default, so tha
 ``plant_sim``) it configures and activates itself; ``autostart:=false`` waits for a lifecycle
 manager (``ros2 lifecycle set /hardware_driver configure``). A link that breaks while
 configured is 0 V at once and is reopened every ``reconnect_period``; the node keeps running.
+A transition that is not valid in the current state is refused (``success: false``), never
+fatal.
+
+Only fresh commands act: a ``dea/voltage_command`` whose stamp is not one of the samples this
+node published within ``safety.command_max_age`` (a replayed bag, a stale or foreign publisher)
+is dropped, counted by reason in ``/diagnostics`` (``dropped_commands <reason>``), and never
+feeds the command watchdog (:mod:`dea_plant_sim.command_freshness`).
+
+No silent death: an exception anywhere in the node's own code (the I/O thread, a callback) is
+the latched fault ``INTERNAL_ERROR``: 0 V at once, then the lifecycle's ErrorProcessing path
+(the node ends unconfigured, the link released with 0 V sent), an ERROR in ``/diagnostics``
+naming the exception; the process stays up to say so, and ``~/reset`` clears the latch.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import threading
 import time
+import traceback
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from lifecycle_msgs.srv import ChangeState
 from rclpy.clock import Clock, ClockType
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from dea_hardware.driver import DeviceClock, Exchange, HardwareDriver
+from dea_hardware.driver import (
+    DeviceClock,
+    DriverCounts,
+    DriverSnapshot,
+    Exchange,
+    HardwareDriver,
+)
 from dea_hardware.links import LinkError
 from dea_hardware.safety import Fault, SafetyLayer
 from dea_hardware.settings import BACKENDS, DriverSettings, group_parameters
 from dea_interfaces.msg import Displacement, VoltageCommand
+from dea_plant_sim.command_freshness import (
+    DROP_REASONS,
+    CommandGate,
+    CommandVerdict,
+    validate_max_age,
+)
 from dea_plant_sim.loop_timing import LoopTiming
 from dea_plant_sim.ros_io import (
     APPLIED_VOLTAGE_TOPIC,
@@ -61,6 +91,11 @@ EMERGENCY_STOP_TOPIC = "dea/emergency_stop"
 DIAGNOSTICS_TOPIC = "/diagnostics"
 # faults that are the normal state of an idle loop (no controller yet), not an alarm
 _IDLE = Fault.COMMAND_TIMEOUT
+# the rcl error of a transition that the current state does not have ("Transition is not
+# registered"): rclpy raises it out of the change_state service, which ends the process
+RCLError = _rclpy.RCLError
+
+Callback = TypeVar("Callback", bound=Callable[..., Any])
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("backend", "udp", f"device link: {' or '.join(BACKENDS)}", read_only=True),
@@ -105,6 +140,49 @@ def _positive(name: str, value: float) -> float:
     return value
 
 
+def _failed_response(args: tuple[Any, ...]) -> Any:  # noqa: ANN401 (any service's response)
+    """A service's response (the callback's second argument) answering ``success: false``."""
+    response = args[-1]
+    response.success = False
+    if hasattr(response, "message"):
+        response.message = "internal error: 0 V; see /diagnostics"
+    return response
+
+
+def _no_value(args: tuple[Any, ...]) -> None:
+    del args
+
+
+def _error_return(args: tuple[Any, ...]) -> TransitionCallbackReturn:
+    del args
+    return TransitionCallbackReturn.ERROR
+
+
+def _guarded(
+    where: str, fallback: Callable[[tuple[Any, ...]], Any] = _no_value
+) -> Callable[[Callback], Callback]:
+    """A method of the node whose exception is a fault (``INTERNAL_ERROR``), not a death.
+
+    rclpy lets an exception out of a callback end the executor's spin, and so the process,
+    with the amplifier still at the last voltage sent until the device's watchdog: instead,
+    0 V at once and the ErrorProcessing path (:meth:`HardwareDriverNode._internal_error`);
+    the callback returns ``fallback(args)`` (a service answers ``success: false``).
+    """
+
+    def decorate(method: Callback) -> Callback:
+        @functools.wraps(method)
+        def guarded(self: HardwareDriverNode, *args: Any) -> Any:  # noqa: ANN401
+            try:
+                return method(self, *args)
+            except Exception as error:  # any: that is the point
+                self._internal_error(where, error)
+                return fallback(args)
+
+        return guarded  # type: ignore[return-value]
+
+    return decorate
+
+
 def fault_names(faults: Fault) -> str:
     """``A|B`` for a set of faults, ``none`` for none."""
     names = [f.name for f in Fault if f and f in faults and f.name]
@@ -131,6 +209,11 @@ class HardwareDriverNode(LifecycleNode):
         if self._wait_for_subscribers < 0:
             msg = f"wait_for_subscribers must be >= 0, got {self._wait_for_subscribers}"
             raise ValueError(msg)
+        limits = self.settings.safety
+        try:
+            validate_max_age(limits.command_max_age, self._period, limits.command_timeout)
+        except ValueError as error:
+            raise ValueError(f"safety.{error}") from None
         self._frame_id = str(value["frame_id"])
         self._stats_file = str(value["stats_file"])
         self.finished = False  # run_node stops the node once it is set
@@ -147,6 +230,15 @@ class HardwareDriverNode(LifecycleNode):
         self._io_stop = threading.Event()
         self._status_samples = 0
         self._status_time = time.monotonic()
+        # Written by the I/O thread (published), read by the executor (commands): its lock.
+        self._gate = CommandGate(round(limits.command_max_age * 1e9))
+        self._gate_lock = threading.Lock()
+        self._error_lock = threading.Lock()
+        self._error: str | None = None  # the last internal error, until ~/reset
+        self._fail_next_transition = False  # the ErrorProcessing path after an internal error
+        # the I/O thread cannot run a transition itself (the executor owns the state machine)
+        self._error_guard = self.create_guard_condition(self._on_error_scheduled)
+        self._refuse_invalid_transitions()
 
         self._displacement_pub = self.create_publisher(Displacement, DISPLACEMENT_TOPIC, LOOP_QOS)
         self._applied_pub = self.create_publisher(VoltageCommand, APPLIED_VOLTAGE_TOPIC, LOOP_QOS)
@@ -159,20 +251,65 @@ class HardwareDriverNode(LifecycleNode):
         self.create_service(Trigger, "~/reset", self._on_reset)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(status_period, self._publish_diagnostics, clock=steady)
-        limits = self.settings.safety
         self.get_logger().info(
             f"hardware_driver up: {self.settings.device}, output 0..{limits.max_voltage:g} V, "
-            f"slew {limits.slew_rate:g} V/s, command timeout {limits.command_timeout * 1e3:g} ms"
+            f"slew {limits.slew_rate:g} V/s, command timeout {limits.command_timeout * 1e3:g} ms, "
+            f"commands older than {limits.command_max_age * 1e3:g} ms dropped"
         )
         if bool(value["autostart"]):
             for transition in (self.trigger_configure, self.trigger_activate):
-                if transition() != TransitionCallbackReturn.SUCCESS:
+                if self._trigger(transition) != TransitionCallbackReturn.SUCCESS:
                     self._stop_io()
                     msg = f"autostart failed in state {self._state}: see the log above"
                     raise NodeStartError(msg)
 
     # -- lifecycle ----------------------------------------------------------------------------
 
+    def _refuse_invalid_transitions(self) -> None:
+        """Answer ``success: false`` to a transition the current state does not have.
+
+        rclpy's change_state service raises ``RCLError: Transition is not registered`` out of
+        the callback (``activate`` twice, as ``ros2 lifecycle set`` does), which ends the spin
+        and the process.
+        """
+        service = self._service_change_state
+        change_state = service.callback
+
+        def refusing(
+            request: ChangeState.Request, response: ChangeState.Response
+        ) -> ChangeState.Response:
+            try:
+                return change_state(request, response)
+            except RCLError as error:
+                transition = request.transition
+                self.get_logger().warning(
+                    f"lifecycle transition {transition.id} {transition.label!r} refused in "
+                    f"state {self._state}: {error}"
+                )
+                response.success = False
+                return response
+
+        service.callback = refusing
+
+    def _trigger(
+        self, transition: Callable[[], TransitionCallbackReturn]
+    ) -> TransitionCallbackReturn | None:
+        """A transition the node makes itself; None (logged) if the state does not have it."""
+        try:
+            return transition()
+        except RCLError as error:
+            self.get_logger().warning(f"transition refused in state {self._state}: {error}")
+            return None
+
+    def _failing_into_error_processing(self, transition: str) -> bool:
+        """Whether this transition is the one scheduled after an internal error."""
+        if not self._fail_next_transition:
+            return False
+        self._fail_next_transition = False
+        self.get_logger().error(f"{transition}: an internal error; to ErrorProcessing")
+        return True
+
+    @_guarded("configure", _error_return)
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Open the device link and start exchanging frames (output disabled)."""
         del state
@@ -189,30 +326,39 @@ class HardwareDriverNode(LifecycleNode):
         self.get_logger().info(f"configured: {self.settings.device} open, output disabled")
         return TransitionCallbackReturn.SUCCESS
 
+    @_guarded("activate", _error_return)
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Apply the controller's commands, through the safety layer."""
         del state
         if self._driver is None:
             return TransitionCallbackReturn.FAILURE
+        self._reset_gate()  # only answers to samples published from now on
         self._driver.enable()
         self._state = "active"
         self.get_logger().info("active: output enabled (0 V until a command and a sample)")
         return TransitionCallbackReturn.SUCCESS
 
+    @_guarded("deactivate", _error_return)
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """0 V, output disabled, before returning."""
         del state
+        if self._failing_into_error_processing("deactivate"):
+            return TransitionCallbackReturn.ERROR  # on_error releases the device
         self._disable()
         self._state = "inactive"
         self.get_logger().info("inactive: 0 V, output disabled")
         return TransitionCallbackReturn.SUCCESS
 
+    @_guarded("cleanup", _error_return)
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         """0 V, then stop the I/O thread and close the link."""
         del state
+        if self._failing_into_error_processing("cleanup"):
+            return TransitionCallbackReturn.ERROR  # on_error releases the device
         self._release()
         return TransitionCallbackReturn.SUCCESS
 
+    @_guarded("shutdown", _error_return)
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         """0 V, then stop the I/O thread and close the link."""
         del state
@@ -220,11 +366,51 @@ class HardwareDriverNode(LifecycleNode):
         self._state = "finalized"
         return TransitionCallbackReturn.SUCCESS
 
+    @_guarded("error processing", _error_return)
     def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
         """0 V and release the device; back to unconfigured."""
         del state
         self._release()
+        self._state = "unconfigured"
+        self.get_logger().error("error processed: unconfigured, 0 V sent, link released")
         return TransitionCallbackReturn.SUCCESS
+
+    def _internal_error(self, where: str, error: BaseException) -> None:
+        """An exception in the node's own code (any thread): a fault, never a silent death.
+
+        0 V latched at once (``INTERNAL_ERROR``, until ``~/reset``), then the ErrorProcessing
+        path, scheduled on the executor (which owns the state machine): the node ends
+        unconfigured with the link released. ``/diagnostics`` names the exception.
+        """
+        reason = f"{where}: {type(error).__name__}: {error}"
+        with self._error_lock:
+            self._error = reason
+        with contextlib.suppress(Exception):  # this must reach the trigger below
+            driver = self._driver
+            if driver is not None:
+                if driver.internal_error() is not None:
+                    self._publish_applied(0.0)
+            else:
+                self._safety.internal_error()  # no I/O thread: the executor's alone
+        with contextlib.suppress(Exception):
+            trace = "".join(traceback.format_exception(error))
+            self.get_logger().error(f"INTERNAL ERROR in {reason}; 0 V until ~/reset\n{trace}")
+        self._error_guard.trigger()
+
+    def _on_error_scheduled(self) -> None:
+        """On the executor: the transition whose callback fails, so that on_error runs."""
+        try:
+            if self._state == "active":
+                transition = self.trigger_deactivate
+            elif self._state == "inactive":
+                transition = self.trigger_cleanup
+            else:
+                return  # unconfigured or finalized: no device held
+            self._fail_next_transition = True
+            self._trigger(transition)
+        except Exception as error:  # the fault is latched already
+            self._fail_next_transition = False
+            self.get_logger().error(f"could not run ErrorProcessing: {error!r}")
 
     def destroy_node(self) -> None:
         """0 V and release the device (SIGINT, SIGTERM, end of ``duration``), then tear down."""
@@ -240,7 +426,12 @@ class HardwareDriverNode(LifecycleNode):
         write_stats_file(self, self._stats_file, stats)
         super().destroy_node()
 
+    def _reset_gate(self) -> None:
+        with self._gate_lock:
+            self._gate.reset()
+
     def _disable(self) -> None:
+        self._reset_gate()  # an answer to a sample of before is never fresh again
         if self._driver is not None:
             self._publish_applied(self._driver.disable())
 
@@ -252,10 +443,12 @@ class HardwareDriverNode(LifecycleNode):
 
     def _release(self) -> None:
         """0 V with the output disabled, then stop exchanging and close the link."""
-        driver, self._driver = self._driver, None
+        driver = self._driver
         if driver is None:
             return
-        self._stop_io()
+        self._stop_io()  # first: then nothing but the executor uses the safety layer
+        self._driver = None
+        self._reset_gate()
         self._publish_applied(driver.disable())
         with contextlib.suppress(LinkError, OSError):
             driver.link.close()
@@ -265,6 +458,13 @@ class HardwareDriverNode(LifecycleNode):
     # -- the device's side --------------------------------------------------------------------
 
     def _io_loop(self) -> None:
+        """The I/O thread: any exception ends it as a fault, never silently."""
+        try:
+            self._exchange_until_stopped()
+        except Exception as error:  # any: that is the point
+            self._internal_error("the device I/O thread", error)
+
+    def _exchange_until_stopped(self) -> None:
         """One exchange per sample period until stopped; a broken link is reopened."""
         while not self._io_stop.is_set():
             driver = self._driver
@@ -314,6 +514,8 @@ class HardwareDriverNode(LifecycleNode):
                 set_stamp(msg.header.stamp, now_ns)
                 msg.header.frame_id = self._frame_id
                 msg.position = reading.position
+                with self._gate_lock:  # before it is out: its answer may come at once
+                    self._gate.published(now_ns)
                 self._displacement_pub.publish(msg)
                 with self._timing_lock:
                     self._timing.sent(now_ns, time.monotonic())
@@ -341,13 +543,20 @@ class HardwareDriverNode(LifecycleNode):
 
     # -- the controller's side ----------------------------------------------------------------
 
+    @_guarded("the voltage command callback")
     def _on_command(self, msg: VoltageCommand) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
+        with self._gate_lock:
+            verdict = self._gate.check(stamp, self.get_clock().now().nanoseconds)
+        if verdict is not CommandVerdict.FRESH:
+            return  # counted by the gate; it never reaches the watchdog
         with self._timing_lock:
-            self._timing.answered(stamp_to_ns(msg.header.stamp), time.monotonic())
-        if self._driver is None:
+            self._timing.answered(stamp, time.monotonic())
+        driver = self._driver
+        if driver is None:
             return
         try:
-            sent = self._driver.command(msg.voltage)
+            sent = driver.command(msg.voltage)
         except LinkError as error:
             self._link_lost(error)  # the I/O thread reopens it
             return
@@ -363,10 +572,12 @@ class HardwareDriverNode(LifecycleNode):
             self._safety.emergency_stop()
         self.get_logger().warning(f"EMERGENCY STOP ({source}): 0 V until ~/reset")
 
+    @_guarded("the emergency stop topic")
     def _on_stop_topic(self, msg: Bool) -> None:
         if msg.data:
             self._emergency_stop(EMERGENCY_STOP_TOPIC)
 
+    @_guarded("the emergency stop service", _failed_response)
     def _on_emergency_stop(
         self, request: Trigger.Request, response: Trigger.Response
     ) -> Trigger.Response:
@@ -376,13 +587,17 @@ class HardwareDriverNode(LifecycleNode):
         response.message = "output latched at 0 V until ~/reset"
         return response
 
+    @_guarded("the reset service", _failed_response)
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         del request
-        if self._driver is not None:
-            active = self._driver.reset()
+        driver = self._driver
+        if driver is not None:
+            active = driver.reset()
         else:
-            self._safety.reset()
+            self._safety.reset()  # no I/O thread: the executor's alone
             active = self._safety.faults(time.monotonic())
+        with self._error_lock:
+            self._error = None
         self.get_logger().info(f"reset: latched faults cleared; active: {fault_names(active)}")
         response.success = True
         response.message = f"latched faults cleared; still active: {fault_names(active)}"
@@ -390,39 +605,70 @@ class HardwareDriverNode(LifecycleNode):
 
     # -- diagnostics --------------------------------------------------------------------------
 
-    def _publish_diagnostics(self) -> None:
+    def _snapshot(self) -> tuple[str, DriverSnapshot]:
+        """The link's state and the driver's counters, each read under the lock of its writer."""
         driver = self._driver
-        now = time.monotonic()
-        faults = driver.faults() if driver is not None else self._safety.faults(now)
-        counts = driver.counts if driver is not None else None
-        samples = counts.samples if counts is not None else 0
-        elapsed = now - self._status_time
-        rate = (samples - self._status_samples) / elapsed if elapsed > 0 else 0.0
-        self._status_samples, self._status_time = samples, now
-        drops = driver.drops() if driver is not None else {}
+        if driver is not None:
+            return "up" if not (snap := driver.snapshot()).link_down else "down", snap
+        # no driver, no I/O thread: the safety layer is the executor's alone
         safety = self._safety.counts
-        link = "closed" if driver is None else "down" if driver.link_down else "up"
+        return "closed", DriverSnapshot(
+            counts=DriverCounts(),
+            faults=self._safety.faults(time.monotonic()),
+            faults_raised=dict(safety.faults_raised),
+            non_finite_commands=safety.non_finite_commands,
+            clipped_commands=safety.clipped_commands,
+            bad_samples=safety.bad_samples,
+            applied_voltage=0.0,
+            link_down=False,
+            drops={},
+        )
+
+    @_guarded("the diagnostics timer")
+    def _publish_diagnostics(self) -> None:
+        link, snap = self._snapshot()
+        with self._gate_lock:
+            dropped_commands = dict(self._gate.drops)
+            accepted = self._gate.accepted
+        with self._error_lock:
+            error = self._error
+        now = time.monotonic()
+        counts = snap.counts
+        elapsed = now - self._status_time
+        rate = (counts.samples - self._status_samples) / elapsed if elapsed > 0 else 0.0
+        self._status_samples, self._status_time = counts.samples, now
+        drops, faults = snap.drops, snap.faults
         values = {
             "state": self._state,
             "link": link,
             "device": self.settings.device,
             "sample_rate": f"{rate:.1f}",
-            "samples": str(samples),
-            "frames_sent": str(counts.frames_sent if counts else 0),
-            "commands_received": str(counts.commands_received if counts else 0),
-            "commands_ignored": str(counts.commands_ignored if counts else 0),
-            "link_errors": str(counts.link_errors if counts else 0),
-            "applied_voltage": f"{driver.applied_voltage if driver else 0.0:.1f}",
+            "samples": str(counts.samples),
+            "frames_sent": str(counts.frames_sent),
+            "commands_accepted": str(accepted),
+            "commands_received": str(counts.commands_received),
+            "commands_ignored": str(counts.commands_ignored),
+            "commands_coalesced": str(counts.commands_coalesced),
+            "dropped_commands": str(sum(dropped_commands.values())),
+            **{
+                f"dropped_commands {reason.value}": str(dropped_commands.get(reason, 0))
+                for reason in DROP_REASONS
+            },
+            "link_errors": str(counts.link_errors),
+            "applied_voltage": f"{snap.applied_voltage:.1f}",
             "faults": fault_names(faults),
-            "non_finite_commands": str(safety.non_finite_commands),
-            "clipped_commands": str(safety.clipped_commands),
-            "bad_samples": str(safety.bad_samples),
+            "internal_error": error or "none",
+            "non_finite_commands": str(snap.non_finite_commands),
+            "clipped_commands": str(snap.clipped_commands),
+            "bad_samples": str(snap.bad_samples),
             "dropped": str(sum(drops.values())),
             **{f"dropped {reason.value}": str(n) for reason, n in drops.items()},
-            **{f"raised {name}": str(n) for name, n in safety.faults_raised.items()},
+            **{f"raised {name}": str(n) for name, n in snap.faults_raised.items()},
         }
         alarms = faults & ~_IDLE
-        if self._state == "active" and alarms:
+        if Fault.INTERNAL_ERROR in faults:
+            level, message = DiagnosticStatus.ERROR, f"0 V until ~/reset: internal error in {error}"
+        elif self._state == "active" and alarms:
             level, message = DiagnosticStatus.ERROR, f"0 V: {fault_names(alarms)}"
         elif link == "down":
             level, message = DiagnosticStatus.ERROR, "device link down"
@@ -430,6 +676,9 @@ class HardwareDriverNode(LifecycleNode):
             level, message = DiagnosticStatus.WARN, f"{sum(drops.values())} frames dropped"
         else:
             level, message = DiagnosticStatus.OK, self._state
+        self._publish_status(level, message, values)
+
+    def _publish_status(self, level: bytes, message: str, values: dict[str, str]) -> None:
         status = DiagnosticStatus(
             level=level,
             name=self.get_fully_qualified_name().lstrip("/"),
