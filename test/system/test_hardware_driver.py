@@ -387,25 +387,34 @@ def test_a_serial_port_that_vanishes_is_zero_volts_and_the_node_keeps_running(
 
 def test_emergency_stop_holds_zero_volts_until_reset(tmp_path: Path) -> None:
     """The service and the topic latch 0 V while the controller keeps commanding; only
-    ~/reset lets the output back up."""
+    ~/reset lets the output back up.
+
+    Each "latched from here" moment is taken from the stop's own effect, never from a 0 V
+    frame (the controller may command 0 V itself): the service's answer (it comes after the
+    stop ran), and for the topic the first /diagnostics report naming EMERGENCY_STOP after
+    one that did not.
+    """
+
+    def stopped(s: Seen) -> bool:
+        return "EMERGENCY_STOP" in s.diagnostics[-1]["faults"]
+
     with emulator("udp") as device, hardware_run(tmp_path) as run:
-        start_loop(run, device)
+        start_loop(run, device, {"status_period": 0.1})
         seen, side = run.side.seen, run.side
         assert seen.wait(loop_running, START), run.logs()
         answer = side.call(Trigger, f"/{DRIVER}/emergency_stop", Trigger.Request())
-        stopped = time.time_ns()
+        latched = time.time_ns()
         assert answer.success
-        assert seen.wait(lambda s: held_at_zero(s, stopped, 500), 10.0), run.logs()
-        assert "EMERGENCY_STOP" in seen.latest_diagnostics()["faults"] or seen.wait(
-            lambda s: "EMERGENCY_STOP" in s.diagnostics[-1]["faults"], 5.0
-        )
+        assert seen.wait(lambda s: held_at_zero(s, latched, 500), 10.0), run.logs()
+        assert seen.wait(stopped, 5.0)
         side.call(Trigger, f"/{DRIVER}/reset", Trigger.Request())
         reset = time.time_ns()
         assert seen.wait(lambda s: any(st > reset and v > 100.0 for st, v in s.applied), 10.0)
+        assert seen.wait(lambda s: not stopped(s), 5.0)
         publisher = side.node.create_publisher(Bool, "dea/emergency_stop", 10)
         assert seen.wait(lambda _s: publisher.get_subscription_count() > 0, 10.0)
         publisher.publish(Bool(data=True))
-        assert seen.wait(lambda s: zero_after(s, reset) is not None, 10.0)
+        assert seen.wait(stopped, 5.0)
         latched = time.time_ns()
         assert seen.wait(lambda s: held_at_zero(s, latched, 500), 10.0)
         assert "EMERGENCY STOP (dea/emergency_stop)" in run.nodes[DRIVER].output()
