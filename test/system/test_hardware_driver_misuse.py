@@ -24,10 +24,11 @@ from lifecycle_msgs.srv import ChangeState, GetState
 from rosbags.highlevel import AnyReader
 
 from dea_controller.processes import NodeProcess, ros_arguments
-from dea_controller.ros_io import VOLTAGE_COMMAND_TOPIC, set_stamp
+from dea_controller.ros_io import DISPLACEMENT_TOPIC, VOLTAGE_COMMAND_TOPIC, set_stamp
 from dea_controller.sweep import SweepOptions, run_sweep
 from dea_controller.sweep_plan import RunSpec
-from dea_interfaces.msg import VoltageCommand
+from dea_interfaces.msg import Displacement, VoltageCommand
+from dea_plant_sim.ros_io import LATEST_QOS
 
 from .hardware_harness import DRIVER, HardwareRun, Seen, emulator, hardware_run
 from .harness import env_for, new_domain_id
@@ -353,4 +354,52 @@ def test_an_exception_in_the_driver_is_zero_volts_error_processing_and_the_proce
         f"RuntimeError injected in {target.partition(':')[2]}: 0 V "
         f"{(first_zero - struck) * 1e-6:.1f} ms after the trigger file appeared; unconfigured "
         "via ErrorProcessing; process up"
+    )
+
+
+# -- floods --------------------------------------------------------------------------------------
+
+
+def test_a_controller_answering_every_sample_ten_times_gets_one_frame_per_sample(
+    tmp_path: Path, report: list[str]
+) -> None:
+    """A test controller answers each displacement with a burst of ten commands carrying its
+    stamp (0 V and 4 kV in turn, the last 1 kV): of those the driver takes, at most one per
+    sample makes a frame (the rest are coalesced, the newest winning), never above 4 kV."""
+    burst = [0.0, 4000.0] * 4 + [0.0, 1000.0]
+    with emulator("udp") as device, hardware_run(tmp_path) as run:
+        run.start("dea_hardware", DRIVER, {**device.driver_params(), "status_period": 0.1})
+        seen, node = run.side.seen, run.side.node
+        publisher = node.create_publisher(VoltageCommand, VOLTAGE_COMMAND_TOPIC, 10)
+        answered = {"samples": 0}
+
+        def answer(msg: object) -> None:
+            for voltage in burst:
+                command = VoltageCommand()
+                command.header = msg.header  # type: ignore[attr-defined]
+                command.voltage = voltage
+                publisher.publish(command)
+            answered["samples"] += 1
+
+        node.create_subscription(Displacement, DISPLACEMENT_TOPIC, answer, LATEST_QOS)
+        assert seen.wait(lambda s: bool(s.diagnostics), START), run.logs()
+        before = diagnostics_after(seen, 1)
+        assert seen.wait(lambda _s: answered["samples"] >= 2000, 60.0), run.logs()
+        after = diagnostics_after(seen, 2)
+        with seen.changed:
+            applied = [v for _, v in seen.applied]
+    samples = int(after["samples"]) - int(before["samples"])
+    frames = int(after["frames_sent"]) - int(before["frames_sent"])
+    accepted = int(after["commands_accepted"]) - int(before["commands_accepted"])
+    coalesced = int(after["commands_coalesced"]) - int(before["commands_coalesced"])
+    assert max(applied) <= 4000.0
+    assert accepted > 1000  # the bursts did reach the driver fresh (the rest overwritten in
+    assert coalesced > 0  # its keep-last-1 queue: a burst's ten arrive within microseconds)
+    # the commands that made a frame of their own: at most one per sample
+    assert accepted - coalesced <= samples + 10, (samples, frames, accepted, coalesced)
+    # and every frame: one per sample, plus a keepalive in a period no fresh command came
+    assert frames <= samples * 1.1 + 10, (samples, frames, accepted, coalesced)
+    report.append(
+        f"10x command bursts: {accepted} fresh commands over {samples} samples -> {frames} "
+        f"frames ({frames / samples:.2f} per sample), {coalesced} coalesced"
     )
