@@ -14,9 +14,11 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import pytest
 from lifecycle_msgs.msg import Transition
@@ -192,15 +194,47 @@ ROUTE = {
 }
 
 
-def change_state(run: HardwareRun, transition: str) -> bool:
-    request = ChangeState.Request()
-    request.transition.id = TRANSITIONS[transition]
-    return bool(run.side.call(ChangeState, f"/{DRIVER}/change_state", request).success)
+class Lifecycle:
+    """Clients of the driver's change_state and get_state services, kept for the whole test.
 
+    A new client's first answer can be lost while discovery completes on a loaded machine
+    (rmw: "failed to send response (timeout)"), so each client is warmed up, until answered,
+    with a request that changes nothing: get_state, and a transition label nobody has.
+    """
 
-def get_state(run: HardwareRun) -> str:
-    answer = run.side.call(GetState, f"/{DRIVER}/get_state", GetState.Request())
-    return str(answer.current_state.label)
+    def __init__(self, run: HardwareRun) -> None:
+        node = run.side.node
+        self._change = node.create_client(ChangeState, f"/{DRIVER}/change_state")
+        self._get = node.create_client(GetState, f"/{DRIVER}/get_state")
+        for client in (self._change, self._get):
+            assert client.wait_for_service(timeout_sec=START), run.logs()
+        nothing = ChangeState.Request()
+        nothing.transition.label = "no_such_transition"
+        for client, request in ((self._get, GetState.Request()), (self._change, nothing)):
+            answers = (self._call(client, request, 2.0) for _ in range(10))
+            assert any(answer is not None for answer in answers), run.logs()
+
+    @staticmethod
+    def _call(client: Any, request: Any, timeout: float) -> Any:
+        future = client.call_async(request)
+        done = threading.Event()
+        future.add_done_callback(lambda _f: done.set())
+        if not done.wait(timeout):
+            client.remove_pending_request(future)
+            return None
+        return future.result()
+
+    def change(self, transition: str) -> bool:
+        request = ChangeState.Request()
+        request.transition.id = TRANSITIONS[transition]
+        answer = self._call(self._change, request, 10.0)
+        assert answer is not None, f"change_state {transition} did not answer"
+        return bool(answer.success)
+
+    def state(self) -> str:
+        answer = self._call(self._get, GetState.Request(), 10.0)
+        assert answer is not None, "get_state did not answer"
+        return str(answer.current_state.label)
 
 
 @pytest.mark.parametrize("last", ["unconfigured", "inactive", "active"])
@@ -219,31 +253,31 @@ def test_every_transition_from_every_state_valid_ones_succeed_invalid_ones_answe
             {**device.driver_params(), "autostart": False, "status_period": 0.1},
         )
         seen = run.side.seen
-        assert get_state(run) == "unconfigured"
+        lifecycle = Lifecycle(run)
+        assert lifecycle.state() == "unconfigured"
         current = "unconfigured"
         tried = 0
         for state in ("unconfigured", "inactive", "active"):
             for transition in TRANSITIONS:
                 for step in ROUTE.get((current, state), []):
-                    assert change_state(run, step), (current, step)
+                    assert lifecycle.change(step), (current, step)
                 current = state
                 goal = VALID[state].get(transition)
                 if goal == "finalized":
                     continue  # the shutdowns end the process's lifecycle: one, at the end
-                answered = change_state(run, transition)
+                answered = lifecycle.change(transition)
                 tried += 1
                 assert answered == (goal is not None), (state, transition)
-                current = get_state(run)
+                current = lifecycle.state()
                 assert current == (goal or state), (state, transition, current)
                 assert run.nodes[DRIVER].returncode is None, run.logs()
         for step in ROUTE.get((current, last), []):
-            assert change_state(run, step)
-        shutdown = f"{last}_shutdown"
-        assert change_state(run, shutdown)
-        assert get_state(run) == "finalized"
+            assert lifecycle.change(step)
+        assert lifecycle.change(f"{last}_shutdown")
+        assert lifecycle.state() == "finalized"
         for transition in TRANSITIONS:
-            assert not change_state(run, transition), transition
-        assert get_state(run) == "finalized"
+            assert not lifecycle.change(transition), transition
+        assert lifecycle.state() == "finalized"
         diagnostics_after(seen, 5)
         assert run.nodes[DRIVER].returncode is None
         log = run.nodes[DRIVER].output()
@@ -340,7 +374,7 @@ def test_an_exception_in_the_driver_is_zero_volts_error_processing_and_the_proce
         assert level == ERROR_LEVEL
         assert "INTERNAL_ERROR" in diagnostics["faults"]
         assert f"injected fault in {target}" in diagnostics["internal_error"]
-        assert get_state(run) == "unconfigured"
+        assert Lifecycle(run).state() == "unconfigured"
         diagnostics_after(seen, 5)  # still reporting
         assert driver.returncode is None, run.logs()
         os.kill(driver.pid, signal.SIGINT)
