@@ -216,6 +216,9 @@ class HardwareDriverNode(LifecycleNode):
             raise ValueError(f"safety.{error}") from None
         self._frame_id = str(value["frame_id"])
         self._stats_file = str(value["stats_file"])
+        # Shared by the threads without a lock: single references (a bool, a str, the driver),
+        # each written by one thread only (finished: the I/O thread; _state and _driver: the
+        # executor) and read whole by the other; everything else they share has its lock.
         self.finished = False  # run_node stops the node once it is set
         self.acknowledge_on_exit = True  # a wall-clock loop: let the recorder have the end
         self._first_sample_ns: int | None = None
@@ -375,18 +378,21 @@ class HardwareDriverNode(LifecycleNode):
         self.get_logger().error("error processed: unconfigured, 0 V sent, link released")
         return TransitionCallbackReturn.SUCCESS
 
-    def _internal_error(self, where: str, error: BaseException) -> None:
+    def _internal_error(
+        self, where: str, error: BaseException, driver: HardwareDriver | None = None
+    ) -> None:
         """An exception in the node's own code (any thread): a fault, never a silent death.
 
         0 V latched at once (``INTERNAL_ERROR``, until ``~/reset``), then the ErrorProcessing
         path, scheduled on the executor (which owns the state machine): the node ends
-        unconfigured with the link released. ``/diagnostics`` names the exception.
+        unconfigured with the link released. ``/diagnostics`` names the exception. The I/O
+        thread passes its ``driver``: it may outlive the node's reference to it.
         """
         reason = f"{where}: {type(error).__name__}: {error}"
         with self._error_lock:
             self._error = reason
         with contextlib.suppress(Exception):  # this must reach the trigger below
-            driver = self._driver
+            driver = driver or self._driver
             if driver is not None:
                 if driver.internal_error() is not None:
                     self._publish_applied(0.0)
@@ -459,17 +465,17 @@ class HardwareDriverNode(LifecycleNode):
 
     def _io_loop(self) -> None:
         """The I/O thread: any exception ends it as a fault, never silently."""
+        driver = self._driver
+        if driver is None:
+            return
         try:
-            self._exchange_until_stopped()
+            self._exchange_until_stopped(driver)
         except Exception as error:  # any: that is the point
-            self._internal_error("the device I/O thread", error)
+            self._internal_error("the device I/O thread", error, driver)
 
-    def _exchange_until_stopped(self) -> None:
+    def _exchange_until_stopped(self, driver: HardwareDriver) -> None:
         """One exchange per sample period until stopped; a broken link is reopened."""
-        while not self._io_stop.is_set():
-            driver = self._driver
-            if driver is None:
-                return
+        while not self._io_stop.is_set() and self._driver is driver:
             if driver.link_down:
                 self._reconnect(driver)
                 continue
