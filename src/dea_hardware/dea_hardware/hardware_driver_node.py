@@ -423,10 +423,14 @@ class HardwareDriverNode(LifecycleNode):
         self._release()
         with self._timing_lock:
             timing = self._timing.summary()
+        with self._gate_lock:
+            accepted = self._gate.accepted
+            dropped = ", ".join(f"{v.value} {n}" for v, n in self._gate.drops.items()) or "none"
         self.get_logger().info(
             f"hardware_driver done: {timing.samples} samples published, {timing.sample_rate:.0f}"
             f" samples/s, latency median {timing.latency_median * 1e3:.3f} ms, p99 "
-            f"{timing.latency_p99 * 1e3:.3f} ms"
+            f"{timing.latency_p99 * 1e3:.3f} ms; commands: {accepted} accepted, dropped: "
+            f"{dropped}"
         )
         stats = {"mode": "hardware", "resent_samples": 0, **timing.as_dict()}
         write_stats_file(self, self._stats_file, stats)
