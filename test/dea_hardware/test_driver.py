@@ -450,3 +450,31 @@ def test_an_internal_error_sends_zero_with_the_output_disabled_and_latches_until
         sent = driver.command(800.0)
         assert sent is not None
         assert sent > 0.0
+
+
+def test_a_slew_in_progress_adds_no_frame_of_its_own_at_a_sample() -> None:
+    """A 0 -> 4 kV step answered every sample ramps over four samples, one frame per sample:
+    the ramp's progress at a sample waits for that sample's answer (sent at once)."""
+    config = SafetyConfig()
+    with recorded_rig(config) as (driver, link, clock):
+        driver.enable()
+        sample_arrives(driver, link, 1)
+        before = len(link.frames)
+        for k in range(2, 12):
+            clock.now += 0.3 * PERIOD
+            driver.command(4000.0)
+            clock.now += 0.7 * PERIOD
+            sample_arrives(driver, link, k)
+        frames = link.frames[before:]
+        assert len(frames) == 10
+        ramp = [volts(f) for _, f in frames]
+        assert (
+            ramp[0]
+            < ramp[1]
+            < ramp[2]
+            < ramp[3]
+            < ramp[-1]
+            == RIG.dac_voltage(RIG.dac_code(4000.0))
+        )
+        for (t0, a), (t1, b) in itertools.pairwise(frames):
+            assert volts(b) - volts(a) <= config.slew_rate * (t1 - t0) + RIG.dac_voltage(1)
