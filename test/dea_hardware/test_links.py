@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import socket
+import time
 import tty
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -16,7 +17,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dea_hardware.links import DeviceLink, LinkClosedError, LinkError, SerialLink, UdpLink
+from dea_hardware.links import (
+    MAX_DATAGRAMS_PER_RECEIVE,
+    DeviceLink,
+    LinkClosedError,
+    LinkError,
+    SerialLink,
+    UdpLink,
+)
 from dea_hardware.wire import (
     Command,
     DropReason,
@@ -109,6 +117,39 @@ def test_udp_drops_and_counts_every_bad_datagram(udp: tuple[UdpLink, socket.sock
         DropReason.MAGIC: 1,
         DropReason.OUT_OF_ORDER: 2,
     }
+
+
+@pytest.mark.parametrize("sender", ["foreign", "device"])
+def test_udp_receive_returns_after_a_bounded_number_of_junk_datagrams(
+    udp: tuple[UdpLink, socket.socket], sender: str
+) -> None:
+    """A flood of junk queued before a good sample: one receive reads at most
+    MAX_DATAGRAMS_PER_RECEIVE datagrams and returns None long before its timeout (the caller
+    can send its frames in between); the sample comes with a later call, every junk datagram
+    counted. Junk from the device's own address is bounded the same way."""
+    link, device = udp
+    stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    junk_count = MAX_DATAGRAMS_PER_RECEIVE + 36  # fits the default socket buffer
+    try:
+        for k in range(junk_count):
+            if sender == "foreign":
+                stranger.sendto(sample(k + 1), link.local_address)  # valid, wrong sender
+            else:
+                device.send(b"junk")
+        for sequence in (1000, 1001, 1002):  # loopback: queued when send returns
+            device.send(sample(sequence))
+        timeout = 5.0
+        started = time.monotonic()
+        assert link.receive(timeout=timeout) is None
+        assert time.monotonic() - started < timeout / 2  # returned for the bound, not the time
+        assert link.drops.total == MAX_DATAGRAMS_PER_RECEIVE
+        got = received_until(link, 1002)
+        assert got
+        assert got[-1].sequence == 1002
+        reason = DropReason.FOREIGN_SOURCE if sender == "foreign" else DropReason.LENGTH
+        assert link.drops.by_reason[reason] == junk_count
+    finally:
+        stranger.close()
 
 
 def test_a_closed_link_says_so() -> None:

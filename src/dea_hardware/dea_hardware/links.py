@@ -29,6 +29,10 @@ from dea_hardware.wire import (
 
 Address = tuple[str, int]
 WRITE_TIMEOUT = 0.05  # s, for one frame to the serial port
+# Datagrams one UdpLink.receive reads at most: far more than a device sends in a sample
+# period, and few enough (a few us each) that a flood delays the caller's next frame by well
+# under one sample period at 1 kHz.
+MAX_DATAGRAMS_PER_RECEIVE = 64
 
 
 class LinkError(RuntimeError):
@@ -101,10 +105,16 @@ class UdpLink:
             raise LinkError(msg) from error
 
     def receive(self, timeout: float) -> Sample | None:
-        """The next valid sample from the device address, or None after ``timeout`` s."""
+        """The next valid sample from the device address, or None after ``timeout`` s.
+
+        Also None, before ``timeout``, once ``MAX_DATAGRAMS_PER_RECEIVE`` datagrams were read
+        without a valid sample among them: under a flood of junk (from anyone, the device's
+        address included) the caller gets its turn to send, so its frames keep reaching the
+        device. A loop that read while datagrams kept coming would never return.
+        """
         sock = self._open()
         deadline = time.monotonic() + timeout
-        while True:
+        for _ in range(MAX_DATAGRAMS_PER_RECEIVE):
             remaining = deadline - time.monotonic()
             readable, _, _ = select.select([sock], [], [], max(0.0, remaining))
             if not readable:
@@ -122,6 +132,7 @@ class UdpLink:
             sample = self._receiver.receive(data)
             if sample is not None:
                 return sample
+        return None
 
     def close(self) -> None:
         """Close the socket."""
