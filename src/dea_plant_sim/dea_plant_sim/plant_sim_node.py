@@ -7,8 +7,14 @@ run under the same controller. The node only ticks :class:`~dea_plant_sim.plant.
 Timing, parameter ``mode``:
 
 ``realtime``
-    A sample every 1/``sample_rate`` s of wall-clock time. Each command takes effect at the
-    instant it arrives (the plant is advanced to that instant under the previous voltage first).
+    A sample every 1/``sample_rate`` s of wall-clock time. A command takes effect at the
+    instant it arrives (the plant is advanced to that instant under the previous voltage first)
+    if it is fresh: the answer to one of this node's samples of the last ``command_max_age`` s
+    (:class:`~dea_plant_sim.command_freshness.CommandGate`, the hardware driver's rule); any
+    other is dropped and counted by reason. With no fresh command for ``command_timeout`` s the
+    output falls to 0 V (the driver's command watchdog), so the same kill test runs against the
+    simulation and the rig. Every change of the applied voltage is published on
+    ``dea/applied_voltage``, as the driver does.
 ``lockstep``
     Deterministic and as fast as the loop can go. The node owns sim time: it publishes the
     sample for t_k = k / sample_rate (and ``/clock``, every ``clock_period`` of sim time), then
@@ -28,10 +34,18 @@ from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from dea_interfaces.msg import Displacement, VoltageCommand
+from dea_plant_sim.command_freshness import (
+    DROP_REASONS,
+    CommandGate,
+    CommandVerdict,
+    CommandWatchdog,
+    validate_max_age,
+)
 from dea_plant_sim.loop_timing import LoopTiming
 from dea_plant_sim.model import DeaModelParams
 from dea_plant_sim.plant import DeaPlant
 from dea_plant_sim.ros_io import (
+    APPLIED_VOLTAGE_TOPIC,
     DISPLACEMENT_TOPIC,
     LATEST_QOS,
     LOOP_QOS,
@@ -84,6 +98,19 @@ _ROWS: tuple[tuple[str, ParameterValue, str], ...] = (
         "s of sim time between /clock messages in lockstep (0 = with every sample); the "
         "samples' stamps always carry the exact time",
     ),
+    (
+        "command_max_age",
+        0.005,
+        "s; realtime: a command acts only if it answers one of this node's samples of the last "
+        "command_max_age (at least one sample period, at most command_timeout); others are "
+        "dropped and counted",
+    ),
+    (
+        "command_timeout",
+        0.05,
+        "s; realtime: no fresh command for this long and the output falls to 0 V (the "
+        "hardware driver's command watchdog)",
+    ),
     ("stats_file", "", "path; at exit, write the loop's timing statistics there as JSON"),
     (
         "duration",
@@ -131,6 +158,18 @@ class PlantSimNode(Node):
         if self._mode == "realtime" and bool(self.get_parameter("use_sim_time").value):
             msg = "realtime mode samples on the wall clock: use_sim_time must be false"
             raise ValueError(msg)
+        command_timeout = float(value["command_timeout"])
+        if not (math.isfinite(command_timeout) and command_timeout > 0.0):
+            msg = f"command_timeout must be positive and finite, got {command_timeout}"
+            raise ValueError(msg)
+        # Both are used in realtime only (lockstep applies nothing but the answer to the pending
+        # sample), but a bad value is refused in either mode; the sample period bounds
+        # command_max_age only where samples are due on the wall clock.
+        command_max_age = validate_max_age(
+            float(value["command_max_age"]),
+            1.0 / rate if self._mode == "realtime" else 0.0,
+            command_timeout,
+        )
         model = DeaModelParams(**{n: float(value[n]) for n in DeaModelParams.field_names()})
         self._plant = DeaPlant(
             model,
@@ -164,8 +203,12 @@ class PlantSimNode(Node):
         # the controllers take time from the samples' stamps, not from their clocks
         self._clock_every = max(1, round(clock_period * 1e9 / self._period_ns))
         self._voltage = self._plant.min_voltage  # the command in force, V
-        self._last_command_stamp = -1
-        self.stale_commands = 0  # commands that answered no pending sample (or came late)
+        # What the watchdog applies: 0 V, or the amplifier's lowest output if it cannot go as
+        # low (DeaPlant refuses a negative min_voltage, so this is min_voltage itself)
+        self._safe_voltage = max(0.0, self._plant.min_voltage)
+        self._gate = CommandGate(round(command_max_age * 1e9))
+        self._watchdog = CommandWatchdog(round(command_timeout * 1e9))
+        self.stale_commands = 0  # lockstep: answers to no pending sample (duplicates, late)
         self.resends = 0  # lockstep samples sent again for want of an answer
         self.non_finite_commands = 0  # applied as the amplifier's lowest voltage
         self._timing = LoopTiming(self._period_ns * 1e-9)
@@ -185,6 +228,9 @@ class PlantSimNode(Node):
             self.create_timer(resend / 2.0, self._resend_if_unanswered, clock=steady)
             self._start_when_subscribed()
         else:
+            self._applied_pub = self.create_publisher(
+                VoltageCommand, APPLIED_VOLTAGE_TOPIC, LOOP_QOS
+            )
             self._plant_time_ns = self.get_clock().now().nanoseconds
             self.create_timer(self._period_ns * 1e-9, self._on_realtime_tick, clock=steady)
         self.get_logger().info(
@@ -193,20 +239,36 @@ class PlantSimNode(Node):
             f"{self._plant.sensor.resolution * 1e6:.3f} um/LSB"
         )
 
+    def dropped_commands(self) -> dict[str, int]:
+        """Commands dropped, ``total`` and by reason (the gate's verdicts).
+
+        In lockstep every drop is ``stale``: an answer to a sample that is no longer pending.
+        """
+        if self._mode == "lockstep":
+            drops = {r.value: 0 for r in DROP_REASONS}
+            drops[CommandVerdict.STALE.value] = self.stale_commands
+        else:
+            drops = {r.value: self._gate.drops.get(r, 0) for r in DROP_REASONS}
+        return {"total": sum(drops.values()), **drops}
+
     def destroy_node(self) -> None:
         """Log (and write, with ``stats_file``) what the run did, then tear down."""
         timing = self._timing.summary()
+        dropped = self.dropped_commands()
+        reasons = ", ".join(f"{r} {n}" for r, n in dropped.items() if r != "total")
         self.get_logger().info(
             f"plant_sim done: {self._plant.time:.3f} s simulated, {timing.sample_rate:.0f} "
             f"samples/s, latency median {timing.latency_median * 1e3:.3f} ms, p99 "
             f"{timing.latency_p99 * 1e3:.3f} ms, {timing.within_period:.2%} within one period; "
-            f"{self.stale_commands} stale commands, {self.resends} re-sent samples, "
-            f"{self.non_finite_commands} non-finite commands"
+            f"{dropped['total']} dropped commands ({reasons}), {self.resends} re-sent samples, "
+            f"{self.non_finite_commands} non-finite commands, "
+            f"{self._watchdog.expirations} command timeouts"
         )
         stats = {
             "mode": self._mode,
             "simulated_time": self._plant.time,
-            "stale_commands": self.stale_commands,
+            "dropped_commands": dropped,
+            "command_timeouts": self._watchdog.expirations,
             "resent_samples": self.resends,
             "non_finite_commands": self.non_finite_commands,
             **timing.as_dict(),
@@ -284,9 +346,26 @@ class PlantSimNode(Node):
         if self._duration_ns is not None and now_ns - self._first_sample_ns > self._duration_ns:
             self._finish()
             return
+        if self._watchdog.expired(now_ns):
+            self._apply(self._safe_voltage, now_ns)  # the controller fell silent (or not yet up)
         self._advance_to(now_ns)
         self._displacement_pub.publish(self._make_sample(now_ns))
+        self._gate.published(now_ns)
         self._timing.sent(now_ns, time.monotonic())
+
+    def _apply(self, voltage: float, now_ns: int) -> None:
+        """``voltage`` (finite) from ``now_ns`` on; a change is published on applied_voltage."""
+        # what the amplifier outputs (the plant would clip it the same way): a command beyond
+        # the range changes nothing once the output is at the end of it
+        output = min(max(voltage, self._plant.min_voltage), self._plant.max_voltage)
+        if output == self._voltage:
+            return
+        self._advance_to(now_ns)  # the old voltage up to this instant
+        self._voltage = output
+        msg = VoltageCommand()
+        set_stamp(msg.header.stamp, now_ns)
+        msg.voltage = output
+        self._applied_pub.publish(msg)
 
     # -- both ---------------------------------------------------------------------------------
 
@@ -310,12 +389,11 @@ class PlantSimNode(Node):
             self._step += 1
             self._publish_lockstep_sample()
             return
-        if stamp_ns <= self._last_command_stamp:
-            self.stale_commands += 1  # older than the command in force
-            return
-        self._last_command_stamp = stamp_ns
-        self._advance_to(self.get_clock().now().nanoseconds)
-        self._voltage = voltage
+        now_ns = self.get_clock().now().nanoseconds
+        if self._gate.check(stamp_ns, now_ns) is not CommandVerdict.FRESH:
+            return  # counted by the gate; a dropped command neither acts nor feeds the watchdog
+        self._watchdog.feed(now_ns)
+        self._apply(voltage, now_ns)
 
 
 def main(args: list[str] | None = None) -> int:
