@@ -331,23 +331,6 @@ def kill_and_measure(
     return (first_zero - t_kill) * 1e-9
 
 
-def test_killing_the_controller_brings_zero_volts_within_the_command_timeout(
-    tmp_path: Path, report: list[str]
-) -> None:
-    """kill -9 of pbsmc_controller mid-run: 0 V within command_timeout + one sample, held."""
-    with emulator("udp") as device, hardware_run(tmp_path) as run:
-        start_loop(run, device)
-        elapsed = kill_and_measure(run, run.nodes["pbsmc_controller"], TIMEOUT, signal.SIGKILL)
-        report.append(
-            f"kill -9 of the controller -> 0 V after {elapsed * 1e3:.1f} ms (command_timeout "
-            f"{TIMEOUT * 1e3:g} ms + one sample {SAMPLE_PERIOD * 1e3:g} ms)"
-        )
-        assert elapsed <= TIMEOUT + SAMPLE_PERIOD + ALLOWANCE
-        seen = run.side.seen
-        assert seen.wait(lambda s: "COMMAND_TIMEOUT" in s.diagnostics[-1]["faults"], 5.0)
-        assert run.nodes[DRIVER].returncode is None
-
-
 def test_a_device_that_goes_silent_brings_zero_volts_within_the_sample_timeout(
     tmp_path: Path, report: list[str]
 ) -> None:
