@@ -1,0 +1,127 @@
+"""A junk flood at the driver's UDP port does not starve the device of command frames.
+
+hardware_driver runs a loop with the device emulator; another process sends junk datagrams
+at the driver's port as fast as it can (bounded in count and time, loopback only). The
+device's side of the wire is watched by a passive tap (kernel arrival times): its watchdog
+(command_timeout) must never go without a frame, and the driver must count the junk it read
+as dropped. The flood's rate, the longest gap between frames at the device and what the
+driver read or the kernel dropped are printed in the test summary.
+"""
+
+from __future__ import annotations
+
+import itertools
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+from dea_hardware.wire import FrameError, decode_command
+
+from .hardware_harness import DRIVER, Seen, emulator, hardware_run, start_loop
+from .wire_tap import Tapped, WireTap
+
+START = 30.0  # s for a loop to come up on a busy machine
+TIMEOUT = 0.05  # s: command_timeout, and the emulator's watchdog (defaults)
+FLOOD_SECONDS = 3.0
+FLOOD_MAX = 3_000_000  # datagrams
+# Junk of several lengths (none a valid frame but by a 2^-32 CRC chance), sent in a loop;
+# prints the count and the flood's start and end (time.time_ns()).
+FLOODER = """
+import os, socket, sys, time
+port, limit, seconds = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
+junk = [os.urandom(n) for n in (0, 1, 7, 24, 31, 32, 33, 64, 100, 512)] * 4
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+destination = ("127.0.0.1", port)
+sent = 0
+start = time.time_ns()
+end = start + int(seconds * 1e9)
+while sent < limit and time.time_ns() < end:
+    for datagram in junk:
+        try:
+            s.sendto(datagram, destination)
+        except OSError:
+            pass  # e.g. ENOBUFS: the flood goes on
+    sent += len(junk)
+print(sent, start, time.time_ns(), flush=True)
+"""
+
+
+def loop_running(seen: Seen) -> bool:
+    """A second of samples, and the driver applying a voltage."""
+    return len(seen.displacement) > 1000 and any(v > 100.0 for _, v in seen.applied[-50:])
+
+
+def command_frames(tapped: list[Tapped]) -> list[Tapped]:
+    """The datagrams that are command frames (the wire module's decoder decides)."""
+    frames = []
+    for datagram in tapped:
+        try:
+            decode_command(datagram.payload)
+        except FrameError:
+            continue
+        frames.append(datagram)
+    return frames
+
+
+def kernel_drops(port: int) -> int | None:
+    """Datagrams the kernel dropped for the UDP socket bound to ``port`` (its buffer full)."""
+    for line in Path("/proc/net/udp").read_text().splitlines()[1:]:
+        fields = line.split()
+        if int(fields[1].rsplit(":", 1)[1], 16) == port:
+            return int(fields[-1])
+    return None
+
+
+def test_a_junk_flood_never_starves_the_device_of_command_frames(
+    tmp_path: Path, report: list[str]
+) -> None:
+    """Junk at the driver's port as fast as one process can send it, for FLOOD_SECONDS: at
+    the device a command frame still arrives at least every command_timeout (its watchdog
+    never fires), the driver counts the junk it read as foreign_source drops, and keeps
+    running."""
+    with emulator("udp") as device, hardware_run(tmp_path) as run:
+        device_port = int(device.address.rpartition(":")[2])
+        tap = WireTap(device_port)
+        try:
+            start_loop(run, device, {"status_period": 0.1})
+            seen = run.side.seen
+            assert seen.wait(loop_running, START), run.logs()
+            sources = Counter(d.source_port for d in command_frames(tap.snapshot()))
+            assert len(sources) == 1, sources  # one driver: its port is where junk goes
+            (driver_port,) = sources
+            flood = subprocess.run(
+                [sys.executable, "-c", FLOODER, *map(str, (driver_port, FLOOD_MAX, FLOOD_SECONDS))],
+                capture_output=True,
+                text=True,
+                timeout=60,
+                check=True,
+            )
+            sent, flood_start, flood_end = map(int, flood.stdout.split())
+            after_flood = time.time_ns()
+            assert seen.wait(lambda s: any(st > after_flood for st, _ in s.displacement), 10.0)
+            reports = len(seen.diagnostics)  # two more: one at least sent after the flood
+            assert seen.wait(lambda s: len(s.diagnostics) >= reports + 2, 10.0), run.logs()
+            frames = command_frames(tap.snapshot())
+            dropped_by_kernel = kernel_drops(driver_port)
+        finally:
+            tap.close()
+        counted = int(seen.latest_diagnostics().get("dropped foreign_source", "0"))
+        assert run.nodes[DRIVER].returncode is None, run.logs()
+    rate = sent / ((flood_end - flood_start) * 1e-9)
+    arrivals = [f.arrival_ns for f in frames if flood_start <= f.arrival_ns <= flood_end]
+    edges = [flood_start, *arrivals, flood_end]
+    gaps = sorted(b - a for a, b in itertools.pairwise(edges))
+    longest = gaps[-1] * 1e-9
+    report.append(
+        f"junk flood at the driver's UDP port: {sent} datagrams in "
+        f"{(flood_end - flood_start) * 1e-9:.2f} s ({rate:,.0f}/s); the device got "
+        f"{len(arrivals)} command frames meanwhile ({len(arrivals) / FLOOD_SECONDS:.0f}/s), "
+        f"longest gap {longest * 1e3:.1f} ms (watchdog {TIMEOUT * 1e3:g} ms), median "
+        f"{gaps[len(gaps) // 2] * 1e-6:.2f} ms; the driver read and counted {counted} "
+        f"(foreign_source), the kernel dropped {dropped_by_kernel} (socket buffer full)"
+    )
+    assert sent > 0
+    assert longest <= TIMEOUT, report[-1]
+    assert 0 < counted <= sent, report[-1]

@@ -1,0 +1,106 @@
+"""A passive tap on loopback UDP: every datagram the kernel delivers to one port, with the
+kernel's arrival time, seen beside the receiver (not in its path, so the device contract's
+"commands only from the configured host" is untouched).
+
+A raw IPv4 socket gets a copy of every UDP datagram the machine receives (root only). A
+classic BPF filter in the kernel keeps only those to ``port``: under a junk flood at another
+port the tap must not have to look at 100,000 datagrams a second itself. The arrival stamps are
+the kernel's (SO_TIMESTAMPNS, CLOCK_REALTIME): this process's own scheduling does not move them.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import socket
+import struct
+import threading
+from dataclasses import dataclass
+
+SO_ATTACH_FILTER = 26  # <asm-generic/socket.h>; not exported by the socket module
+SO_TIMESTAMPNS = 35
+_TIMESPEC = struct.Struct("qq")
+# struct sock_filter {u16 code; u8 jt; u8 jf; u32 k}, on the IPv4 header a raw socket receives
+_LDX_IP_HEADER_LENGTH = 0xB1  # BPF_LDX|BPF_B|BPF_MSH: X = 4 * (packet[k] & 0x0f)
+_LD_HALF_AT_X = 0x48  # BPF_LD|BPF_H|BPF_IND: A = u16 at packet[X + k]
+_JUMP_IF_EQUAL = 0x15  # BPF_JMP|BPF_JEQ|BPF_K
+_RETURN = 0x06  # BPF_RET|BPF_K: keep that many bytes (0: drop)
+
+
+def _destination_port_filter(port: int) -> list[tuple[int, int, int, int]]:
+    return [
+        (_LDX_IP_HEADER_LENGTH, 0, 0, 0),
+        (_LD_HALF_AT_X, 0, 0, 2),  # the UDP header's destination port
+        (_JUMP_IF_EQUAL, 0, 1, port),
+        (_RETURN, 0, 0, 0xFFFF),
+        (_RETURN, 0, 0, 0),
+    ]
+
+
+@dataclass(frozen=True)
+class Tapped:
+    """One datagram: kernel arrival (ns, CLOCK_REALTIME), source port, payload."""
+
+    arrival_ns: int
+    source_port: int
+    payload: bytes
+
+
+class WireTap:
+    """Records the datagrams to ``port`` on this machine, in a thread, until :meth:`close`."""
+
+    def __init__(self, port: int) -> None:
+        """Open the raw socket (PermissionError without CAP_NET_RAW) and start recording."""
+        self.port = port
+        self.seen: list[Tapped] = []
+        self.lock = threading.Lock()
+        self._socket = socket.socket(socket.AF_INET, socket.SOCK_RAW, socket.IPPROTO_UDP)
+        program = _destination_port_filter(port)
+        self._program = ctypes.create_string_buffer(
+            b"".join(struct.pack("HBBI", *op) for op in program)
+        )
+        fprog = struct.pack("HL", len(program), ctypes.addressof(self._program))
+        self._socket.setsockopt(socket.SOL_SOCKET, SO_ATTACH_FILTER, fprog)
+        self._socket.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+        self._socket.settimeout(0.1)  # so that close() is seen
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._record, name="wire_tap", daemon=True)
+        self._thread.start()
+
+    def _record(self) -> None:
+        while not self._stop.is_set():
+            try:
+                packet, ancillary, _, _ = self._socket.recvmsg(
+                    65535, socket.CMSG_SPACE(_TIMESPEC.size)
+                )
+            except TimeoutError:
+                continue
+            except OSError:
+                return  # closed
+            header = (packet[0] & 0x0F) * 4
+            source, destination = struct.unpack_from("!HH", packet, header)
+            if destination != self.port:
+                continue  # queued before the filter was attached
+            arrival = next(
+                (
+                    sec * 1_000_000_000 + nsec
+                    for level, kind, data in ancillary
+                    if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS
+                    for sec, nsec in [_TIMESPEC.unpack(data[: _TIMESPEC.size])]
+                ),
+                None,
+            )
+            if arrival is None:
+                continue  # cannot happen with SO_TIMESTAMPNS set; never guess a time
+            with self.lock:
+                self.seen.append(Tapped(arrival, source, packet[header + 8 :]))
+
+    def snapshot(self) -> list[Tapped]:
+        """What was recorded so far, by arrival."""
+        with self.lock:
+            return list(self.seen)
+
+    def close(self) -> None:
+        """Stop recording."""
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+        self._socket.close()
