@@ -17,6 +17,8 @@ import time
 from collections import Counter
 from pathlib import Path
 
+import pytest
+
 from dea_hardware.wire import FrameError, decode_command
 
 from .hardware_harness import DRIVER, Seen, emulator, hardware_run, start_loop
@@ -83,7 +85,10 @@ def test_a_junk_flood_never_starves_the_device_of_command_frames(
     running."""
     with emulator("udp") as device, hardware_run(tmp_path) as run:
         device_port = int(device.address.rpartition(":")[2])
-        tap = WireTap(device_port)
+        try:
+            tap = WireTap(device_port)
+        except PermissionError:
+            pytest.skip("the wire tap needs a raw socket (root or CAP_NET_RAW)")
         try:
             start_loop(run, device, {"status_period": 0.1})
             seen = run.side.seen

@@ -123,5 +123,5 @@ def test_only_fresh_answers_to_its_own_samples_drive_the_realtime_plant(tmp_path
     assert stats["command_timeouts"] == 1
     # held for the timeout after the last fresh command arrived (after it was published), and
     # at 0 V within the timeout + one sample + ALLOWANCE of that (one clock: the system's)
-    assert zero_at - before_last > TIMEOUT * 1e9
+    assert zero_at - before_last >= TIMEOUT * 1e9
     assert zero_at - after_last <= (TIMEOUT + SAMPLE_PERIOD + ALLOWANCE) * 1e9

@@ -208,6 +208,7 @@ class PlantSimNode(Node):
         self._safe_voltage = max(0.0, self._plant.min_voltage)
         self._gate = CommandGate(round(command_max_age * 1e9))
         self._watchdog = CommandWatchdog(round(command_timeout * 1e9))
+        self._fresh_ns = 0  # when the newest fresh command arrived
         self.stale_commands = 0  # lockstep: answers to no pending sample (duplicates, late)
         self.resends = 0  # lockstep samples sent again for want of an answer
         self.non_finite_commands = 0  # applied as the amplifier's lowest voltage
@@ -346,12 +347,20 @@ class PlantSimNode(Node):
         if self._duration_ns is not None and now_ns - self._first_sample_ns > self._duration_ns:
             self._finish()
             return
-        if self._watchdog.expired(now_ns):
-            self._apply(self._safe_voltage, now_ns)  # the controller fell silent (or not yet up)
+        self._enforce_watchdog(now_ns)
         self._advance_to(now_ns)
         self._displacement_pub.publish(self._make_sample(now_ns))
         self._gate.published(now_ns)
         self._timing.sent(now_ns, time.monotonic())
+
+    def _enforce_watchdog(self, now_ns: int) -> None:
+        """0 V if no fresh command came for command_timeout (or none yet) before ``now_ns``."""
+        if self._watchdog.expired(now_ns):
+            # The output falls at the instant the timeout ran out, not when this is called: a
+            # tick can come late (a busy machine, a publish that blocked), and a rig's device
+            # watchdog runs on a timer of its own.
+            fall_ns = max(self._plant_time_ns, self._fresh_ns + self._watchdog.timeout_ns)
+            self._apply(self._safe_voltage, min(fall_ns, now_ns))
 
     def _apply(self, voltage: float, now_ns: int) -> None:
         """``voltage`` (finite) from ``now_ns`` on; a change is published on applied_voltage."""
@@ -392,7 +401,9 @@ class PlantSimNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         if self._gate.check(stamp_ns, now_ns) is not CommandVerdict.FRESH:
             return  # counted by the gate; a dropped command neither acts nor feeds the watchdog
+        self._enforce_watchdog(now_ns)  # the timeout may have run out since the last tick
         self._watchdog.feed(now_ns)
+        self._fresh_ns = now_ns
         self._apply(voltage, now_ns)
 
 
