@@ -6,6 +6,13 @@ device's side of the wire is watched by a passive tap (kernel arrival times): it
 (command_timeout) must never go without a frame, and the driver must count the junk it read
 as dropped. The flood's rate, the longest gap between frames at the device and what the
 driver read or the kernel dropped are printed in the test summary.
+
+What it cannot show on this two-core machine: the driver runs under SCHED_FIFO (as on a rig;
+at normal priority a loaded scheduler alone delays its frames by over 100 ms now and then),
+and one Python flooder on the other core then sends slower than the driver reads, so the
+socket is seldom full for long and a receive loop without a bound would pass here too (it
+did, at 112,000/s; at normal priority it left the device 298 ms without a frame). The bound
+itself is proven deterministically in test/dea_hardware/test_links.py.
 """
 
 from __future__ import annotations
@@ -83,14 +90,16 @@ def test_a_junk_flood_never_starves_the_device_of_command_frames(
     the device a command frame still arrives at least every command_timeout (its watchdog
     never fires), the driver counts the junk it read as foreign_source drops, and keeps
     running."""
-    with emulator("udp") as device, hardware_run(tmp_path) as run:
+    # Both under SCHED_FIFO, as on a rig: on this shared two-core machine a loaded scheduler
+    # alone (no flood) delays a normal-priority driver's frames by 100 ms and more now and then
+    with emulator("udp", "--realtime-priority", "60") as device, hardware_run(tmp_path) as run:
         device_port = int(device.address.rpartition(":")[2])
         try:
             tap = WireTap(device_port)
         except PermissionError:
             pytest.skip("the wire tap needs a raw socket (root or CAP_NET_RAW)")
         try:
-            start_loop(run, device, {"status_period": 0.1})
+            start_loop(run, device, {"status_period": 0.1, "realtime_priority": 50})
             seen = run.side.seen
             assert seen.wait(loop_running, START), run.logs()
             sources = Counter(d.source_port for d in command_frames(tap.snapshot()))
@@ -105,7 +114,9 @@ def test_a_junk_flood_never_starves_the_device_of_command_frames(
             )
             sent, flood_start, flood_end = map(int, flood.stdout.split())
             after_flood = time.time_ns()
-            assert seen.wait(lambda s: any(st > after_flood for st, _ in s.displacement), 10.0)
+            assert seen.wait(lambda s: any(st > after_flood for st, _ in s.displacement), 10.0), (
+                f"no sample after the flood; {seen.latest_diagnostics()}\n{run.logs()}"
+            )
             reports = len(seen.diagnostics)  # two more: one at least sent after the flood
             assert seen.wait(lambda s: len(s.diagnostics) >= reports + 2, 10.0), run.logs()
             frames = command_frames(tap.snapshot())

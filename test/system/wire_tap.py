@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 SO_ATTACH_FILTER = 26  # <asm-generic/socket.h>; not exported by the socket module
 SO_TIMESTAMPNS = 35
+SO_RCVBUFFORCE = 33
+RECEIVE_BUFFER = 32 * 1024 * 1024  # bytes: a datagram takes about 1 kB of it
 _TIMESPEC = struct.Struct("qq")
 # struct sock_filter {u16 code; u8 jt; u8 jf; u32 k}, on the IPv4 header a raw socket receives
 _LDX_IP_HEADER_LENGTH = 0xB1  # BPF_LDX|BPF_B|BPF_MSH: X = 4 * (packet[k] & 0x0f)
@@ -61,6 +63,8 @@ class WireTap:
         fprog = struct.pack("HL", len(program), ctypes.addressof(self._program))
         self._socket.setsockopt(socket.SOL_SOCKET, SO_ATTACH_FILTER, fprog)
         self._socket.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+        # seconds of frames, should this thread be starved (root may exceed rmem_max)
+        self._socket.setsockopt(socket.SOL_SOCKET, SO_RCVBUFFORCE, RECEIVE_BUFFER)
         self._socket.settimeout(0.1)  # so that close() is seen
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._record, name="wire_tap", daemon=True)
