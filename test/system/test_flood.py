@@ -20,7 +20,6 @@ from __future__ import annotations
 import itertools
 import subprocess
 import sys
-import time
 from collections import Counter
 from pathlib import Path
 
@@ -113,12 +112,11 @@ def test_a_junk_flood_never_starves_the_device_of_command_frames(
                 check=True,
             )
             sent, flood_start, flood_end = map(int, flood.stdout.split())
-            after_flood = time.time_ns()
-            assert seen.wait(lambda s: any(st > after_flood for st, _ in s.displacement), 10.0), (
-                f"no sample after the flood; {seen.latest_diagnostics()}\n{run.logs()}"
+            # the loop goes on: the driver takes samples again (its own count, in /diagnostics)
+            samples = int(seen.latest_diagnostics()["samples"])
+            assert seen.wait(lambda s: int(s.diagnostics[-1]["samples"]) > samples + 500, 10.0), (
+                f"no samples after the flood; {seen.latest_diagnostics()}\n{run.logs()}"
             )
-            reports = len(seen.diagnostics)  # two more: one at least sent after the flood
-            assert seen.wait(lambda s: len(s.diagnostics) >= reports + 2, 10.0), run.logs()
             frames = command_frames(tap.snapshot())
             dropped_by_kernel = kernel_drops(driver_port)
         finally:
