@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import errno
+import os
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +17,9 @@ from rosbags.highlevel import AnyReader
 
 from dea_controller.bag_reader import BagError, BagNotClosedError, check_bag, recover_bag
 from dea_controller.bag_writer import (
+    RESERVE_FILE,
     RUN_INFO_FILE,
+    BagStorageError,
     BagWriteError,
     BagWriter,
     typestore_for,
@@ -156,3 +161,172 @@ def test_a_bag_cut_before_its_first_chunk_has_nothing_to_recover(tmp_path: Path)
         recover_bag(crashed)
     assert not (tmp_path / "crashed_recovered").exists()
     bag.close()
+
+
+class FullDisk:
+    """``os.pwrite`` of a disk that fills at ``limit`` bytes of the bag's MCAP file.
+
+    Like a real one: a write across the limit writes what fits, the next raises ENOSPC. Once
+    the bag's reserve file is gone (released), ``freed`` more bytes fit: the room it held.
+    """
+
+    def __init__(self, bag: Path, limit: int, freed: int) -> None:
+        self.bag = bag
+        self.limit = limit
+        self.freed = freed
+        self.failures = 0
+        self._pwrite = os.pwrite
+
+    def __call__(self, fd: int, data: bytes | memoryview, offset: int) -> int:
+        end = self.limit + (0 if (self.bag / RESERVE_FILE).exists() else self.freed)
+        room = end - offset
+        if room <= 0:
+            self.failures += 1
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return self._pwrite(fd, memoryview(data)[:room], offset)
+
+
+def displacement_writer(bag: BagWriter) -> Callable[[int], None]:
+    """A function writing displacement message ``i`` (stamp i ns, padded to ~1 kB) to ``bag``."""
+    store = typestore_for([DISPLACEMENT_TYPE])
+    cls = store.types[DISPLACEMENT_TYPE]
+    header = store.types["std_msgs/msg/Header"]
+    time = store.types["builtin_interfaces/msg/Time"]
+    bag.add_topic("/dea/displacement", DISPLACEMENT_TYPE, store)
+
+    def write(i: int) -> None:
+        stamp = time(sec=0, nanosec=i)
+        message = cls(header=header(stamp=stamp, frame_id="x" * 1000), position=float(i))
+        bag.write("/dea/displacement", i, store.serialize_cdr(message, DISPLACEMENT_TYPE))
+
+    return write
+
+
+def stamps_by_both_readers(bag: Path) -> tuple[list[int], list[int]]:
+    with AnyReader([bag]) as reader:
+        by_rosbags = [
+            reader.deserialize(raw, c.msgtype).header.stamp.nanosec
+            for c, _, raw in reader.messages()
+        ]
+    with mcap_of(bag).open("rb") as stream:
+        by_mcap = [
+            decoded.header.stamp.nanosec
+            for _, _, _, decoded in make_reader(
+                stream, decoder_factories=[DecoderFactory()]
+            ).iter_decoded_messages()
+        ]
+    return by_rosbags, by_mcap
+
+
+def record_until_the_disk_is_full(
+    bag: BagWriter, write: Callable[[int], None]
+) -> tuple[int, BagStorageError]:
+    """Write messages 0, 1, ... with a flush every 100, as the recorder does, until it fails.
+
+    Returns how many messages were given to the bag (the one whose write failed included: it
+    was handed over) and the error.
+    """
+    for i in range(100_000):
+        try:
+            write(i)
+            if i % 100 == 99:
+                bag.flush()
+        except BagStorageError as error:
+            return (i + 1, error)
+    pytest.fail("the disk never filled")
+
+
+def test_a_full_disk_closes_the_bag_with_every_message_given_before_the_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """ENOSPC mid-chunk (a partial write, then the error): the bag stops, releases its reserve,
+    closes with metadata.yaml, and both readers see every message given to it, in order."""
+    path = tmp_path / "run"
+    bag = BagWriter(path)
+    write = displacement_writer(bag)
+    disk = FullDisk(path, limit=700_000, freed=bag.reserved)
+    monkeypatch.setattr(os, "pwrite", disk)
+    given, error = record_until_the_disk_is_full(bag, write)
+    reason = str(error)
+    assert error.lost == {}
+    assert disk.failures == 1
+    assert "No space left on device" in reason
+    assert f"all {given} messages" in reason
+    assert (path / "metadata.yaml").is_file()
+    assert not (path / RESERVE_FILE).exists()
+    check_bag(path)
+    by_rosbags, by_mcap = stamps_by_both_readers(path)
+    assert by_rosbags == by_mcap == list(range(given))
+    info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["message_count"] == given
+    with pytest.raises(BagWriteError, match=r"closed .*No space left on device"):
+        write(given)  # stopped: nothing more is taken
+
+
+def test_a_full_chunk_that_fails_at_its_size_limit_is_kept(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Without flushes, the error comes from the chunk rosbags closes at 1 MiB inside write():
+    the message that closed it and all before are in the closed bag."""
+    path = tmp_path / "run"
+    bag = BagWriter(path)
+    write = displacement_writer(bag)
+    monkeypatch.setattr(os, "pwrite", FullDisk(path, limit=300_000, freed=bag.reserved))
+    given = 0
+
+    def write_until_it_fails() -> None:
+        nonlocal given
+        while True:
+            given += 1
+            write(given - 1)
+
+    with pytest.raises(BagStorageError, match="No space left on device"):
+        write_until_it_fails()
+    assert given > 900  # a 1 MiB chunk of ~1.1 kB messages
+    by_rosbags, by_mcap = stamps_by_both_readers(path)
+    assert by_rosbags == by_mcap == list(range(given))
+
+
+def test_closing_on_a_full_disk_uses_the_reserve(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A recorder stopped (SIGINT) when the disk is already full: close() still writes the
+    pending chunk, the summary and metadata.yaml, in the room the reserve kept."""
+    path = tmp_path / "run"
+    bag = BagWriter(path)
+    write = displacement_writer(bag)
+    for i in range(500):
+        write(i)
+    bag.flush()
+    for i in range(500, 700):
+        write(i)  # pending: the disk fills now
+    monkeypatch.setattr(os, "pwrite", FullDisk(path, limit=0, freed=bag.reserved))
+    bag.close()
+    by_rosbags, by_mcap = stamps_by_both_readers(path)
+    assert by_rosbags == by_mcap == list(range(700))
+
+
+def test_with_no_room_even_to_close_the_loss_is_counted_and_the_rest_recovered(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The reserve's room taken by someone else before the bag closes: the error names every
+    message not on disk, per topic, and recover_bag gets exactly all the others."""
+    path = tmp_path / "run"
+    bag = BagWriter(path)
+    write = displacement_writer(bag)
+    monkeypatch.setattr(os, "pwrite", FullDisk(path, limit=700_000, freed=0))
+    given, error = record_until_the_disk_is_full(bag, write)
+    monkeypatch.undo()
+    assert "no room to close the bag" in str(error)
+    lost = error.lost["/dea/displacement"]
+    assert lost > 0
+    assert f"messages not on disk: /dea/displacement {lost}" in str(error)
+    assert not (path / "metadata.yaml").exists()
+    recovery = recover_bag(path)
+    assert recovery.counts == {"/dea/displacement": given - lost}
+    with AnyReader([recovery.output]) as reader:
+        stamps = [
+            reader.deserialize(raw, c.msgtype).header.stamp.nanosec
+            for c, _, raw in reader.messages()
+        ]
+    assert stamps == list(range(given - lost))

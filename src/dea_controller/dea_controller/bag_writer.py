@@ -13,12 +13,24 @@ are written only by :meth:`close`; a bag without them is recovered by
 :func:`dea_controller.bag_reader.recover_bag`. What describes the run (custom data, the nodes'
 parameters) is also kept in ``run_info.yaml`` beside the MCAP file from the start, so recovery
 loses none of it.
+
+Write errors (a full disk, a file-size limit, an I/O error): rosbags writes the MCAP file into
+memory here (:class:`_StorageFile`) and only this module writes it to disk, so every write
+error is an ``OSError`` raised here, between two complete records. A ``.reserve`` file in the
+bag directory keeps, allocated, the room closing the bag needs (the pending chunk, the summary,
+metadata.yaml; :meth:`BagWriter.closing_bytes`), grown as the summary grows. On an error the
+bag stops writing, releases the reserve and closes with every message it was given, then
+raises :class:`BagStorageError` with the reason. Only if even that room is gone (someone else
+took it, or a per-file limit) are messages lost, and the error says how many of which topic.
 """
 
 from __future__ import annotations
 
+import errno
 import os
-from collections.abc import Iterable, Mapping, Sequence
+import shutil
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from io import BufferedWriter
 from pathlib import Path
 from typing import Any, Literal, cast
 
@@ -30,11 +42,105 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 RUN_INFO_FILE = "run_info.yaml"
+RESERVE_FILE = ".reserve"  # allocated room for closing the bag; removed when it closes
 ROSBAG2_VERSION: Literal[9] = 9  # the metadata.yaml version of Jazzy's rosbag2
+
+# rosbags' McapWriter closes its pending chunk once the chunk holds more than this many bytes
+_CHUNK_LIMIT = 2**20
+_MESSAGE_RECORD_OVERHEAD = 31  # bytes: opcode, length, channel, sequence, two times
+_MESSAGE_INDEX_ENTRY = 16  # bytes per message in a chunk's message index (time, offset)
+_RESERVE_STEP = 2**20  # the reserve grows in whole MiB (few allocations, some slack)
 
 
 class BagWriteError(RuntimeError):
     """The bag cannot be created or written."""
+
+
+class BagStorageError(BagWriteError):
+    """A write to the bag's files failed (disk full, file too large, I/O error).
+
+    The bag is closed: with every message it was given (``lost`` empty), or, if there was no
+    room even for that, with what reached the disk; ``lost`` says how many messages of each
+    topic are not in it.
+    """
+
+    def __init__(self, message: str, lost: Mapping[str, int]) -> None:
+        """``message``: the reason and what became of the bag; ``lost``: topic -> messages."""
+        super().__init__(message)
+        self.lost = dict(lost)
+
+
+class _StorageFile:
+    """The MCAP file as rosbags' writer sees it: records gather in memory until :meth:`commit`.
+
+    rosbags ignores what ``write`` returns and cannot tell how much of a record reached the
+    disk before an error; here, rosbags never touches the disk, and :meth:`commit` knows exactly
+    which bytes are written (``committed``), so a failed commit can be retried once there is
+    room, the file continuing from its last byte.
+    """
+
+    def __init__(self, fd: int, position: int) -> None:
+        self._fd = fd
+        self.committed = position  # bytes on disk (the file's length)
+        self._pending = bytearray()
+
+    @property
+    def pending(self) -> int:
+        """Bytes written by rosbags and not yet to disk."""
+        return len(self._pending)
+
+    def write(self, data: bytes | bytearray | memoryview) -> int:
+        self._pending += data
+        return len(data)
+
+    def tell(self) -> int:
+        return self.committed + len(self._pending)
+
+    def fileno(self) -> int:
+        return self._fd
+
+    def commit(self) -> None:
+        """Write the pending bytes; on an error, what was written stays committed (no rewind)."""
+        # a copy: a view of the bytearray (kept alive by an error's traceback) would pin its size
+        view = memoryview(bytes(self._pending))
+        done = 0
+        try:
+            while done < len(view):
+                written = os.pwrite(self._fd, view[done:], self.committed + done)
+                if written <= 0:  # a regular file never does this; do not spin on it
+                    raise OSError(errno.EIO, os.strerror(errno.EIO))
+                done += written
+        finally:
+            self.committed += done
+            del self._pending[:done]
+
+    def flush(self) -> None:
+        self.commit()
+
+    def sync(self) -> None:
+        os.fsync(self._fd)
+
+    def truncate(self, size: int) -> None:
+        """Cut the file, pending bytes included, to ``size`` bytes (a record boundary)."""
+        if size >= self.committed:
+            del self._pending[size - self.committed :]
+        else:
+            self._pending.clear()
+            os.ftruncate(self._fd, size)
+            self.committed = size
+
+    def close(self) -> None:
+        """Commit, sync and close (the last call rosbags makes, after the summary)."""
+        self.commit()
+        self.sync()
+        os.close(self._fd)
+        self._fd = -1
+
+    def abandon(self) -> None:
+        """Close without writing what is pending."""
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
 
 
 class MessageTypeNotFoundError(LookupError):
@@ -75,15 +181,19 @@ def parameters_file(node_parameters: Mapping[str, Mapping[str, Any]]) -> str:
 
 def _write_yaml_atomically(path: Path, data: object) -> None:
     tmp = path.with_suffix(".tmp")
-    tmp.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
-    tmp.replace(path)
+    try:
+        tmp.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+        tmp.replace(path)
+    except OSError:
+        tmp.unlink(missing_ok=True)  # a half-written copy only takes room the bag needs
+        raise
 
 
 class BagWriter:
     """One rosbag2 MCAP bag being recorded: topics are added as they are found."""
 
     def __init__(self, path: Path, custom_data: Mapping[str, str] | None = None) -> None:
-        """Create the bag directory ``path`` (it must not exist) and its MCAP file."""
+        """Create the bag directory ``path`` (it must not exist), its MCAP file and reserve."""
         self.path = path
         try:
             self._writer = Writer(path, version=ROSBAG2_VERSION, storage_plugin=StoragePlugin.MCAP)
@@ -91,12 +201,35 @@ class BagWriter:
         except Exception as error:  # rosbags raises WriterError or OSError
             msg = f"cannot create bag {path}: {error}"
             raise BagWriteError(msg) from error
+        # rosbags opened the file buffered and wrote its header: from here on, it writes into
+        # memory and this writer decides when the bytes go to disk (see _StorageFile)
+        buffered = self.storage.bio
+        self._file = _StorageFile(os.dup(buffered.fileno()), buffered.tell())
         self._connections: dict[str, Connection] = {}
         self.counts: dict[str, int] = {}
+        self.on_disk: dict[str, int] = {}  # messages in chunks that are on disk
         self.custom_data: dict[str, str] = dict(custom_data or {})
         self.node_parameters: dict[str, dict[str, Any]] = {}
+        self.failure: str | None = None  # why writing stopped, once it has
+        self._reserve = path / RESERVE_FILE
+        self.reserved = 0  # bytes allocated to the reserve
+        self._largest_message = 0
+        self._durable_end = self._file.committed  # the end of the last chunk written whole
         self._closed = False
-        self._write_run_info()
+        try:
+            buffered.flush()
+            buffered.close()
+            self.storage.bio = cast("BufferedWriter", self._file)
+            self._keep_reserve()
+            self._write_run_info()
+        except OSError as error:
+            self._file.abandon()
+            shutil.rmtree(path, ignore_errors=True)  # created just now: no half-made bag
+            msg = (
+                f"cannot create bag {path}: {error} (it needs {self.closing_bytes()} bytes "
+                "free to be sure it can be closed)"
+            )
+            raise BagWriteError(msg) from error
 
     @property
     def storage(self) -> McapWriter:
@@ -116,6 +249,7 @@ class BagWriter:
         ``offered_qos``: the publishers' QoS profiles, for metadata.yaml (``ros2 bag play``
         offers them again).
         """
+        self._check_open()
         if topic in self._connections:
             msg = f"topic {topic} is already in the bag"
             raise BagWriteError(msg)
@@ -123,28 +257,45 @@ class BagWriter:
             topic, msgtype, typestore=typestore, offered_qos_profiles=offered_qos
         )
         self.counts[topic] = 0
+        self.on_disk[topic] = 0
+        self._guard(self._keep_reserve)  # its schema and channel are in the summary too
 
     def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
-        """Append one serialized (CDR) message of ``topic`` logged at ``timestamp_ns``."""
+        """Append one serialized (CDR) message of ``topic`` logged at ``timestamp_ns``.
+
+        Raises :class:`BagStorageError` if the chunk this message closed cannot be written: the
+        bag is then closed, this message in it if there was room.
+        """
+        self._check_open()
         self._writer.write(self._connections[topic], timestamp_ns, data)
         self.counts[topic] += 1
+        self._largest_message = max(self._largest_message, len(data))
+        if self._file.pending:  # rosbags closed the chunk (it reached its size limit)
+            self._guard(self._commit)
 
     def flush(self) -> None:
         """Close the pending chunk and push it to disk: a crash after this loses nothing before.
 
         A chunk is closed only once it holds messages (the schemas and channels of topics
         added since go with the next one); the file is synced, so this holds for a power cut
-        too.
+        too. Raises :class:`BagStorageError` as :meth:`write`.
         """
-        if self.storage.chunk.msgs:
-            self.storage.close_chunk()
-        self.storage.bio.flush()
-        os.fsync(self.storage.bio.fileno())
+        self._check_open()
+
+        def close_chunk_and_commit() -> None:
+            if self.storage.chunk.msgs:
+                self.storage.close_chunk()
+            self._commit()
+            self._file.sync()
+
+        self._guard(close_chunk_and_commit)
 
     def set_node_parameters(self, node: str, parameters: Mapping[str, Any]) -> None:
         """Keep ``node``'s parameters (name -> value): run_info.yaml now, custom_data at close."""
+        self._check_open()
         self.node_parameters[node] = dict(parameters)
-        self._write_run_info()
+        self._guard(self._write_run_info)
+        self._guard(self._keep_reserve)  # they are written twice when the bag closes
 
     def _write_run_info(self) -> None:
         _write_yaml_atomically(
@@ -152,16 +303,113 @@ class BagWriter:
             {"custom_data": self.custom_data, "node_parameters": self.node_parameters},
         )
 
+    def _check_open(self) -> None:
+        if self._closed:
+            msg = f"bag {self.path} is closed" + (f" ({self.failure})" if self.failure else "")
+            raise BagWriteError(msg)
+
+    def _commit(self) -> None:
+        """Write what rosbags has written so far, then keep the reserve up to what closing needs.
+
+        The commit follows a chunk's closing, so the pending chunk is empty: afterwards every
+        message but none is on disk.
+        """
+        self._file.commit()
+        self._durable_end = self._file.committed
+        for topic, connection in self._connections.items():
+            self.on_disk[topic] = self.counts[topic] - len(self.storage.chunk.msgs[connection.id])
+        self._keep_reserve()
+
+    def closing_bytes(self) -> int:
+        """An upper bound of the bytes :meth:`close` writes beyond what is on disk.
+
+        The largest pending data (a chunk closes past ``_CHUNK_LIMIT``, so one message more,
+        with its message index: 16 bytes per message of at least 31), the summary (schemas,
+        channels, one index per chunk, statistics), and the metadata twice (the MCAP file's
+        copy and metadata.yaml), run description included.
+        """
+        storage = self.storage
+        channels = len(storage.channels)
+        chunk = _CHUNK_LIMIT + self._largest_message + _MESSAGE_RECORD_OVERHEAD
+        chunk += chunk * _MESSAGE_INDEX_ENTRY // _MESSAGE_RECORD_OVERHEAD + 64 * channels + 128
+        summary = sum(64 + len(s.name) + len(s.encoding) + len(s.data) for s in storage.schemas)
+        summary += sum(
+            64 + len(c.topic) + len(c.schema) + len(c.metadata) for c in storage.channels
+        )
+        summary += len(storage.chunks) * (128 + 10 * channels) + 10 * channels + 512
+        run_description = sum(len(k) + len(v) + 8 for k, v in self.custom_data.items())
+        if self.node_parameters:
+            run_description += len(parameters_file(self.node_parameters))
+        metadata = 2 * (4096 + 2048 * channels + run_description)
+        # a file takes whole pages (a new metadata.yaml and its temporary copy)
+        return chunk + summary + metadata + 64 * 1024
+
+    def _keep_reserve(self) -> None:
+        needed = -(-self.closing_bytes() // _RESERVE_STEP) * _RESERVE_STEP
+        if needed <= self.reserved:
+            return
+        fd = os.open(self._reserve, os.O_WRONLY | os.O_CREAT, 0o600)
+        try:
+            os.posix_fallocate(fd, 0, needed)  # all or nothing: the disk is full if it fails
+        finally:
+            os.close(fd)
+        self.reserved = needed
+
+    def _guard(self, action: Callable[[], None]) -> None:
+        """Run ``action``; on a write error, close the bag with what it has and say why."""
+        try:
+            action()
+        except OSError as error:
+            self.failure = f"writing bag {self.path} failed: {error}"
+            self.close()  # raises BagStorageError itself if even closing finds no room
+            kept = sum(self.counts.values())
+            msg = f"{self.failure}; the bag is closed with all {kept} messages written to it"
+            raise BagStorageError(msg, {}) from error
+
     def close(self) -> None:
-        """Write the last chunk, the MCAP summary and metadata.yaml (with custom_data)."""
+        """Write the last chunk, the MCAP summary and metadata.yaml (with custom_data).
+
+        The reserve is released first: it kept the room this needs. If there is no room even
+        so, the file is cut back to its last complete chunk (what ``recover_bag`` reads) and
+        :class:`BagStorageError` says how many messages are not on disk.
+        """
         if self._closed:
             return
         self._closed = True
+        self._reserve.unlink(missing_ok=True)
+        self.reserved = 0
         for key, value in self.custom_data.items():
             self._writer.set_custom_data(key, value)
         if self.node_parameters:
             self._writer.set_custom_data("node_parameters", parameters_file(self.node_parameters))
-        self._writer.close()
+        try:
+            self._writer.close()
+        except OSError as error:
+            self._close_failed(error)
+
+    def _close_failed(self, error: OSError) -> None:
+        reason = self.failure or f"closing bag {self.path} failed: {error}"
+        if self._writer.storage is None:  # the MCAP file is complete: metadata.yaml failed
+            msg = (
+                f"{reason}; the MCAP file holds all {sum(self.counts.values())} messages with "
+                f"its summary, but metadata.yaml could not be written ({error}): "
+                "recover_bag rewrites the bag in full"
+            )
+            raise BagStorageError(msg, {}) from error
+        # Cut the summary rosbags had begun and any chunk it wrote at close: the file ends with
+        # the last chunk committed whole, readable by recover_bag.
+        try:
+            self._file.truncate(self._durable_end)
+        finally:
+            self._file.abandon()
+        lost = {t: n - self.on_disk[t] for t, n in self.counts.items() if n > self.on_disk[t]}
+        what = ", ".join(f"{t} {n}" for t, n in lost.items()) or "none"
+        msg = (
+            f"{reason}; no room to close the bag even with its reserve released ({error}): "
+            f"messages not on disk: {what}; the {sum(self.on_disk.values())} on disk are "
+            "recovered by recover_bag (the file has no summary, no metadata.yaml)"
+        )
+        raise BagStorageError(msg, lost) from error
 
 
 def write_loop_bag(
