@@ -1,9 +1,13 @@
-"""The recorder on a real loop: nothing dropped, the run described, kill -9 and SIGTERM."""
+"""The recorder on a real loop: nothing dropped, the run described, kill -9, SIGTERM, full disk."""
 
 from __future__ import annotations
 
 import os
+import re
 import signal
+import subprocess
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -15,6 +19,7 @@ from rosbags.highlevel import AnyReader
 from dea_controller.bag_cli import metrics_main, recover_main
 from dea_controller.bag_metrics import DISPLACEMENT
 from dea_controller.bag_reader import BagNotClosedError, check_bag, node_parameters, read_bag
+from dea_controller.bag_writer import RESERVE_FILE
 from dea_controller.processes import NodeProcess
 from dea_controller.run_monitor import RunMonitor
 from dea_controller.sweep import Run, RunFailedError, SweepOptions, run_sweep
@@ -156,3 +161,82 @@ def test_sigint_and_sigterm_close_the_bag(tmp_path: Path, signum: int) -> None:
         "/dea/displacement",
         "/dea/controller_state",
     }
+
+
+@contextmanager
+def small_disk(path: Path, size: str) -> Iterator[Path]:
+    """A tmpfs of ``size`` (mount's syntax, e.g. 3m) mounted at ``path``: a disk that fills."""
+    path.mkdir()
+    mounted = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if mounted.returncode != 0:
+        pytest.skip(f"a full disk needs a tmpfs, and mount is not permitted here: {mounted.stderr}")
+    try:
+        yield path
+    finally:
+        subprocess.run(["umount", str(path)], check=True)
+
+
+def closed_counts(log: str) -> dict[str, int]:
+    """Messages per topic in the bag, as the recorder's last log line says ("bag ... closed: ")."""
+    (line,) = re.findall(r"bag \S+ closed: (.*)", log)
+    return {topic: int(n) for topic, n in (item.rsplit(" ", 1) for item in line.split(", "))}
+
+
+def test_a_full_disk_stops_the_recorder_with_a_closed_bag_holding_every_message(
+    tmp_path: Path, report: list[str]
+) -> None:
+    """A lockstep loop recorded onto a 3 MiB tmpfs until it is full: the recorder exits 1 naming
+    the reason; its bag has metadata.yaml and no reserve left, and both readers count what the
+    recorder says it wrote, none lost."""
+    spec = RunSpec("pbsmc", "sine", 1.0, 600.0)  # far longer than the disk lasts
+    domain = new_domain_id()
+    with small_disk(tmp_path / "disk", "3m") as disk:
+        bag = disk / "bag"
+        run = Run(spec, bag, tmp_path, domain, SweepOptions(), {}, lambda _: None)
+        monitor = RunMonitor(domain)
+        try:
+            with pytest.raises(RunFailedError, match="recorder exited with status 1"):
+                run.execute(monitor)
+        finally:
+            run.stop_all()
+            monitor.close()
+        log = run.nodes["recorder"].output()
+        assert "No space left on device" in log
+        assert "[FATAL]" in log
+        written = closed_counts(log)
+        assert (bag / "metadata.yaml").is_file()
+        assert not (bag / RESERVE_FILE).exists()
+        check_bag(bag)
+        by_rosbags, by_mcap = counts_by_reader(bag)
+        assert by_rosbags == by_mcap == {t: n for t, n in written.items() if n}
+        assert "lost" not in log
+        assert written[DISPLACEMENT] > 1000
+        size = sum(f.stat().st_size for f in bag.iterdir())
+    report.append(
+        f"recorder on a full 3 MiB disk: exit 1 (No space left on device), closed bag of "
+        f"{size / 2**20:.2f} MiB holding all {sum(written.values())} messages it received"
+    )
+
+
+def test_a_disk_without_room_for_the_reserve_is_refused_at_start(tmp_path: Path) -> None:
+    """A disk too small to be sure the bag can be closed: exit 2 with the reason, no bag left."""
+    with small_disk(tmp_path / "disk", "1m") as disk:
+        recorder = NodeProcess(
+            "dea_controller",
+            "recorder",
+            {"output": str(disk / "bag")},
+            log_path=tmp_path / "recorder.log",
+            env=env_for(new_domain_id()),
+        )
+        try:
+            assert recorder.wait(30.0) == 2, recorder.output()
+        finally:
+            recorder.stop()
+        assert "No space left on device" in recorder.output()
+        assert "free to be sure it can be closed" in recorder.output()
+        assert not (disk / "bag").exists()

@@ -211,6 +211,7 @@ class BagWriter:
         self.custom_data: dict[str, str] = dict(custom_data or {})
         self.node_parameters: dict[str, dict[str, Any]] = {}
         self.failure: str | None = None  # why writing stopped, once it has
+        self.lost: dict[str, int] = {}  # topic -> messages given but not in the closed bag
         self._reserve = path / RESERVE_FILE
         self.reserved = 0  # bytes allocated to the reserve
         self._largest_message = 0
@@ -403,6 +404,7 @@ class BagWriter:
         finally:
             self._file.abandon()
         lost = {t: n - self.on_disk[t] for t, n in self.counts.items() if n > self.on_disk[t]}
+        self.lost = lost
         what = ", ".join(f"{t} {n}" for t, n in lost.items()) or "none"
         msg = (
             f"{reason}; no room to close the bag even with its reserve released ({error}): "

@@ -11,6 +11,10 @@ What ``ros2 bag record -s mcap`` would write, plus what it takes to reproduce th
 - The pending chunk is flushed to disk every ``chunk_period``: after ``kill -9`` everything but
   that last chunk can be recovered (``ros2 run dea_controller recover_bag BAG``). SIGINT and
   SIGTERM close the bag cleanly (metadata.yaml written).
+- A write error (disk full, file too large, I/O error) stops the recording: the bag is closed
+  with every message received before it (:mod:`dea_controller.bag_writer` keeps the room for
+  that), ``/diagnostics`` reports ERROR with the reason, and the process exits 1 with the
+  reason and the messages written (and lost, if even closing found no room) in its log.
 - With ``record_parameters``, the parameters of every node that appears in the graph are read
   through its parameter services and kept in the bag, with ``custom_data`` (``key=value``
   strings, e.g. the git commit and controller type) in metadata.yaml's custom_data.
@@ -83,6 +87,7 @@ STATUS_NAME = "recorder"
 MESSAGES_KEY = "messages "  # + topic: messages written
 LAST_STAMP_KEY = "last_stamp_ns "  # + topic: header stamp of the newest message, ns
 PUBLISHERS_KEY = "publishers "  # + topic: publishers matched with the recorder's subscription
+LOST_KEY = "lost "  # + topic: received but not in the bag (a write error left no room for them)
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
@@ -216,10 +221,15 @@ class RecorderNode(Node):
             if topic in self._known:
                 self._subscribe(topic, self._known[topic], [self._known_qos[topic]])
         self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self.failure: str | None = None  # why the recording stopped (run_node exits 1)
+        self.finished = False  # run_node stops the node once it is set
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(float(values["chunk_period"]), self._bag.flush, clock=steady)
+        self.create_timer(float(values["chunk_period"]), self._flush, clock=steady)
         self.create_timer(float(values["status_period"]), self._on_status, clock=steady)
-        self.get_logger().info(f"recording {', '.join(self._wanted)} to {self._bag.path}")
+        self.get_logger().info(
+            f"recording {', '.join(self._wanted)} to {self._bag.path} "
+            f"({self._bag.reserved / 2**20:g} MiB reserved to close it on a full disk)"
+        )
 
     def _string_array(self, name: str, default: list[str], description: str) -> list[str]:
         descriptor = ParameterDescriptor(description=description, read_only=True)
@@ -255,35 +265,67 @@ class RecorderNode(Node):
         last = self._last_raw
 
         def write(data: bytes) -> None:
-            bag.write(topic, clock.now().nanoseconds, data)
+            if self.failure is not None:
+                return  # stopping: the executor may still hand over what it had taken
+            try:
+                bag.write(topic, clock.now().nanoseconds, data)
+            except BagWriteError as error:
+                self._stop_recording(error)
+                return
             last[topic] = data
 
         return write
 
+    def _flush(self) -> None:
+        if self.failure is not None:
+            return
+        try:
+            self._bag.flush()
+        except BagWriteError as error:
+            self._stop_recording(error)
+
+    def _stop_recording(self, error: BagWriteError) -> None:
+        """The bag failed (and closed itself): say why, everywhere, and end the process.
+
+        ``failure`` makes run_node stop the node and exit 1 with the reason.
+        """
+        self.failure = str(error)
+        self.finished = True
+        self.get_logger().error(f"recording stopped: {error}")
+        self._publish_status(DiagnosticStatus.ERROR, f"recording stopped: {error}")
+
     def _on_status(self) -> None:
+        if self.failure is not None:
+            return
         # The graph changes under these queries (a node may leave between two calls), and a
         # discovered type may be unknown here: log and try again next time, never stop recording.
         try:
             self._subscribe_discovered()
             if self._record_parameters:
                 self._read_new_nodes_parameters()
+        except BagWriteError as error:
+            self._stop_recording(error)
+            return
         except Exception as error:
             self.get_logger().warning(f"discovery: {type(error).__name__}: {error}")
+        self._publish_status(DiagnosticStatus.OK, f"recording {len(self._bag.topics)} topics")
+
+    def _publish_status(self, level: bytes, message: str) -> None:
         status = DiagnosticStatus(
-            level=DiagnosticStatus.OK,
-            name=STATUS_NAME,
-            message=f"recording {len(self._bag.topics)} topics",
-            hardware_id=str(self._bag.path),
+            level=level, name=STATUS_NAME, message=message, hardware_id=str(self._bag.path)
         )
         for topic, count in self._bag.counts.items():
-            status.values.append(KeyValue(key=MESSAGES_KEY + topic, value=str(count)))
+            kept = count - self._bag.lost.get(topic, 0)
+            status.values.append(KeyValue(key=MESSAGES_KEY + topic, value=str(kept)))
+            if topic in self._bag.lost:
+                status.values.append(KeyValue(key=LOST_KEY + topic, value=str(count - kept)))
             publishers = self._raw_subscriptions[topic].get_publisher_count()
             status.values.append(KeyValue(key=PUBLISHERS_KEY + topic, value=str(publishers)))
             raw = self._last_raw.get(topic)
             if raw is not None:
-                message = deserialize_message(raw, self._classes[topic])
-                if hasattr(message, "header"):
-                    stamp = str(stamp_to_ns(message.header.stamp))
+                newest = deserialize_message(raw, self._classes[topic])
+                if hasattr(newest, "header"):
+                    stamp = str(stamp_to_ns(newest.header.stamp))
                     status.values.append(KeyValue(key=LAST_STAMP_KEY + topic, value=stamp))
         array = DiagnosticArray(status=[status])
         set_stamp(array.header.stamp, self.get_clock().now().nanoseconds)
@@ -327,14 +369,26 @@ class RecorderNode(Node):
         client.get_parameters(names, callback=lambda f, n=node, ns=names: self._on_values(f, n, ns))
 
     def _on_values(self, future: Future, node: str, names: list[str]) -> None:
+        if self.failure is not None:
+            return
         values = [_plain(parameter_value_to_python(v)) for v in future.result().values]
-        self._bag.set_node_parameters(node.lstrip("/"), dict(zip(names, values, strict=True)))
+        try:
+            self._bag.set_node_parameters(node.lstrip("/"), dict(zip(names, values, strict=True)))
+        except BagWriteError as error:
+            self._stop_recording(error)
+            return
         self.get_logger().info(f"kept the {len(names)} parameters of {node}")
 
     def destroy_node(self) -> None:
-        """Close the bag (metadata.yaml), log what was written, then tear down."""
-        self._bag.close()
-        written = ", ".join(f"{t} {n}" for t, n in self._bag.counts.items())
+        """Close the bag (metadata.yaml), log what is in it, then tear down."""
+        if self.failure is None:
+            try:
+                self._bag.close()
+            except BagWriteError as error:  # stopped on a full disk: no room left to close
+                self.failure = str(error)
+                self.get_logger().error(f"closing the bag failed: {error}")
+        lost = self._bag.lost
+        written = ", ".join(f"{t} {n - lost.get(t, 0)}" for t, n in self._bag.counts.items())
         self.get_logger().info(f"bag {self._bag.path} closed: {written}")
         super().destroy_node()
 

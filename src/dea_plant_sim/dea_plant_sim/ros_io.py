@@ -167,7 +167,9 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
 
     A node that refuses its parameters (``ValueError``, :class:`NodeStartError` or an rclpy
     ``ParameterException``, e.g. an integer for a float parameter, from its constructor) exits
-    with status 2 after printing the reason on stderr.
+    with status 2 after printing the reason on stderr. A node that cannot go on (the recorder
+    on a full disk) sets ``failure`` to the reason and ``finished``: it is stopped the same
+    way, then the process exits with status 1 after printing the reason on stderr.
     """
     stop = threading.Event()
     previous = {
@@ -202,4 +204,8 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
         rclpy.try_shutdown()
         for signum, handler in previous.items():
             signal.signal(signum, handler)
+    failure = getattr(node, "failure", None)
+    if failure:
+        print(f"[FATAL] {failure}", file=sys.stderr)
+        return 1
     return 0
