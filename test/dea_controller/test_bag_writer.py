@@ -306,17 +306,57 @@ def test_closing_on_a_full_disk_uses_the_reserve(
     assert by_rosbags == by_mcap == list(range(700))
 
 
-def test_with_no_room_even_to_close_the_loss_is_counted_and_the_rest_recovered(
+def test_a_file_size_limit_closes_the_bag_without_its_newest_chunks_and_counts_them(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """The reserve's room taken by someone else before the bag closes: the error names every
-    message not on disk, per topic, and recover_bag gets exactly all the others."""
+    """A per-file limit (the reserve frees nothing for this file): the bag still closes, with
+    metadata.yaml, by leaving out its newest chunks; the error counts exactly the messages left
+    out, and both readers find every other one, in order."""
     path = tmp_path / "run"
     bag = BagWriter(path)
     write = displacement_writer(bag)
     monkeypatch.setattr(os, "pwrite", FullDisk(path, limit=700_000, freed=0))
     given, error = record_until_the_disk_is_full(bag, write)
     monkeypatch.undo()
+    assert "no room for all of it" in str(error)
+    lost = error.lost["/dea/displacement"]
+    assert lost > 0
+    assert f"messages lost: /dea/displacement {lost}" in str(error)
+    check_bag(path)
+    by_rosbags, by_mcap = stamps_by_both_readers(path)
+    assert by_rosbags == by_mcap == list(range(given - lost))
+    info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["message_count"] == given - lost
+
+
+class FailingDisk:
+    """``os.pwrite`` of a disk that fails for good (EIO) once ``limit`` bytes are written."""
+
+    def __init__(self, limit: int) -> None:
+        self.limit = limit
+        self.broken = False
+        self._pwrite = os.pwrite
+
+    def __call__(self, fd: int, data: bytes | memoryview, offset: int) -> int:
+        if self.broken or offset + len(data) > self.limit:
+            self.broken = True
+            raise OSError(errno.EIO, os.strerror(errno.EIO))
+        return self._pwrite(fd, data, offset)
+
+
+def test_a_disk_that_fails_for_good_leaves_a_recoverable_bag_and_counts_the_loss(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Nothing can be written any more (I/O error): the error names every message not on disk,
+    per topic, the file is cut back to its last whole chunk, and recover_bag gets exactly all
+    the others."""
+    path = tmp_path / "run"
+    bag = BagWriter(path)
+    write = displacement_writer(bag)
+    monkeypatch.setattr(os, "pwrite", FailingDisk(limit=700_000))
+    given, error = record_until_the_disk_is_full(bag, write)
+    monkeypatch.undo()
+    assert "Input/output error" in str(error)
     assert "no room to close the bag" in str(error)
     lost = error.lost["/dea/displacement"]
     assert lost > 0

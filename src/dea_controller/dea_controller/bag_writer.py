@@ -26,18 +26,21 @@ took it, or a per-file limit) are messages lost, and the error says how many of 
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import shutil
+from collections import defaultdict
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from io import BufferedWriter
+from dataclasses import dataclass
+from io import BufferedWriter, BytesIO
 from pathlib import Path
 from typing import Any, Literal, cast
 
 import yaml
 from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.rosbag2.storage_mcap import McapWriter
+from rosbags.rosbag2.storage_mcap import McapWriter, PendingChunk
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
@@ -68,6 +71,25 @@ class BagStorageError(BagWriteError):
         """``message``: the reason and what became of the bag; ``lost``: topic -> messages."""
         super().__init__(message)
         self.lost = dict(lost)
+
+
+@dataclass(frozen=True)
+class _DurableState:
+    """The bag at the end of a commit, every closed chunk on disk: a state it can close in.
+
+    ``end``: the file's length; ``chunks``: chunk indexes; ``counts``: messages per topic on
+    disk; ``first_ns``/``last_ns``: their log time range.
+    """
+
+    end: int
+    chunks: int
+    counts: dict[str, int]
+    first_ns: int
+    last_ns: int
+
+
+def _end(state: _DurableState) -> int:
+    return state.end
 
 
 class _StorageFile:
@@ -119,6 +141,10 @@ class _StorageFile:
 
     def sync(self) -> None:
         os.fsync(self._fd)
+
+    def read(self, start: int, end: int) -> bytes:
+        """Bytes ``start`` to ``end`` of the file (committed ones)."""
+        return os.pread(self._fd, end - start, start)
 
     def truncate(self, size: int) -> None:
         """Cut the file, pending bytes included, to ``size`` bytes (a record boundary)."""
@@ -204,10 +230,9 @@ class BagWriter:
         # rosbags opened the file buffered and wrote its header: from here on, it writes into
         # memory and this writer decides when the bytes go to disk (see _StorageFile)
         buffered = self.storage.bio
-        self._file = _StorageFile(os.dup(buffered.fileno()), buffered.tell())
+        self._file = _StorageFile(os.open(self.storage.path, os.O_RDWR), buffered.tell())
         self._connections: dict[str, Connection] = {}
         self.counts: dict[str, int] = {}
-        self.on_disk: dict[str, int] = {}  # messages in chunks that are on disk
         self.custom_data: dict[str, str] = dict(custom_data or {})
         self.node_parameters: dict[str, dict[str, Any]] = {}
         self.failure: str | None = None  # why writing stopped, once it has
@@ -215,7 +240,8 @@ class BagWriter:
         self._reserve = path / RESERVE_FILE
         self.reserved = 0  # bytes allocated to the reserve
         self._largest_message = 0
-        self._durable_end = self._file.committed  # the end of the last chunk written whole
+        # the newest last: the states closing can fall back to if there is no room for more
+        self._durable = [_DurableState(self._file.committed, 0, {}, 2**63 - 1, 0)]
         self._closed = False
         try:
             buffered.flush()
@@ -258,7 +284,6 @@ class BagWriter:
             topic, msgtype, typestore=typestore, offered_qos_profiles=offered_qos
         )
         self.counts[topic] = 0
-        self.on_disk[topic] = 0
         self._guard(self._keep_reserve)  # its schema and channel are in the summary too
 
     def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
@@ -312,14 +337,26 @@ class BagWriter:
     def _commit(self) -> None:
         """Write what rosbags has written so far, then keep the reserve up to what closing needs.
 
-        The commit follows a chunk's closing, so the pending chunk is empty: afterwards every
-        message but none is on disk.
+        A commit follows a chunk's closing, so the pending chunk holds no message: every
+        message is on disk afterwards.
         """
         self._file.commit()
-        self._durable_end = self._file.committed
-        for topic, connection in self._connections.items():
-            self.on_disk[topic] = self.counts[topic] - len(self.storage.chunk.msgs[connection.id])
+        if len(self.storage.chunks) > self._durable[-1].chunks:
+            self._durable.append(
+                _DurableState(
+                    self._file.committed,
+                    len(self.storage.chunks),
+                    dict(self.counts),
+                    self.storage.message_start_time,
+                    self.storage.message_end_time,
+                )
+            )
         self._keep_reserve()
+
+    @property
+    def on_disk(self) -> dict[str, int]:
+        """Messages per topic in the chunks on disk."""
+        return dict(self._durable[-1].counts)
 
     def closing_bytes(self) -> int:
         """An upper bound of the bytes :meth:`close` writes beyond what is on disk.
@@ -389,29 +426,85 @@ class BagWriter:
             self._close_failed(error)
 
     def _close_failed(self, error: OSError) -> None:
+        """No room to close with every message: close with the newest chunks that fit, if any.
+
+        The newest durable state first (only what was not yet on disk is lost), then earlier
+        ones, as long as the chunks dropped could make room for what closing needs: a per-file
+        limit (EFBIG) or a disk someone else filled. Whatever the outcome, ``lost`` counts the
+        messages not in the bag.
+        """
         reason = self.failure or f"closing bag {self.path} failed: {error}"
-        if self._writer.storage is None:  # the MCAP file is complete: metadata.yaml failed
+        if self._mcap_closed():  # the MCAP file is complete: metadata.yaml failed
             msg = (
                 f"{reason}; the MCAP file holds all {sum(self.counts.values())} messages with "
                 f"its summary, but metadata.yaml could not be written ({error}): "
                 "recover_bag rewrites the bag in full"
             )
             raise BagStorageError(msg, {}) from error
-        # Cut the summary rosbags had begun and any chunk it wrote at close: the file ends with
-        # the last chunk committed whole, readable by recover_bag.
-        try:
-            self._file.truncate(self._durable_end)
-        finally:
-            self._file.abandon()
-        lost = {t: n - self.on_disk[t] for t, n in self.counts.items() if n > self.on_disk[t]}
-        self.lost = lost
-        what = ", ".join(f"{t} {n}" for t, n in lost.items()) or "none"
-        msg = (
-            f"{reason}; no room to close the bag even with its reserve released ({error}): "
-            f"messages not on disk: {what}; the {sum(self.on_disk.values())} on disk are "
-            "recovered by recover_bag (the file has no summary, no metadata.yaml)"
-        )
-        raise BagStorageError(msg, lost) from error
+        # Out of room (not an I/O error): chunks dropped make room, as long as they could make
+        # what closing needs. They are read back first, and written back if that fails too.
+        newest = self._durable[-1]
+        room_errors = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+        budget = self.closing_bytes() if error.errno in room_errors else 0
+        candidates = [s for s in reversed(self._durable) if newest.end - s.end <= budget]
+        saved = self._file.read(candidates[-1].end, newest.end)
+        closed: _DurableState | None = None
+        for state in candidates:
+            # cut the summary rosbags had begun (and any chunk it wrote at close) or more
+            self._file.truncate(state.end)
+            self._restore(state)
+            try:
+                self._writer.close()
+            except OSError as retry_error:
+                error = retry_error
+                if self._mcap_closed():
+                    break  # the MCAP file closed, metadata.yaml did not: no use cutting more
+                continue
+            closed = state
+            break
+        state = closed or self._put_back(candidates[-1].end, saved)
+        self._file.abandon()
+        lost = {t: n - state.counts.get(t, 0) for t, n in self.counts.items()}
+        self.lost = {t: n for t, n in lost.items() if n}
+        what = ", ".join(f"{t} {n}" for t, n in self.lost.items()) or "none"
+        kept = sum(state.counts.values())
+        if closed is not None:
+            msg = (
+                f"{reason}; no room for all of it even with the reserve released: closed with "
+                f"the {kept} messages of its first {state.chunks} chunks, messages lost: {what}"
+            )
+        else:
+            msg = (
+                f"{reason}; no room to close the bag even with its reserve released ({error}): "
+                f"messages not on disk: {what}; the {kept} on disk are recovered by recover_bag "
+                "(the file has no summary, no metadata.yaml)"
+            )
+        raise BagStorageError(msg, self.lost) from error
+
+    def _put_back(self, start: int, saved: bytes) -> _DurableState:
+        """Write the chunks cut off at ``start`` back; the state the file ends in afterwards."""
+        self._file.truncate(start)
+        self._file.write(saved)
+        with contextlib.suppress(OSError):
+            self._file.commit()
+        state = max((s for s in self._durable if s.end <= self._file.committed), key=_end)
+        self._file.truncate(state.end)
+        return state
+
+    def _mcap_closed(self) -> bool:
+        """Rosbags' writer has closed its storage (the MCAP file is complete)."""
+        return self._writer.storage is None
+
+    def _restore(self, state: _DurableState) -> None:
+        """Make rosbags' writer what it was at ``state`` (its file cut back to it already)."""
+        storage = self.storage
+        del storage.chunks[state.chunks :]
+        storage.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
+        for topic, connection in self._connections.items():
+            storage.channel_stats[connection.id] = state.counts.get(topic, 0)
+            self._writer.counts[connection.id] = state.counts.get(topic, 0)
+        storage.message_start_time = self._writer.min_timestamp = state.first_ns
+        storage.message_end_time = self._writer.max_timestamp = state.last_ns
 
 
 def write_loop_bag(
