@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import re
+import resource
 import signal
 import subprocess
 from collections.abc import Iterator
@@ -220,6 +221,51 @@ def test_a_full_disk_stops_the_recorder_with_a_closed_bag_holding_every_message(
     report.append(
         f"recorder on a full 3 MiB disk: exit 1 (No space left on device), closed bag of "
         f"{size / 2**20:.2f} MiB holding all {sum(written.values())} messages it received"
+    )
+
+
+def test_a_file_size_limit_stops_the_recorder_with_a_closed_bag_holding_every_message(
+    tmp_path: Path, report: list[str]
+) -> None:
+    """RLIMIT_FSIZE set on the running recorder, 4 MiB above its MCAP file's size (a full disk
+    for that file alone, which the reserve cannot help): the recorder stops while the file still
+    has room under the limit to close, exits 1 naming the reason, and its closed bag, within the
+    limit, holds what its log says it wrote, none lost, by both readers."""
+    spec = RunSpec("pbsmc", "sine", 1.0, 600.0)
+    domain = new_domain_id()
+    bag = tmp_path / "bag"
+    limit: dict[str, int] = {}
+
+    def limit_once_running(fraction: float) -> None:
+        if fraction > 0.0 and not limit:
+            limit["bytes"] = next(bag.glob("*.mcap")).stat().st_size + 4 * 2**20
+            pid = run.nodes["recorder"].pid
+            resource.prlimit(pid, resource.RLIMIT_FSIZE, (limit["bytes"], limit["bytes"]))
+
+    run = Run(spec, bag, tmp_path, domain, SweepOptions(), {}, limit_once_running)
+    monitor = RunMonitor(domain)
+    try:
+        with pytest.raises(RunFailedError, match="recorder exited with status 1"):
+            run.execute(monitor)
+    finally:
+        run.stop_all()
+        monitor.close()
+    log = run.nodes["recorder"].output()
+    assert "File too large" in log
+    assert "RLIMIT_FSIZE" in log
+    assert "lost" not in log
+    written = closed_counts(log)
+    assert (bag / "metadata.yaml").is_file()
+    assert not (bag / RESERVE_FILE).exists()
+    size = next(bag.glob("*.mcap")).stat().st_size
+    assert size <= limit["bytes"]
+    by_rosbags, by_mcap = counts_by_reader(bag)
+    assert by_rosbags == by_mcap == {t: n for t, n in written.items() if n}
+    assert written[DISPLACEMENT] > 1000
+    report.append(
+        f"recorder at a {limit['bytes'] / 2**20:.2f} MiB file-size limit: exit 1 (File too "
+        f"large), closed bag of {size / 2**20:.2f} MiB holding all {sum(written.values())} "
+        "messages it received"
     )
 
 

@@ -18,10 +18,11 @@ Write errors (a full disk, a file-size limit, an I/O error): rosbags writes the 
 memory here (:class:`_StorageFile`) and only this module writes it to disk, so every write
 error is an ``OSError`` raised here, between two complete records. A ``.reserve`` file in the
 bag directory keeps, allocated, the room closing the bag needs (the pending chunk, the summary,
-metadata.yaml; :meth:`BagWriter.closing_bytes`), grown as the summary grows. On an error the
-bag stops writing, releases the reserve and closes with every message it was given, then
-raises :class:`BagStorageError` with the reason. Only if even that room is gone (someone else
-took it, or a per-file limit) are messages lost, and the error says how many of which topic.
+metadata.yaml; :meth:`BagWriter.closing_bytes`), grown as the summary grows; a file-size limit
+(RLIMIT_FSIZE) is kept clear of the same room. On an error the bag stops writing, releases the
+reserve and closes with every message it was given, then raises :class:`BagStorageError` with
+the reason. Only if even that room is gone (someone else took it) are messages lost: the bag
+closes without its newest chunks, and the error says how many messages of which topic.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import resource
 import shutil
 from collections import defaultdict
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -383,7 +385,22 @@ class BagWriter:
         return chunk + summary + metadata + 64 * 1024
 
     def _keep_reserve(self) -> None:
-        needed = -(-self.closing_bytes() // _RESERVE_STEP) * _RESERVE_STEP
+        """Keep the room closing needs: on the disk (the reserve) and under a file-size limit.
+
+        A limit (RLIMIT_FSIZE, read each time: it can be set on a running process) is a full
+        disk for this file alone, which no reserve file can help: the bag stops while its file
+        still has room under it to close.
+        """
+        closing = self.closing_bytes()
+        limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+        if limit != resource.RLIM_INFINITY and self._file.tell() + closing > limit:
+            msg = (
+                f"{os.strerror(errno.EFBIG)}: the MCAP file has {self._file.tell()} bytes and "
+                f"closing it may take {closing} more, over the file-size limit (RLIMIT_FSIZE) "
+                f"of {limit} bytes"
+            )
+            raise OSError(errno.EFBIG, msg)
+        needed = -(-closing // _RESERVE_STEP) * _RESERVE_STEP
         if needed <= self.reserved:
             return
         fd = os.open(self._reserve, os.O_WRONLY | os.O_CREAT, 0o600)
