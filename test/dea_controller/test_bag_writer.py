@@ -306,10 +306,10 @@ def test_closing_on_a_full_disk_uses_the_reserve(
     assert by_rosbags == by_mcap == list(range(700))
 
 
-def test_a_file_size_limit_closes_the_bag_without_its_newest_chunks_and_counts_them(
+def test_a_disk_another_writer_fills_closes_the_bag_without_its_newest_chunks_and_counts_them(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """A per-file limit (the reserve frees nothing for this file): the bag still closes, with
+    """The room the reserve freed taken at once by someone else: the bag still closes, with
     metadata.yaml, by leaving out its newest chunks; the error counts exactly the messages left
     out, and both readers find every other one, in order."""
     path = tmp_path / "run"

@@ -425,8 +425,9 @@ class BagWriter:
         """Write the last chunk, the MCAP summary and metadata.yaml (with custom_data).
 
         The reserve is released first: it kept the room this needs. If there is no room even
-        so, the file is cut back to its last complete chunk (what ``recover_bag`` reads) and
-        :class:`BagStorageError` says how many messages are not on disk.
+        so, :class:`BagStorageError` says how many messages are not in the bag and why: the bag
+        is closed without its newest chunks if that makes room, else its file is left ending
+        with its last complete chunk, for ``recover_bag``.
         """
         if self._closed:
             return
@@ -446,55 +447,54 @@ class BagWriter:
         """No room to close with every message: close with the newest chunks that fit, if any.
 
         The newest durable state first (only what was not yet on disk is lost), then earlier
-        ones, as long as the chunks dropped could make room for what closing needs: a per-file
-        limit (EFBIG) or a disk someone else filled. Whatever the outcome, ``lost`` counts the
-        messages not in the bag.
+        ones, as long as the chunks dropped could make room for what closing needs (a disk
+        someone else filled; never for an I/O error, where cutting helps nothing). Whatever the
+        outcome, ``lost`` counts the messages not in the bag and the error says where they are.
         """
         reason = self.failure or f"closing bag {self.path} failed: {error}"
-        if self._mcap_closed():  # the MCAP file is complete: metadata.yaml failed
-            msg = (
-                f"{reason}; the MCAP file holds all {sum(self.counts.values())} messages with "
-                f"its summary, but metadata.yaml could not be written ({error}): "
-                "recover_bag rewrites the bag in full"
-            )
-            raise BagStorageError(msg, {}) from error
-        # Out of room (not an I/O error): chunks dropped make room, as long as they could make
-        # what closing needs. They are read back first, and written back if that fails too.
-        newest = self._durable[-1]
-        room_errors = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
-        budget = self.closing_bytes() if error.errno in room_errors else 0
-        candidates = [s for s in reversed(self._durable) if newest.end - s.end <= budget]
-        saved = self._file.read(candidates[-1].end, newest.end)
-        closed: _DurableState | None = None
-        for state in candidates:
-            # cut the summary rosbags had begun (and any chunk it wrote at close) or more
-            self._file.truncate(state.end)
-            self._restore(state)
-            try:
-                self._writer.close()
-            except OSError as retry_error:
-                error = retry_error
-                if self._mcap_closed():
-                    break  # the MCAP file closed, metadata.yaml did not: no use cutting more
-                continue
-            closed = state
-            break
-        state = closed or self._put_back(candidates[-1].end, saved)
-        self._file.abandon()
-        lost = {t: n - state.counts.get(t, 0) for t, n in self.counts.items()}
-        self.lost = {t: n for t, n in lost.items() if n}
-        what = ", ".join(f"{t} {n}" for t, n in self.lost.items()) or "none"
-        kept = sum(state.counts.values())
-        if closed is not None:
-            msg = (
-                f"{reason}; no room for all of it even with the reserve released: closed with "
-                f"the {kept} messages of its first {state.chunks} chunks, messages lost: {what}"
-            )
-        else:
+        kept = dict(self.counts)  # messages in the file, once it is closed or cut back
+        closed = self._mcap_closed()  # then only metadata.yaml failed
+        if not closed:
+            newest = self._durable[-1]
+            room_errors = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+            budget = self.closing_bytes() if error.errno in room_errors else 0
+            candidates = [s for s in reversed(self._durable) if newest.end - s.end <= budget]
+            # read back before cutting: written back if no cut makes room
+            saved = self._file.read(candidates[-1].end, newest.end)
+            for state in candidates:
+                # cut the summary rosbags had begun (and any chunk it wrote at close), or more
+                self._file.truncate(state.end)
+                self._restore(state)
+                try:
+                    self._writer.close()
+                except OSError as retry_error:
+                    error = retry_error
+                    if not self._mcap_closed():
+                        continue
+                kept, closed = state.counts, True
+                break
+            else:
+                kept = self._put_back(candidates[-1].end, saved).counts
+            self._file.abandon()
+        self.lost = {t: n - kept.get(t, 0) for t, n in self.counts.items() if n > kept.get(t, 0)}
+        what = ", ".join(f"{t} {n}" for t, n in self.lost.items())
+        if not closed:
             msg = (
                 f"{reason}; no room to close the bag even with its reserve released ({error}): "
-                f"messages not on disk: {what}; the {kept} on disk are recovered by recover_bag "
-                "(the file has no summary, no metadata.yaml)"
+                f"messages not on disk: {what or 'none'}; the {sum(kept.values())} on disk are "
+                "recovered by recover_bag (the file has no summary, no metadata.yaml)"
+            )
+        elif self.lost:
+            msg = (
+                f"{reason}; no room for all of it even with the reserve released: closed with "
+                f"{sum(kept.values())} messages, without its newest chunks: messages lost: {what}"
+            )
+        else:
+            msg = f"{reason}; the MCAP file holds all {sum(kept.values())} messages"
+        if closed and not (self.path / "metadata.yaml").is_file():
+            msg += (
+                f", but metadata.yaml could not be written ({error}): recover_bag rewrites the "
+                "bag whole"
             )
         raise BagStorageError(msg, self.lost) from error
 
