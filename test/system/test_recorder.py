@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
@@ -22,7 +23,8 @@ from dea_controller.bag_metrics import DISPLACEMENT
 from dea_controller.bag_reader import BagNotClosedError, check_bag, node_parameters, read_bag
 from dea_controller.bag_writer import RESERVE_FILE
 from dea_controller.processes import NodeProcess
-from dea_controller.run_monitor import RunMonitor
+from dea_controller.recorder_node import DIAGNOSTICS_TOPIC, MESSAGES_KEY, STATUS_NAME
+from dea_controller.run_monitor import BackgroundNode, RunMonitor
 from dea_controller.sweep import Run, RunFailedError, SweepOptions, run_sweep
 from dea_controller.sweep_plan import RunSpec
 
@@ -182,6 +184,20 @@ def small_disk(path: Path, size: str) -> Iterator[Path]:
         subprocess.run(["umount", str(path)], check=True)
 
 
+class DiagnosticsErrors(BackgroundNode):
+    """Every ERROR status the recorder publishes on /diagnostics."""
+
+    def __init__(self, domain_id: int) -> None:
+        self.statuses: list[DiagnosticStatus] = []
+        super().__init__("diagnostics_errors", domain_id, parameter_services=False)
+        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_array, 10)
+
+    def _on_array(self, array: DiagnosticArray) -> None:
+        self.statuses += [
+            s for s in array.status if s.name == STATUS_NAME and s.level == DiagnosticStatus.ERROR
+        ]
+
+
 def closed_counts(log: str) -> dict[str, int]:
     """Messages per topic in the bag, as the recorder's last log line says ("bag ... closed: ")."""
     (line,) = re.findall(r"bag \S+ closed: (.*)", log)
@@ -200,16 +216,25 @@ def test_a_full_disk_stops_the_recorder_with_a_closed_bag_holding_every_message(
         bag = disk / "bag"
         run = Run(spec, bag, tmp_path, domain, SweepOptions(), {}, lambda _: None)
         monitor = RunMonitor(domain)
+        errors = DiagnosticsErrors(domain)
         try:
             with pytest.raises(RunFailedError, match="recorder exited with status 1"):
                 run.execute(monitor)
         finally:
             run.stop_all()
             monitor.close()
+            errors.close()
         log = run.nodes["recorder"].output()
         assert "No space left on device" in log
         assert "[FATAL]" in log
         written = closed_counts(log)
+        (error,) = errors.statuses
+        assert "No space left on device" in error.message
+        assert {
+            v.key.removeprefix(MESSAGES_KEY): int(v.value)
+            for v in error.values
+            if v.key.startswith(MESSAGES_KEY)
+        } == written
         assert (bag / "metadata.yaml").is_file()
         assert not (bag / RESERVE_FILE).exists()
         check_bag(bag)

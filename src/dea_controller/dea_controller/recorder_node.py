@@ -291,6 +291,7 @@ class RecorderNode(Node):
         """
         self.failure = str(error)
         self.finished = True
+        self.acknowledge_on_exit = True  # the ERROR status reaches its readers before the exit
         self.get_logger().error(f"recording stopped: {error}")
         self._publish_status(DiagnosticStatus.ERROR, f"recording stopped: {error}")
 
