@@ -300,18 +300,19 @@ def test_closing_on_a_full_disk_uses_the_reserve(
     bag.flush()
     for i in range(500, 700):
         write(i)  # pending: the disk fills now
-    monkeypatch.setattr(os, "pwrite", FullDisk(path, limit=0, freed=bag.reserved))
+    on_disk = mcap_of(path).stat().st_size
+    monkeypatch.setattr(os, "pwrite", FullDisk(path, limit=on_disk, freed=bag.reserved))
     bag.close()
     by_rosbags, by_mcap = stamps_by_both_readers(path)
     assert by_rosbags == by_mcap == list(range(700))
 
 
-def test_a_disk_another_writer_fills_closes_the_bag_without_its_newest_chunks_and_counts_them(
+def test_a_disk_another_writer_fills_closes_the_bag_with_what_is_on_disk_and_counts_the_rest(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """The room the reserve freed taken at once by someone else: the bag still closes, with
-    metadata.yaml, by leaving out its newest chunks; the error counts exactly the messages left
-    out, and both readers find every other one, in order."""
+    """The room the reserve freed taken at once by someone else: the messages not yet on disk
+    are given up, the summary and metadata.yaml written after the last whole chunk; the error
+    counts exactly the messages given up, and both readers find every other one, in order."""
     path = tmp_path / "run"
     bag = BagWriter(path)
     write = displacement_writer(bag)
@@ -320,7 +321,7 @@ def test_a_disk_another_writer_fills_closes_the_bag_without_its_newest_chunks_an
     monkeypatch.undo()
     assert "no room for all of it" in str(error)
     lost = error.lost["/dea/displacement"]
-    assert lost > 0
+    assert 0 < lost <= 100 + 1  # since the last flush, and the message in hand
     assert f"messages lost: /dea/displacement {lost}" in str(error)
     check_bag(path)
     by_rosbags, by_mcap = stamps_by_both_readers(path)

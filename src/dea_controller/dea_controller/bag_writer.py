@@ -21,13 +21,13 @@ bag directory keeps, allocated, the room closing the bag needs (the pending chun
 metadata.yaml; :meth:`BagWriter.closing_bytes`), grown as the summary grows; a file-size limit
 (RLIMIT_FSIZE) is kept clear of the same room. On an error the bag stops writing, releases the
 reserve and closes with every message it was given, then raises :class:`BagStorageError` with
-the reason. Only if even that room is gone (someone else took it) are messages lost: the bag
-closes without its newest chunks, and the error says how many messages of which topic.
+the reason. Only if even that room is gone (someone else took it) are messages lost, those not
+yet on disk: the bag closes with the others if its summary fits, else its file is left ending
+with its last complete chunk, for recover_bag; the error says how many of which topic.
 """
 
 from __future__ import annotations
 
-import contextlib
 import errno
 import os
 import resource
@@ -90,10 +90,6 @@ class _DurableState:
     last_ns: int
 
 
-def _end(state: _DurableState) -> int:
-    return state.end
-
-
 class _StorageFile:
     """The MCAP file as rosbags' writer sees it: records gather in memory until :meth:`commit`.
 
@@ -143,10 +139,6 @@ class _StorageFile:
 
     def sync(self) -> None:
         os.fsync(self._fd)
-
-    def read(self, start: int, end: int) -> bytes:
-        """Bytes ``start`` to ``end`` of the file (committed ones)."""
-        return os.pread(self._fd, end - start, start)
 
     def truncate(self, size: int) -> None:
         """Cut the file, pending bytes included, to ``size`` bytes (a record boundary)."""
@@ -242,8 +234,8 @@ class BagWriter:
         self._reserve = path / RESERVE_FILE
         self.reserved = 0  # bytes allocated to the reserve
         self._largest_message = 0
-        # the newest last: the states closing can fall back to if there is no room for more
-        self._durable = [_DurableState(self._file.committed, 0, {}, 2**63 - 1, 0)]
+        # where closing falls back to if there is no room for what is not on disk yet
+        self._durable = _DurableState(self._file.committed, 0, {}, 2**63 - 1, 0)
         self._closed = False
         try:
             buffered.flush()
@@ -343,22 +335,20 @@ class BagWriter:
         message is on disk afterwards.
         """
         self._file.commit()
-        if len(self.storage.chunks) > self._durable[-1].chunks:
-            self._durable.append(
-                _DurableState(
-                    self._file.committed,
-                    len(self.storage.chunks),
-                    dict(self.counts),
-                    self.storage.message_start_time,
-                    self.storage.message_end_time,
-                )
+        if len(self.storage.chunks) > self._durable.chunks:
+            self._durable = _DurableState(
+                self._file.committed,
+                len(self.storage.chunks),
+                dict(self.counts),
+                self.storage.message_start_time,
+                self.storage.message_end_time,
             )
         self._keep_reserve()
 
     @property
     def on_disk(self) -> dict[str, int]:
         """Messages per topic in the chunks on disk."""
-        return dict(self._durable[-1].counts)
+        return dict(self._durable.counts)
 
     def closing_bytes(self) -> int:
         """An upper bound of the bytes :meth:`close` writes beyond what is on disk.
@@ -425,9 +415,8 @@ class BagWriter:
         """Write the last chunk, the MCAP summary and metadata.yaml (with custom_data).
 
         The reserve is released first: it kept the room this needs. If there is no room even
-        so, :class:`BagStorageError` says how many messages are not in the bag and why: the bag
-        is closed without its newest chunks if that makes room, else its file is left ending
-        with its last complete chunk, for ``recover_bag``.
+        so, :class:`BagStorageError` says how many messages are not in the bag and why: those
+        not yet on disk are given up (see :meth:`_close_failed`).
         """
         if self._closed:
             return
@@ -444,37 +433,29 @@ class BagWriter:
             self._close_failed(error)
 
     def _close_failed(self, error: OSError) -> None:
-        """No room to close with every message: close with the newest chunks that fit, if any.
+        """No room to close with every message: close with those on disk, or leave them be.
 
-        The newest durable state first (only what was not yet on disk is lost), then earlier
-        ones, as long as the chunks dropped could make room for what closing needs (a disk
-        someone else filled; never for an I/O error, where cutting helps nothing). Whatever the
-        outcome, ``lost`` counts the messages not in the bag and the error says where they are.
+        What was not yet on disk is given up, and the summary written after the last complete
+        chunk; if even that fails, the file is left ending with that chunk, for recover_bag.
+        Chunks on disk are never cut to make room: a bag to recover loses nothing of them.
+        ``lost`` counts the messages not in the bag and the error says where the others are.
         """
         reason = self.failure or f"closing bag {self.path} failed: {error}"
         kept = dict(self.counts)  # messages in the file, once it is closed or cut back
         closed = self._mcap_closed()  # then only metadata.yaml failed
         if not closed:
-            newest = self._durable[-1]
-            room_errors = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
-            budget = self.closing_bytes() if error.errno in room_errors else 0
-            candidates = [s for s in reversed(self._durable) if newest.end - s.end <= budget]
-            # read back before cutting: written back if no cut makes room
-            saved = self._file.read(candidates[-1].end, newest.end)
-            for state in candidates:
-                # cut the summary rosbags had begun (and any chunk it wrote at close), or more
-                self._file.truncate(state.end)
-                self._restore(state)
-                try:
-                    self._writer.close()
-                except OSError as retry_error:
-                    error = retry_error
-                    if not self._mcap_closed():
-                        continue
-                kept, closed = state.counts, True
-                break
-            else:
-                kept = self._put_back(candidates[-1].end, saved).counts
+            durable = self._durable
+            kept = durable.counts
+            self._file.truncate(durable.end)  # the summary rosbags had begun, the pending chunk
+            self._restore(durable)
+            try:
+                self._writer.close()
+                closed = True
+            except OSError as retry_error:
+                error = retry_error
+                closed = self._mcap_closed()
+                if not closed:
+                    self._file.truncate(durable.end)
             self._file.abandon()
         self.lost = {t: n - kept.get(t, 0) for t, n in self.counts.items() if n > kept.get(t, 0)}
         what = ", ".join(f"{t} {n}" for t, n in self.lost.items())
@@ -487,7 +468,7 @@ class BagWriter:
         elif self.lost:
             msg = (
                 f"{reason}; no room for all of it even with the reserve released: closed with "
-                f"{sum(kept.values())} messages, without its newest chunks: messages lost: {what}"
+                f"the {sum(kept.values())} messages on disk, messages lost: {what}"
             )
         else:
             msg = f"{reason}; the MCAP file holds all {sum(kept.values())} messages"
@@ -497,16 +478,6 @@ class BagWriter:
                 "bag whole"
             )
         raise BagStorageError(msg, self.lost) from error
-
-    def _put_back(self, start: int, saved: bytes) -> _DurableState:
-        """Write the chunks cut off at ``start`` back; the state the file ends in afterwards."""
-        self._file.truncate(start)
-        self._file.write(saved)
-        with contextlib.suppress(OSError):
-            self._file.commit()
-        state = max((s for s in self._durable if s.end <= self._file.committed), key=_end)
-        self._file.truncate(state.end)
-        return state
 
     def _mcap_closed(self) -> bool:
         """Rosbags' writer has closed its storage (the MCAP file is complete)."""
