@@ -204,17 +204,37 @@ def closed_counts(log: str) -> dict[str, int]:
     return {topic: int(n) for topic, n in (item.rsplit(" ", 1) for item in line.split(", "))}
 
 
+def fill(disk: Path) -> int:
+    """Write a file on ``disk`` until it is full (another writer taking the room); its size."""
+    block = b"\0" * 65536
+    written = 0
+    with (disk / "filler").open("wb", buffering=0) as filler:
+        while True:
+            try:
+                written += filler.write(block)
+            except OSError:
+                return written
+
+
+@pytest.mark.parametrize(("filled_by", "size"), [("the recorder", "3m"), ("another writer", "16m")])
 def test_a_full_disk_stops_the_recorder_with_a_closed_bag_holding_every_message(
-    tmp_path: Path, report: list[str]
+    tmp_path: Path, report: list[str], filled_by: str, size: str
 ) -> None:
-    """A lockstep loop recorded onto a 3 MiB tmpfs until it is full: the recorder exits 1 naming
-    the reason; its bag has metadata.yaml and no reserve left, and both readers count what the
-    recorder says it wrote, none lost."""
+    """A lockstep loop recorded onto a small tmpfs until it is full (the recorder filling it,
+    or another writer once 2 s of samples are recorded): the recorder exits 1 naming the
+    reason, also on /diagnostics; its bag has metadata.yaml and no reserve left, and both
+    readers count what the recorder says it wrote, none lost."""
     spec = RunSpec("pbsmc", "sine", 1.0, 600.0)  # far longer than the disk lasts
     domain = new_domain_id()
-    with small_disk(tmp_path / "disk", "3m") as disk:
+    with small_disk(tmp_path / "disk", size) as disk:
         bag = disk / "bag"
-        run = Run(spec, bag, tmp_path, domain, SweepOptions(), {}, lambda _: None)
+        filled: list[int] = []
+
+        def fill_once_running(fraction: float) -> None:
+            if filled_by == "another writer" and fraction >= 2.0 / spec.duration and not filled:
+                filled.append(fill(disk))
+
+        run = Run(spec, bag, tmp_path, domain, SweepOptions(), {}, fill_once_running)
         monitor = RunMonitor(domain)
         errors = DiagnosticsErrors(domain)
         try:
@@ -242,10 +262,12 @@ def test_a_full_disk_stops_the_recorder_with_a_closed_bag_holding_every_message(
         assert by_rosbags == by_mcap == {t: n for t, n in written.items() if n}
         assert "lost" not in log
         assert written[DISPLACEMENT] > 1000
-        size = sum(f.stat().st_size for f in bag.iterdir())
+        bag_size = sum(f.stat().st_size for f in bag.iterdir())
+        assert bool(filled) == (filled_by == "another writer")
     report.append(
-        f"recorder on a full 3 MiB disk: exit 1 (No space left on device), closed bag of "
-        f"{size / 2**20:.2f} MiB holding all {sum(written.values())} messages it received"
+        f"recorder on a {size} tmpfs filled by {filled_by}: exit 1 (No space left on device), "
+        f"closed bag of {bag_size / 2**20:.2f} MiB holding all {sum(written.values())} "
+        "messages it received"
     )
 
 
