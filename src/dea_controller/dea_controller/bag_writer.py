@@ -224,7 +224,7 @@ class BagWriter:
         # rosbags opened the file buffered and wrote its header: from here on, it writes into
         # memory and this writer decides when the bytes go to disk (see _StorageFile)
         buffered = self.storage.bio
-        self._file = _StorageFile(os.open(self.storage.path, os.O_RDWR), buffered.tell())
+        self._file = _StorageFile(os.open(self.storage.path, os.O_WRONLY), buffered.tell())
         self._connections: dict[str, Connection] = {}
         self.counts: dict[str, int] = {}
         self.custom_data: dict[str, str] = dict(custom_data or {})
