@@ -1,13 +1,19 @@
-"""The recorder on a real loop: nothing dropped, the run described, kill -9 and SIGTERM."""
+"""The recorder on a real loop: nothing dropped, the run described, kill -9, SIGTERM, full disk."""
 
 from __future__ import annotations
 
 import os
+import re
+import resource
 import signal
+import subprocess
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
@@ -15,8 +21,10 @@ from rosbags.highlevel import AnyReader
 from dea_controller.bag_cli import metrics_main, recover_main
 from dea_controller.bag_metrics import DISPLACEMENT
 from dea_controller.bag_reader import BagNotClosedError, check_bag, node_parameters, read_bag
+from dea_controller.bag_writer import RESERVE_FILE
 from dea_controller.processes import NodeProcess
-from dea_controller.run_monitor import RunMonitor
+from dea_controller.recorder_node import DIAGNOSTICS_TOPIC, MESSAGES_KEY, STATUS_NAME
+from dea_controller.run_monitor import BackgroundNode, RunMonitor
 from dea_controller.sweep import Run, RunFailedError, SweepOptions, run_sweep
 from dea_controller.sweep_plan import RunSpec
 
@@ -156,3 +164,172 @@ def test_sigint_and_sigterm_close_the_bag(tmp_path: Path, signum: int) -> None:
         "/dea/displacement",
         "/dea/controller_state",
     }
+
+
+@contextmanager
+def small_disk(path: Path, size: str) -> Iterator[Path]:
+    """A tmpfs of ``size`` (mount's syntax, e.g. 3m) mounted at ``path``: a disk that fills."""
+    path.mkdir()
+    mounted = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if mounted.returncode != 0:
+        pytest.skip(f"a full disk needs a tmpfs, and mount is not permitted here: {mounted.stderr}")
+    try:
+        yield path
+    finally:
+        subprocess.run(["umount", str(path)], check=True)
+
+
+class DiagnosticsErrors(BackgroundNode):
+    """Every ERROR status the recorder publishes on /diagnostics."""
+
+    def __init__(self, domain_id: int) -> None:
+        self.statuses: list[DiagnosticStatus] = []
+        super().__init__("diagnostics_errors", domain_id, parameter_services=False)
+        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_array, 10)
+
+    def _on_array(self, array: DiagnosticArray) -> None:
+        self.statuses += [
+            s for s in array.status if s.name == STATUS_NAME and s.level == DiagnosticStatus.ERROR
+        ]
+
+
+def closed_counts(log: str) -> dict[str, int]:
+    """Messages per topic in the bag, as the recorder's last log line says ("bag ... closed: ")."""
+    (line,) = re.findall(r"bag \S+ closed: (.*)", log)
+    return {topic: int(n) for topic, n in (item.rsplit(" ", 1) for item in line.split(", "))}
+
+
+def fill(disk: Path) -> int:
+    """Write a file on ``disk`` until it is full (another writer taking the room); its size."""
+    block = b"\0" * 65536
+    written = 0
+    with (disk / "filler").open("wb", buffering=0) as filler:
+        while True:
+            try:
+                written += filler.write(block)
+            except OSError:
+                return written
+
+
+@pytest.mark.parametrize(("filled_by", "size"), [("the recorder", "3m"), ("another writer", "16m")])
+def test_a_full_disk_stops_the_recorder_with_a_closed_bag_holding_every_message(
+    tmp_path: Path, report: list[str], filled_by: str, size: str
+) -> None:
+    """A lockstep loop recorded onto a small tmpfs until it is full (the recorder filling it,
+    or another writer once 2 s of samples are recorded): the recorder exits 1 naming the
+    reason, also on /diagnostics; its bag has metadata.yaml and no reserve left, and both
+    readers count what the recorder says it wrote, none lost."""
+    spec = RunSpec("pbsmc", "sine", 1.0, 600.0)  # far longer than the disk lasts
+    domain = new_domain_id()
+    with small_disk(tmp_path / "disk", size) as disk:
+        bag = disk / "bag"
+        filled: list[int] = []
+
+        def fill_once_running(fraction: float) -> None:
+            if filled_by == "another writer" and fraction >= 2.0 / spec.duration and not filled:
+                filled.append(fill(disk))
+
+        run = Run(spec, bag, tmp_path, domain, SweepOptions(), {}, fill_once_running)
+        monitor = RunMonitor(domain)
+        errors = DiagnosticsErrors(domain)
+        try:
+            with pytest.raises(RunFailedError, match="recorder exited with status 1"):
+                run.execute(monitor)
+        finally:
+            run.stop_all()
+            monitor.close()
+            errors.close()
+        log = run.nodes["recorder"].output()
+        assert "No space left on device" in log
+        assert "[FATAL]" in log
+        written = closed_counts(log)
+        (error,) = errors.statuses
+        assert "No space left on device" in error.message
+        assert {
+            v.key.removeprefix(MESSAGES_KEY): int(v.value)
+            for v in error.values
+            if v.key.startswith(MESSAGES_KEY)
+        } == written
+        assert (bag / "metadata.yaml").is_file()
+        assert not (bag / RESERVE_FILE).exists()
+        check_bag(bag)
+        by_rosbags, by_mcap = counts_by_reader(bag)
+        assert by_rosbags == by_mcap == {t: n for t, n in written.items() if n}
+        assert "lost" not in log
+        assert written[DISPLACEMENT] > 1000
+        bag_size = sum(f.stat().st_size for f in bag.iterdir())
+        assert bool(filled) == (filled_by == "another writer")
+    report.append(
+        f"recorder on a {size} tmpfs filled by {filled_by}: exit 1 (No space left on device), "
+        f"closed bag of {bag_size / 2**20:.2f} MiB holding all {sum(written.values())} "
+        "messages it received"
+    )
+
+
+def test_a_file_size_limit_stops_the_recorder_with_a_closed_bag_holding_every_message(
+    tmp_path: Path, report: list[str]
+) -> None:
+    """RLIMIT_FSIZE set on the running recorder, 4 MiB above its MCAP file's size (a full disk
+    for that file alone, which the reserve cannot help): the recorder stops while the file still
+    has room under the limit to close, exits 1 naming the reason, and its closed bag, within the
+    limit, holds what its log says it wrote, none lost, by both readers."""
+    spec = RunSpec("pbsmc", "sine", 1.0, 600.0)
+    domain = new_domain_id()
+    bag = tmp_path / "bag"
+    limit: dict[str, int] = {}
+
+    def limit_once_running(fraction: float) -> None:
+        if fraction > 0.0 and not limit:
+            limit["bytes"] = next(bag.glob("*.mcap")).stat().st_size + 4 * 2**20
+            pid = run.nodes["recorder"].pid
+            resource.prlimit(pid, resource.RLIMIT_FSIZE, (limit["bytes"], limit["bytes"]))
+
+    run = Run(spec, bag, tmp_path, domain, SweepOptions(), {}, limit_once_running)
+    monitor = RunMonitor(domain)
+    try:
+        with pytest.raises(RunFailedError, match="recorder exited with status 1"):
+            run.execute(monitor)
+    finally:
+        run.stop_all()
+        monitor.close()
+    log = run.nodes["recorder"].output()
+    assert "File too large" in log
+    assert "RLIMIT_FSIZE" in log
+    assert "lost" not in log
+    written = closed_counts(log)
+    assert (bag / "metadata.yaml").is_file()
+    assert not (bag / RESERVE_FILE).exists()
+    size = next(bag.glob("*.mcap")).stat().st_size
+    assert size <= limit["bytes"]
+    by_rosbags, by_mcap = counts_by_reader(bag)
+    assert by_rosbags == by_mcap == {t: n for t, n in written.items() if n}
+    assert written[DISPLACEMENT] > 1000
+    report.append(
+        f"recorder at a {limit['bytes'] / 2**20:.2f} MiB file-size limit: exit 1 (File too "
+        f"large), closed bag of {size / 2**20:.2f} MiB holding all {sum(written.values())} "
+        "messages it received"
+    )
+
+
+def test_a_disk_without_room_for_the_reserve_is_refused_at_start(tmp_path: Path) -> None:
+    """A disk too small to be sure the bag can be closed: exit 2 with the reason, no bag left."""
+    with small_disk(tmp_path / "disk", "1m") as disk:
+        recorder = NodeProcess(
+            "dea_controller",
+            "recorder",
+            {"output": str(disk / "bag")},
+            log_path=tmp_path / "recorder.log",
+            env=env_for(new_domain_id()),
+        )
+        try:
+            assert recorder.wait(30.0) == 2, recorder.output()
+        finally:
+            recorder.stop()
+        assert "No space left on device" in recorder.output()
+        assert "free to be sure it can be closed" in recorder.output()
+        assert not (disk / "bag").exists()
