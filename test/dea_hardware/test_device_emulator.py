@@ -1,20 +1,27 @@
 """The device emulator as its own process, over a real UDP socket and a real pty: it answers
 the wire protocol like the rig (the DAC code sets the voltage, the model moves, the ADC code
-comes back)."""
+comes back), and it keeps the device contract of the package README: commands only from its
+host, for its boot, in session and in sequence, never above its DAC ceiling."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
+import pytest
+
+from dea_hardware.device_emulator import Rig, default_dac_ceiling
 from dea_hardware.links import DeviceLink, SerialLink, UdpLink
 from dea_hardware.scaling import RigScaling
-from dea_hardware.wire import Command
+from dea_hardware.wire import Command, Sample, encode_command
 
 RIG = RigScaling()
+HOST_SESSION = 7_000
 
 
 @contextmanager
@@ -36,67 +43,241 @@ def emulator(*args: str) -> Iterator[tuple[subprocess.Popen[str], str]]:
         process.wait(timeout=10)
 
 
-def drive(link: DeviceLink, voltage: float, seconds: float) -> list[float]:
+def exit_report(process: subprocess.Popen[str]) -> tuple[str, dict[str, int]]:
+    """SIGTERM; the emulator's last line and its drops by reason."""
+    process.terminate()
+    out, _ = process.communicate(timeout=10)
+    line = out.strip().splitlines()[-1]
+    assert line.startswith("device_emulator done"), out
+    listed = line.split("dropped: ")[1].split(";")[0]
+    drops = {}
+    if listed != "none":
+        for item in listed.split(", "):
+            reason, count = item.rsplit(" ", 1)
+            drops[reason] = int(count)
+    return line, drops
+
+
+@contextmanager
+def udp_emulator(*args: str) -> Iterator[tuple[subprocess.Popen[str], UdpLink]]:
+    """An emulator whose ``--host`` is a link of this test's."""
+    link = UdpLink(("127.0.0.1", 0), ("127.0.0.1", 9))
+    host = "{}:{}".format(*link.local_address)
+    try:
+        with emulator("udp", "--bind", "127.0.0.1:0", "--host", host, *args) as (process, address):
+            name, _, port = address.rpartition(":")
+            link.device = (name, int(port))
+            yield process, link
+    finally:
+        link.close()
+
+
+class Host:
+    """The test as the device's host: it learns the boot session from the samples and sends
+    in-sequence commands of its own session addressed to it, as the driver does."""
+
+    def __init__(self, link: DeviceLink, session: int = HOST_SESSION) -> None:
+        self.link = link
+        self.session = session
+        self.sequence = 0
+        self.device_session = 0
+        self.last: Sample | None = None
+
+    def sample(self) -> Sample:
+        sample = self.link.receive(timeout=1.0)
+        assert sample is not None, "the emulator stopped sampling"
+        self.device_session, self.last = sample.session, sample
+        return sample
+
+    def command(self, dac_code: int, *, enabled: bool = True, peer: int | None = None) -> Command:
+        """The next command of this host for the device it heard, or for ``peer`` (sent)."""
+        self.sequence += 1
+        command = Command(
+            dac_code,
+            self.sequence,
+            time.monotonic_ns(),
+            output_enabled=enabled,
+            session=self.session,
+            peer_session=self.device_session if peer is None else peer,
+        )
+        self.link.send(command)
+        return command
+
+    def answer(
+        self, count: int, dac_code: int, *, enabled: bool = True, peer: int | None = None
+    ) -> list[Sample]:
+        """``count`` samples, each answered with a command; the samples."""
+        samples = []
+        for _ in range(count):
+            samples.append(self.sample())
+            self.command(dac_code, enabled=enabled, peer=peer)
+        return samples
+
+    def listen(self, count: int) -> list[Sample]:
+        """``count`` samples, unanswered."""
+        return [self.sample() for _ in range(count)]
+
+    def drain(self) -> None:
+        """Drop the samples taken before the emulator read what was sent so far.
+
+        Those already received, and two more: the one that may be on its way, and the one it
+        takes before reading the commands that came in since its last tick.
+        """
+        while self.link.receive(timeout=0.0) is not None:
+            pass
+        self.listen(2)
+
+    def answer_until(self, dac_code: int, *, enabled: bool = True, limit: int = 500) -> Sample:
+        """Answer samples with commands until one shows the output as ``enabled``."""
+        for _ in range(limit):
+            sample = self.sample()
+            if sample.output_enabled == enabled:
+                return sample
+            self.command(dac_code, enabled=enabled)
+        raise AssertionError(f"no sample with the output {enabled} in {limit}")
+
+
+def drive(host: Host, voltage: float, seconds: float) -> list[float]:
     """Command ``voltage`` once per received sample for ``seconds``; the positions, m."""
     positions: list[float] = []
     end = time.monotonic() + seconds
-    sequence = 0
     while time.monotonic() < end:
-        sample = link.receive(timeout=1.0)
-        assert sample is not None, "the emulator stopped sampling"
-        positions.append(RIG.position(sample.adc_code))
-        sequence += 1
-        link.send(Command(RIG.dac_code(voltage), sequence, time.monotonic_ns()))
+        positions.append(RIG.position(host.sample().adc_code))
+        host.command(RIG.dac_code(voltage))
     return positions
 
 
-def check_tracks(link: DeviceLink) -> None:
+def check_tracks(host: Host) -> None:
     """At rest at 0 V; at 2 kV it extends by tens of micrometres (eq. 15, Table 1)."""
-    rest = drive(link, 0.0, 0.2)
+    rest = drive(host, 0.0, 0.2)
     assert max(abs(p) for p in rest) < 2e-6
-    extended = drive(link, 2000.0, 0.5)
+    extended = drive(host, 2000.0, 0.5)
     assert 20e-6 < extended[-1] < 200e-6
     assert extended[-1] > extended[len(extended) // 4]  # still moving up under the step
 
 
 def test_emulator_over_udp() -> None:
-    link = UdpLink(("127.0.0.1", 0), ("127.0.0.1", 9))
-    host = "{}:{}".format(*link.local_address)
-    try:
-        with emulator("udp", "--bind", "127.0.0.1:0", "--host", host) as (process, address):
-            name, _, port = address.rpartition(":")
-            link.device = (name, int(port))
-            check_tracks(link)
-        output = process.stdout.read() if process.stdout else ""
-        assert "dropped: none" in output
-    finally:
-        link.close()
+    """It tracks; the only drops are the host session's first two commands (unconfirmed)."""
+    with udp_emulator() as (process, link):
+        host = Host(link)
+        check_tracks(host)
+        assert host.last is not None
+        assert host.last.peer_session == HOST_SESSION  # it echoes whom it obeys
+        _, drops = exit_report(process)
+    assert drops == {"unconfirmed_session": 2}
 
 
 def test_emulator_over_a_pty() -> None:
     with emulator("serial") as (_, path):
         link = SerialLink(path)
         try:
-            check_tracks(link)
+            check_tracks(Host(link))
         finally:
             link.close()
 
 
-def test_emulator_answers_whoever_commands_it_and_samples_on_a_grid() -> None:
-    """Without --host it sends to the newest commander; sample times are whole periods."""
-    link = UdpLink(("127.0.0.1", 0), ("127.0.0.1", 9))
-    try:
-        with emulator("udp", "--bind", "127.0.0.1:0") as (_, address):
-            name, _, port = address.rpartition(":")
-            link.device = (name, int(port))
-            assert link.receive(timeout=0.2) is None  # it does not know us yet
-            link.send(Command(0, 1, time.monotonic_ns()))
-            samples = [link.receive(timeout=1.0) for _ in range(50)]
-        times = [s.time_ns for s in samples if s is not None]
-        assert len(times) == 50
-        assert all(t % 1_000_000 == times[0] % 1_000_000 for t in times)
-    finally:
-        link.close()
+def test_emulator_samples_on_a_grid_for_its_host_before_any_command() -> None:
+    """Samples go to --host from the start (a device's timer does not wait for a command),
+    all of one boot session, sequence +1 each, on whole periods of device time."""
+    with udp_emulator("--session", "123456") as (_, link):
+        samples = Host(link).listen(50)
+    assert {s.session for s in samples} == {123456}
+    assert {s.peer_session for s in samples} == {0}  # it accepts no host yet
+    assert [s.sequence - samples[0].sequence for s in samples] == list(range(50))
+    times = [s.time_ns for s in samples]
+    assert all(t % 1_000_000 == times[0] % 1_000_000 for t in times)
+
+
+def test_emulator_refuses_commands_from_a_foreign_host() -> None:
+    """Valid, in-session, in-sequence commands at 2 kV from another address are dropped as
+    foreign_source; the output stays disabled; the host's own commands are obeyed."""
+    with udp_emulator() as (process, link):
+        host = Host(link)
+        stranger = UdpLink(("127.0.0.1", 0), link.device)
+        try:
+            intruder = Host(stranger)  # the same session and peer the host uses
+            intruder.device_session = host.listen(3)[-1].session
+            for _ in range(20):
+                intruder.command(RIG.dac_code(2000.0))
+            host.drain()
+            flags = [s.output_enabled for s in host.listen(20)]  # within the watchdog
+        finally:
+            stranger.close()
+        assert not any(flags)
+        host.answer_until(RIG.dac_code(100.0))  # the same commands from the host: obeyed
+        _, drops = exit_report(process)
+    assert drops == {"foreign_source": 20, "unconfirmed_session": 2}
+
+
+def test_emulator_refuses_out_of_order_and_replayed_commands() -> None:
+    """After 0 V (disabled): replays of the host's earlier 2 kV frames (the same bytes), an
+    older sequence number, and a whole earlier host session are all refused; the output
+    stays disabled and each is counted."""
+    with udp_emulator() as (process, link):
+        old_host = Host(link, session=HOST_SESSION)
+        old_host.answer(5, RIG.dac_code(2000.0))
+        old_frames = [old_host.command(RIG.dac_code(2000.0)) for _ in range(3)]
+        host = Host(link, session=HOST_SESSION + 1)  # a restarted host: a newer session
+        host.answer(5, RIG.dac_code(2000.0))
+        recorded = [host.command(RIG.dac_code(2000.0)) for _ in range(3)]
+        host.answer(5, RIG.zero_code, enabled=False)
+        host.drain()
+        assert not host.sample().output_enabled
+        for command in recorded:  # replayed: the same bytes again
+            link.send(command)
+        link.send(
+            Command(
+                RIG.dac_code(2000.0),
+                host.sequence - 10,
+                0,
+                session=host.session,
+                peer_session=host.device_session,
+            )
+        )
+        for command in old_frames:  # the earlier host's
+            link.send(command)
+        host.drain()
+        assert not any(s.output_enabled for s in host.listen(20))  # within the watchdog
+        _, drops = exit_report(process)
+    assert drops == {"unconfirmed_session": 4, "out_of_order": 4, "stale_session": 3}
+
+
+def test_emulator_refuses_a_command_above_its_ceiling_and_drives_zero_volts() -> None:
+    """The default ceiling is the code of 4.0 kV under the paper's scaling: that code is
+    applied, one above it is refused (above_ceiling) and the output drops at once."""
+    ceiling = RIG.dac_code(4000.0)
+    assert default_dac_ceiling() == ceiling
+    with udp_emulator() as (process, link):
+        host = Host(link)
+        host.answer_until(ceiling)
+        host.command(ceiling)
+        host.command(ceiling + 1)
+        host.drain()
+        refused = host.sample()  # long before the watchdog could have acted
+        host.command(RIG.dac_top)
+        host.drain()
+        flags = [s.output_enabled for s in host.listen(10)]
+        line, drops = exit_report(process)
+    assert not refused.output_enabled
+    assert not any(flags)
+    assert drops == {"unconfirmed_session": 2, "above_ceiling": 2}
+    assert f"last command: dac_code {ceiling}, output enabled" in line
+
+
+def test_emulator_refuses_commands_meant_for_another_boot() -> None:
+    """peer_session must be this boot's session: commands for an earlier (or no) boot, as a
+    host that has not heard the rebooted device sends them, are wrong_session."""
+    with udp_emulator("--session", "5000") as (process, link):
+        host = Host(link)
+        host.listen(3)
+        for peer in (4999, 0, 5001):
+            host.answer(5, RIG.dac_code(2000.0), peer=peer)
+        host.drain()
+        assert not any(s.output_enabled for s in host.listen(5))
+        assert host.device_session == 5000
+        host.answer_until(RIG.dac_code(2000.0))  # addressed to this boot: obeyed
+        _, drops = exit_report(process)
+    assert drops == {"wrong_session": 15, "unconfirmed_session": 2}
 
 
 def test_emulator_drives_zero_volts_when_commands_stop() -> None:
@@ -104,17 +285,38 @@ def test_emulator_drives_zero_volts_when_commands_stop() -> None:
     with emulator("serial", "--watchdog", "0.05") as (_, path):
         link = SerialLink(path)
         try:
-            drive(link, 2000.0, 0.2)
+            host = Host(link)
+            drive(host, 2000.0, 0.2)
             flags = []
             end = time.monotonic() + 0.3
             while time.monotonic() < end:
-                sample = link.receive(timeout=1.0)
-                assert sample is not None
-                flags.append((time.monotonic(), sample.output_enabled))
+                flags.append(host.sample().output_enabled)
         finally:
             link.close()
-    assert flags[0][1]
-    assert not flags[-1][1]
+    assert flags[0]
+    assert not flags[-1]
+
+
+def test_emulator_link_is_replaced_by_a_restarted_emulator(tmp_path: Path) -> None:
+    """--link: the path is a symlink to the pty; a second emulator takes the path over in one
+    step; the first, exiting, leaves the second's link alone; the second removes its own."""
+    path = tmp_path / "rig"
+    with emulator("serial", "--link", str(path)) as (first, shown):
+        assert shown == str(path)
+        first_pty = os.readlink(path)
+        with emulator("serial", "--link", str(path)) as (second, _):
+            second_pty = os.readlink(path)
+            assert second_pty != first_pty
+            exit_report(first)
+            assert os.readlink(path) == second_pty
+            link = SerialLink(str(path))
+            try:
+                assert Host(link).listen(3)
+            finally:
+                link.close()
+            exit_report(second)
+    assert not path.exists()
+    assert not path.is_symlink()
 
 
 def test_emulator_refuses_an_address_in_use_with_the_reason() -> None:
@@ -129,3 +331,59 @@ def test_emulator_refuses_an_address_in_use_with_the_reason() -> None:
     assert taken.returncode == 2
     assert "cannot bind" in taken.stderr
     assert "Traceback" not in taken.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "reason"),
+    [
+        (("--dac-ceiling", "70000"), "a DAC code is 0-65535"),
+        (("--session", "0"), "0 means none"),
+    ],
+)
+def test_emulator_refuses_bad_options_with_the_reason(args: tuple[str, ...], reason: str) -> None:
+    refused = subprocess.run(
+        [sys.executable, "-m", "dea_hardware.device_emulator", "udp", *args],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        check=False,
+    )
+    assert refused.returncode == 2
+    assert reason in refused.stderr
+
+
+# -- the rig behind the DAC, in process ---------------------------------------------------------
+
+
+def command_frame(code: int, sequence: int, *, enabled: bool = True, device: int = 9) -> bytes:
+    return encode_command(
+        Command(
+            code, sequence, 0, output_enabled=enabled, session=HOST_SESSION, peer_session=device
+        )
+    )
+
+
+def test_disabled_drives_the_dac_code_of_zero_volts_on_a_bipolar_dac() -> None:
+    """On a -10..10 V DAC code 0 is -10 kV: "disabled" and the watchdog drive the code of 0 V."""
+    bipolar = RigScaling(dac_min_volts=-10.0, dac_max_volts=10.0)
+    assert bipolar.dac_voltage(0) == -10_000.0
+    rig = Rig(bipolar, watchdog=0.05, session=9, dac_ceiling=bipolar.dac_code(4000.0))
+    assert rig.dac_code == bipolar.zero_code  # at boot
+    one_code = bipolar.dac_voltage(1) - bipolar.dac_voltage(0)
+    assert abs(rig.voltage) < one_code
+    for sequence in range(1, 4):  # the third adopts the host's session
+        rig.command(command_frame(bipolar.dac_code(2000.0), sequence), now=1.0)
+    assert rig.voltage == pytest.approx(2000.0, abs=one_code)
+    rig.command(command_frame(0, 4, enabled=False), now=1.01)
+    assert rig.dac_code == bipolar.zero_code
+    assert abs(rig.voltage) < one_code
+    rig.command(command_frame(bipolar.dac_code(2000.0), 5), now=1.02)
+    rig.advance(1.2)  # no command for longer than the watchdog
+    assert rig.dac_code == bipolar.zero_code
+    assert not rig.output_enabled
+
+
+def test_a_ceiling_below_the_code_of_zero_volts_is_refused() -> None:
+    bipolar = RigScaling(dac_min_volts=-10.0, dac_max_volts=10.0)
+    with pytest.raises(ValueError, match="the DAC ceiling must be a code from that of 0 V"):
+        Rig(bipolar, dac_ceiling=100)

@@ -16,11 +16,12 @@ from dea_hardware.driver import DeviceClock, HardwareDriver
 from dea_hardware.links import LinkClosedError, LinkError, UdpLink
 from dea_hardware.safety import Fault, SafetyConfig, SafetyLayer
 from dea_hardware.scaling import RigScaling
-from dea_hardware.wire import Command, Sample, decode_command, encode_sample
+from dea_hardware.wire import Command, DropReason, Sample, decode_command, encode_sample
 
 LOOPBACK = "127.0.0.1"
 PERIOD = 1e-3
 RIG = RigScaling()
+SESSION = 31337  # the device's boot session
 
 
 class FakeClock:
@@ -43,6 +44,7 @@ def rig(
     device.settimeout(2.0)
     link = UdpLink((LOOPBACK, 0), device.getsockname())
     device.connect(link.local_address)
+    confirm_session(device)
     clock = FakeClock()
     driver = HardwareDriver(link, RIG, SafetyLayer(config), PERIOD, clock=clock)
     try:
@@ -52,9 +54,19 @@ def rig(
         device.close()
 
 
-def send_sample(device: socket.socket, sequence: int, position: float = 1e-4) -> None:
+def send_sample(
+    device: socket.socket, sequence: int, position: float = 1e-4, session: int = SESSION
+) -> None:
     code = RIG.adc_code(position)
-    device.send(encode_sample(Sample(code, sequence, sequence * 1_000_000, adc_rail=False)))
+    device.send(
+        encode_sample(Sample(code, sequence, sequence * 1_000_000, adc_rail=False, session=session))
+    )
+
+
+def confirm_session(device: socket.socket, session: int = SESSION) -> None:
+    """The two frames before sample 1 that make it the third of its session (adopted)."""
+    for sequence in (2**32 - 2, 2**32 - 1):
+        send_sample(device, sequence, session=session)
 
 
 def received(device: socket.socket) -> Command:
@@ -155,7 +167,7 @@ def test_a_sample_at_the_rail_latches_zero_volts_until_reset() -> None:
         driver.exchange()
         driver.command(500.0)
         clock.now += PERIOD
-        device.send(encode_sample(Sample(RIG.adc_highest, 2, 2_000_000)))
+        device.send(encode_sample(Sample(RIG.adc_highest, 2, 2_000_000, session=SESSION)))
         exchange = driver.exchange()
         assert exchange.reading is not None
         assert exchange.reading.at_rail
@@ -215,7 +227,8 @@ def test_a_broken_link_raises_holds_zero_and_recovers_on_a_new_link() -> None:
         driver.enable()
         assert not driver.link_down
         clock.now += PERIOD
-        send_sample(device, 2)
+        for k in (2, 3, 4):  # a new link adopts the session afresh
+            send_sample(device, k)
         driver.exchange()
         clock.now += PERIOD
         sent = driver.command(500.0)
@@ -235,7 +248,8 @@ def test_drops_are_counted_across_links() -> None:
         old.close()
         device.send(b"more garbage")
         driver.exchange()
-        assert sum(driver.drops().values()) == 2
+        assert driver.drops()[DropReason.MAGIC] == 2
+        assert driver.drops()[DropReason.UNCONFIRMED_SESSION] == 2  # confirm_session's
 
 
 def test_a_bad_sample_period_is_refused() -> None:

@@ -28,10 +28,14 @@ from dea_hardware.wire import (
 )
 
 LOOPBACK = "127.0.0.1"
+SESSION = 4242  # the device's boot session
+CONFIRMING = (1, 2, 3)  # a session is adopted on its third consecutive in-sequence frame
 
 
 def sample(sequence: int) -> bytes:
-    return encode_sample(Sample(adc_code=-5, sequence=sequence, time_ns=sequence * 1000))
+    return encode_sample(
+        Sample(adc_code=-5, sequence=sequence, time_ns=sequence * 1000, session=SESSION)
+    )
 
 
 def sequences(link: DeviceLink, count: int) -> list[int]:
@@ -75,10 +79,11 @@ def test_udp_commands_out_samples_in(udp: tuple[UdpLink, socket.socket]) -> None
     link, device = udp
     link.send(Command(dac_code=26214, sequence=1, time_ns=5))
     assert decode_command(device.recv(64)).dac_code == 26214
-    device.send(sample(1))
+    for k in CONFIRMING:
+        device.send(sample(k))
     received = link.receive(timeout=2.0)
     assert received is not None
-    assert received.adc_code == -5
+    assert (received.adc_code, received.sequence, received.session) == (-5, 3, SESSION)
     assert link.receive(timeout=0.01) is None  # nothing more: a timeout, not an error
 
 
@@ -86,6 +91,8 @@ def test_udp_drops_and_counts_every_bad_datagram(udp: tuple[UdpLink, socket.sock
     """Malformed, truncated, wrong-checksum, out-of-order and foreign datagrams are dropped,
     each counted under its reason, and the next good sample still comes through."""
     link, device = udp
+    for k in (5, 6, 7):
+        device.send(sample(k))
     foreign = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     foreign.sendto(sample(100), link.local_address)  # valid, but not from the device
     foreign.close()
@@ -101,12 +108,13 @@ def test_udp_drops_and_counts_every_bad_datagram(udp: tuple[UdpLink, socket.sock
     device.send(sample(9))  # older
     device.send(sample(10))  # replayed
     device.send(sample(11))
-    assert sequences(link, 2) == [10, 11]
+    assert sequences(link, 3) == [7, 10, 11]
     assert link.drops.by_reason == {
+        DropReason.UNCONFIRMED_SESSION: 2,
         DropReason.FOREIGN_SOURCE: 1,
-        DropReason.LENGTH: 2,
+        DropReason.LENGTH: 1,  # the truncated frame
         DropReason.CHECKSUM: 1,
-        DropReason.MAGIC: 1,
+        DropReason.MAGIC: 2,  # b"hello" and b"NOPE"
         DropReason.OUT_OF_ORDER: 2,
     }
 
@@ -134,7 +142,8 @@ def test_udp_fuzz_never_crashes(datagrams: list[bytes]) -> None:
         for datagram in datagrams:
             device.send(datagram)
         marker = 2**31 + len(datagrams)  # newer than any fuzzed sequence number but 0
-        device.send(sample(marker))
+        for k in (2, 1, 0):
+            device.send(sample(marker - k))
         got = received_until(link, marker)
         assert got
         assert got[-1].sequence == marker
@@ -170,9 +179,10 @@ def test_serial_commands_out_samples_in_over_a_pty(pty_pair: tuple[SerialLink, i
     assert decode_command(frames[0]).dac_code == 1234
     bad = sample(5)
     os.write(master, b"\xdb\x42noise" + slip_encode(bad[:-1] + b"\x00"))  # broken, bad CRC
-    os.write(master, slip_encode(sample(5)) + slip_encode(sample(4)) + slip_encode(sample(6)))
-    assert sequences(link, 2) == [5, 6]
+    os.write(master, b"".join(slip_encode(sample(k)) for k in (1, 2, 3, 5, 4, 6)))
+    assert sequences(link, 3) == [3, 5, 6]
     assert link.drops.by_reason == {
+        DropReason.UNCONFIRMED_SESSION: 2,
         DropReason.FRAMING: 1,
         DropReason.CHECKSUM: 1,
         DropReason.OUT_OF_ORDER: 1,
@@ -185,7 +195,7 @@ def test_serial_fuzz_never_crashes(noise: bytes) -> None:
     """Random bytes on the wire, then a good frame: the good frame still arrives."""
     with serial_pair() as (link, master):
         marker = 2**31 + len(noise)
-        os.write(master, noise + slip_encode(sample(marker)))
+        os.write(master, noise + b"".join(slip_encode(sample(marker - k)) for k in (2, 1, 0)))
         got = received_until(link, marker)
         assert got
         assert got[-1].sequence == marker

@@ -44,10 +44,29 @@ def test_non_finite_position_is_refused() -> None:
     [
         ({"dac_bits": 24}, "dac_bits must be 2-16"),
         ({"adc_min_volts": 10.0}, "adc_min_volts must be below"),
-        ({"amplifier_gain": 0.0}, "amplifier_gain must be finite and non-zero"),
+        ({"amplifier_gain": 0.0}, "amplifier_gain must be positive and finite"),
+        ({"amplifier_gain": -1000.0}, "amplifier_gain must be positive and finite"),
+        ({"sensor_metres_per_volt": 0.0}, "sensor_metres_per_volt must be finite and non-zero"),
         ({"sensor_offset": math.inf}, "sensor_offset must be finite"),
     ],
 )
 def test_bad_scaling_is_refused(kwargs: dict[str, float], match: str) -> None:
     with pytest.raises(ValueError, match=match):
         RigScaling(**kwargs)  # type: ignore[arg-type]
+
+
+def test_the_code_of_zero_volts_is_code_0_only_on_a_dac_that_starts_at_0_v() -> None:
+    """The paper's 0-10 V DAC: code 0. A -10..10 V DAC: the middle code, within one code of
+    0 V and not above it (as every voltage rounds), where code 0 is -10 kV."""
+    assert RIG.zero_code == 0
+    bipolar = RigScaling(dac_min_volts=-10.0, dac_max_volts=10.0)
+    one_code = bipolar.dac_voltage(1) - bipolar.dac_voltage(0)
+    assert bipolar.zero_code == 32767
+    assert -one_code < bipolar.dac_voltage(bipolar.zero_code) <= 0.0
+    assert bipolar.dac_voltage(0) == -10_000.0
+    assert bipolar.dac_code(0.0) == bipolar.zero_code
+
+
+def test_max_voltage_is_the_top_codes() -> None:
+    assert RIG.max_voltage == pytest.approx(10_000.0)
+    assert RigScaling(amplifier_gain=100.0).max_voltage == pytest.approx(1000.0)

@@ -50,6 +50,25 @@ def test_open_link_opens_the_configured_backend() -> None:
         ({"safety.max_voltage": 5000.0}, "above the absolute ceiling"),
         ({"safety.command_timeout": 0.0}, "command_timeout must be positive"),
         ({"scaling.dac_bits": 20}, "dac_bits must be 2-16"),
+        # scalings under which the limit or 0 V cannot be represented
+        ({"scaling.amplifier_gain": 0.0}, "amplifier_gain must be positive and finite"),
+        ({"scaling.amplifier_gain": -1000.0}, "amplifier_gain must be positive and finite"),
+        (
+            {"scaling.dac_min_volts": 1.0},
+            r"0 V must be within the DAC's range .* \(1000 to 10000 V across the DEA\)",
+        ),
+        (
+            {"scaling.dac_min_volts": -10.0, "scaling.dac_max_volts": -1.0},
+            "0 V must be within the DAC's range for the output to be disabled",
+        ),
+        (  # a gain typed 100 for 1000: the top code gives 1 kV, so 4 kV would clamp to it
+            {"scaling.amplifier_gain": 100.0},
+            r"safety.max_voltage 4000 V is above what the DAC's top code gives \(1000 V",
+        ),
+        (
+            {"scaling.dac_max_volts": 3.0},
+            r"safety.max_voltage 4000 V is above what the DAC's top code gives \(3000 V",
+        ),
     ],
 )
 def test_bad_values_are_refused_with_the_reason(
@@ -57,3 +76,11 @@ def test_bad_values_are_refused_with_the_reason(
 ) -> None:
     with pytest.raises(ValueError, match=match):
         DriverSettings.from_parameters(defaults() | changes)
+
+
+def test_a_limit_the_dac_can_just_reach_and_a_bipolar_dac_are_accepted() -> None:
+    """max_voltage at the top code's voltage is fine; so is a -10..10 V DAC (0 V inside)."""
+    at_top = defaults() | {"scaling.dac_max_volts": 4.0}
+    assert DriverSettings.from_parameters(at_top).scaling.max_voltage == 4000.0
+    bipolar = defaults() | {"scaling.dac_min_volts": -10.0}
+    assert DriverSettings.from_parameters(bipolar).scaling.zero_code == 32767

@@ -7,6 +7,7 @@ over DDS on a domain of its own to what the driver publishes.
 
 from __future__ import annotations
 
+import socket
 import subprocess
 import threading
 import time
@@ -30,13 +31,43 @@ DEEP = QoSProfile(depth=5000)
 DRIVER = "hardware_driver"
 
 
+def free_udp_port() -> int:
+    """A UDP port of loopback that nothing is bound to now (for the driver to bind)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+def _start_emulator(backend: str, args: tuple[str, ...]) -> tuple[subprocess.Popen[str], str]:
+    """The emulator process, and the address it printed once ready."""
+    process = subprocess.Popen(
+        [str(find_executable("dea_hardware", "device_emulator")), backend, *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    assert process.stdout is not None
+    ready = process.stdout.readline().split()
+    if len(ready) != 2:
+        process.kill()
+        process.wait(timeout=10)
+        raise AssertionError(f"device_emulator did not start: {ready}")
+    return process, ready[1]
+
+
 @dataclass
 class Emulator:
-    """A running device emulator: its process and the address it printed."""
+    """A running device emulator: its process and the address it printed.
+
+    Over UDP it answers only the driver's address (``--host``): a free loopback port picked
+    here, which :meth:`driver_params` has the driver bind.
+    """
 
     process: subprocess.Popen[str]
     backend: str
-    address: str  # host:port, or the pty's path
+    address: str  # host:port, or the pty's path (or the --link path)
+    args: tuple[str, ...]  # as started, but for --bind
+    driver_port: int | None = None  # udp: the driver's, the emulator's --host
 
     def driver_params(self) -> dict[str, object]:
         """The hardware_driver parameters that reach this emulator."""
@@ -44,7 +75,7 @@ class Emulator:
             host, _, port = self.address.rpartition(":")
             return {
                 "backend": "udp",
-                "udp.local_port": 0,
+                "udp.local_port": self.driver_port,
                 "udp.device_address": host,
                 "udp.device_port": int(port),
             }
@@ -57,26 +88,36 @@ class Emulator:
         out, _ = self.process.communicate(timeout=10)
         return out
 
+    def reboot(self) -> float:
+        """kill -9, then the same emulator again at the same address (as a device power
+        cycled); the ``time.monotonic()`` at which the new one printed its ready line.
+
+        A new process is a new boot: its session (the wall clock in ms) is newer.
+        """
+        self.process.kill()
+        self.process.wait(timeout=10)
+        bind = ("--bind", self.address) if self.backend == "udp" else ()
+        self.process, address = _start_emulator(self.backend, (*bind, *self.args))
+        ready = time.monotonic()
+        assert address == self.address, (address, self.address)
+        return ready
+
 
 @contextmanager
 def emulator(backend: str, *args: str) -> Iterator[Emulator]:
     """``dea_hardware device_emulator`` on ``backend``, once it says it is ready."""
-    extra = ("--bind", "127.0.0.1:0") if backend == "udp" else ()
-    process = subprocess.Popen(
-        [str(find_executable("dea_hardware", "device_emulator")), backend, *extra, *args],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
+    driver_port = free_udp_port() if backend == "udp" else None
+    if driver_port is not None:
+        args = ("--host", f"127.0.0.1:{driver_port}", *args)
+    bind = ("--bind", "127.0.0.1:0") if backend == "udp" else ()
+    process, address = _start_emulator(backend, (*bind, *args))
+    device = Emulator(process, backend, address, args, driver_port)
     try:
-        assert process.stdout is not None
-        ready = process.stdout.readline().split()
-        assert len(ready) == 2, ready
-        yield Emulator(process, backend, ready[1])
+        yield device
     finally:
-        if process.poll() is None:
-            process.kill()
-        process.wait(timeout=10)
+        if device.process.poll() is None:
+            device.process.kill()
+        device.process.wait(timeout=10)
 
 
 @dataclass

@@ -1,24 +1,29 @@
 """``python -m dea_hardware.device_emulator``: a stand-in for the rig's real-time I/O device.
 
 The only fake in the driver's tests, because the physical rig cannot exist here; it speaks the
-real wire protocols (:mod:`dea_hardware.wire`) over a real UDP socket or a real
-pseudo-terminal, and behaves like the rig: the DAC code it receives sets the amplifier's output
+real wire protocol (:mod:`dea_hardware.wire`) over a real UDP socket or a real pseudo-terminal,
+and behaves like the rig: the DAC code it receives sets the amplifier's output
 (:mod:`dea_hardware.scaling`), the paper's model (:class:`dea_plant_sim.plant.DeaPlant`, eq. 15
 with Table 1) moves, and the laser's reading goes back as the ADC code, quantised by the
-scaling's 16-bit ADC. It drives 0 V while a command's output-enable flag is clear, and, as the
-package README asks of a real device, when no valid command has come for ``--watchdog`` s (the
-host or the link died: only the device can then discharge the actuator).
+scaling's 16-bit ADC.
+
+It is also the reference implementation of the device contract in the package README, the
+rules a firmware must keep: commands only from the configured host (``--host``), only for this
+boot (``peer_session``), only in session and in sequence (:class:`~dea_hardware.wire.
+CommandReceiver`); a DAC code above the device's own ceiling (``--dac-ceiling``) refused and 0 V
+at once; the DAC code of 0 V while the output-enable flag is clear, and when no valid command
+has come for ``--watchdog`` s (the host or the link died: only the device can then discharge
+the actuator). Every dropped frame is counted by reason and printed at exit.
 
 Usage::
 
-    python -m dea_hardware.device_emulator udp --bind 127.0.0.1:50002
-    python -m dea_hardware.device_emulator serial        # opens a pty, prints its path
-
-Over UDP it sends its samples to ``--host`` if given, else to the sender of the newest valid
-command (the driver sends one every sample period even before any sample came).
+    python -m dea_hardware.device_emulator udp --bind 127.0.0.1:50002 --host 127.0.0.1:50001
+    python -m dea_hardware.device_emulator serial --link /tmp/dea_rig   # opens a pty
 
 It prints one line ``udp <host>:<port>`` or ``serial <path>`` once it is ready, then samples at
-``--rate`` Hz until SIGINT or SIGTERM, and prints what it received and dropped at exit.
+``--rate`` Hz until SIGINT or SIGTERM, and prints what it received and dropped at exit. Its boot
+session (``--session``, by default the wall clock in ms modulo 2^32, so that a restarted
+emulator is newer, as a firmware's boot counter is) is printed at exit.
 """
 
 from __future__ import annotations
@@ -38,58 +43,117 @@ from collections.abc import Callable, Sequence
 from dea_hardware.scaling import RigScaling
 from dea_hardware.wire import (
     FRAME_SIZE,
+    NO_SESSION,
     Command,
+    CommandReceiver,
     DropCounts,
-    FrameError,
+    DropReason,
     Sample,
     SlipDecoder,
-    decode_command,
     encode_sample,
+    next_session,
     slip_encode,
 )
 from dea_plant_sim.plant import DeaPlant
+
+PAPER_MAX_VOLTAGE = 4000.0  # V; the paper stays below 4 kV, the DEA breaks down near 4.5 kV
+DEFAULT_HOST = "127.0.0.1:50001"  # the driver's default udp.local_address:udp.local_port
+# datagrams read per wake-up: a flood of junk must not keep the sample timer from firing
+MAX_READS_PER_WAKE = 64
+
+
+def default_dac_ceiling(scaling: RigScaling | None = None) -> int:
+    """The DAC code of the paper's 4.0 kV under ``scaling`` (the paper's rig by default)."""
+    return (scaling or RigScaling()).dac_code(PAPER_MAX_VOLTAGE)
 
 
 class Rig:
     """The plant behind the DAC and the ADC: commands in, samples out."""
 
-    def __init__(self, scaling: RigScaling | None = None, watchdog: float = 0.05) -> None:
-        """The plant at rest, output disabled; 0 V after ``watchdog`` s without a command."""
+    def __init__(
+        self,
+        scaling: RigScaling | None = None,
+        watchdog: float = 0.05,
+        session: int | None = None,
+        dac_ceiling: int | None = None,
+    ) -> None:
+        """The plant at rest, output disabled (the DAC at the code of 0 V).
+
+        0 V after ``watchdog`` s without a valid command; ``session`` is this boot's (default:
+        the wall clock in ms); commands above ``dac_ceiling`` (default: the code of 4.0 kV)
+        are refused.
+        """
         self.scaling = scaling or RigScaling()
         self.watchdog = watchdog
+        ceiling = default_dac_ceiling(self.scaling) if dac_ceiling is None else dac_ceiling
+        if not self.scaling.zero_code <= ceiling <= self.scaling.dac_top:
+            msg = (
+                f"the DAC ceiling must be a code from that of 0 V ({self.scaling.zero_code}) to "
+                f"{self.scaling.dac_top}, got {ceiling}"
+            )
+            raise ValueError(msg)
+        self.dac_ceiling = ceiling
+        if session is None:
+            session = next_session(NO_SESSION, time.time_ns() // 1_000_000)
+        self.receiver = CommandReceiver(session)
         self._command_time = -math.inf
         self._time: float | None = None  # s, monotonic, the instant the plant is at
-        self.plant = DeaPlant(max_voltage=self.scaling.dac_voltage(self.scaling.dac_top))
-        self.voltage = 0.0
-        self.drops = DropCounts()
-        self.commands = 0
+        self.plant = DeaPlant(max_voltage=self.scaling.max_voltage)
+        self.dac_code = self.scaling.zero_code  # what the DAC outputs
+        self.output_enabled = False
+        self.commands = 0  # applied
         self.samples = 0
-        self.last_command: Command | None = None
+        self.last_command: Command | None = None  # the last one applied
         self.skipped = 0  # sample ticks this process slept through
         self._sequence = 0
         self._start = time.monotonic()
+
+    @property
+    def session(self) -> int:
+        """The session of this boot (the frames it sends carry it)."""
+        return self.receiver.session
+
+    @property
+    def drops(self) -> DropCounts:
+        """Command frames dropped, by reason."""
+        return self.receiver.drops
+
+    @property
+    def voltage(self) -> float:
+        """V across the DEA: the DAC code's, through the amplifier."""
+        return self.scaling.dac_voltage(self.dac_code)
+
+    def _drive_zero(self) -> None:
+        self.dac_code = self.scaling.zero_code
+        self.output_enabled = False
 
     def advance(self, now: float) -> None:
         """Move the plant to ``now`` (monotonic s) under the voltage applied so far."""
         if self._time is not None and now > self._time:
             if now - self._command_time > self.watchdog:
-                self.voltage = 0.0
+                self._drive_zero()
             self.plant.step(self.voltage, now - self._time)
         self._time = now if self._time is None else max(self._time, now)
 
     def command(self, frame: bytes, now: float) -> None:
         """Apply a command frame from ``now`` on (a bad one is dropped and counted)."""
-        try:
-            command: Command = decode_command(frame)
-        except FrameError as error:
-            self.drops.add(error.reason)
+        command = self.receiver.receive(frame)
+        if command is None:
             return
         self.advance(now)  # the old voltage up to the instant the new one arrives
+        if command.output_enabled and command.dac_code > self.dac_ceiling:
+            # the host's limits failed (a wrong scaling, a bug): discharge, and do not count
+            # it as a command, so the watchdog keeps running
+            self.drops.add(DropReason.ABOVE_CEILING)
+            self._drive_zero()
+            return
         self.commands += 1
         self.last_command = command
         self._command_time = now
-        enabled = command.output_enabled
-        self.voltage = self.scaling.dac_voltage(command.dac_code) if enabled else 0.0
+        if command.output_enabled:
+            self.dac_code, self.output_enabled = command.dac_code, True
+        else:
+            self._drive_zero()
 
     def sample(self, now: float) -> bytes:
         """The sample frame of the plant at ``now``."""
@@ -102,18 +166,12 @@ class Rig:
                 adc_code=code,
                 sequence=self._sequence,
                 time_ns=round((now - self._start) * 1e9),
-                output_enabled=self.voltage > 0.0,
+                output_enabled=self.output_enabled,
                 adc_rail=self.scaling.at_rail(code),
+                session=self.session,
+                peer_session=self.receiver.host_session,
             )
         )
-
-
-def _is_command(frame: bytes) -> bool:
-    try:
-        decode_command(frame)
-    except FrameError:
-        return False
-    return True
 
 
 def _address(text: str) -> tuple[str, int]:
@@ -153,6 +211,115 @@ def run(
                 rig.command(frame, now)
 
 
+def _serve_udp(rig: Rig, args: argparse.Namespace, stop: Callable[[], bool]) -> int:
+    """The device on a UDP socket: commands from ``--host`` only, samples to it."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind(_address(args.bind))
+    except (OSError, ValueError) as error:
+        print(f"device_emulator: cannot bind {args.bind}: {error}", file=sys.stderr)
+        return 2
+    sock.setblocking(False)
+    host = _address(args.host)
+    print("udp {}:{}".format(*sock.getsockname()[:2]), flush=True)
+
+    def read_udp() -> list[bytes]:
+        frames: list[bytes] = []
+        for _ in range(MAX_READS_PER_WAKE):
+            try:
+                frame, source = sock.recvfrom(4 * FRAME_SIZE)
+            except (BlockingIOError, ConnectionRefusedError):
+                break
+            # the host is configured, never learnt: "whoever wrote last" would hand the
+            # amplifier to anyone who can send a datagram
+            if (str(source[0]), int(source[1])) != host:
+                rig.drops.add(DropReason.FOREIGN_SOURCE)
+            else:
+                frames.append(frame)
+        return frames
+
+    def write_udp(frame: bytes) -> None:
+        # the driver may not listen (yet): a device just keeps sampling
+        with contextlib.suppress(OSError):
+            sock.sendto(frame, host)
+
+    run(rig, args.rate, sock.fileno(), read_udp, write_udp, stop)
+    sock.close()
+    return 0
+
+
+def _link(path: str, target: str) -> None:
+    """Point the symlink ``path`` at ``target``, replacing any old one in one step.
+
+    As a USB device re-enumerates under the same name, a restarted emulator is found where
+    the driver's ``serial.port`` points; a driver never sees a missing or half-made link.
+    """
+    temporary = f"{path}.{os.getpid()}.tmp"
+    with contextlib.suppress(FileNotFoundError):
+        os.unlink(temporary)
+    os.symlink(target, temporary)
+    os.replace(temporary, path)
+
+
+def _serve_serial(rig: Rig, args: argparse.Namespace, stop: Callable[[], bool]) -> int:
+    """The device on a pty (``--link``: also at a fixed path)."""
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    pty = os.ttyname(slave)
+    if args.link:
+        try:
+            _link(args.link, pty)
+        except OSError as error:
+            print(f"device_emulator: cannot link {args.link}: {error}", file=sys.stderr)
+            return 2
+    print(f"serial {args.link or pty}", flush=True)
+    decoder = SlipDecoder()
+    os.set_blocking(master, False)
+
+    def read_serial() -> list[bytes]:
+        before = decoder.bad_frames
+        try:
+            frames = decoder.feed(os.read(master, 4096))  # one read per wake-up: bounded
+        except (BlockingIOError, OSError):
+            frames = []
+        for _ in range(decoder.bad_frames - before):
+            rig.drops.add(DropReason.FRAMING)
+        return frames
+
+    def write_serial(frame: bytes) -> None:
+        # nobody reads the port: the sample is lost, as on a real UART
+        with contextlib.suppress(OSError):
+            os.write(master, slip_encode(frame))
+
+    try:
+        run(rig, args.rate, master, read_serial, write_serial, stop)
+    finally:
+        if args.link:
+            # only our own link: a newer emulator may have replaced it already
+            with contextlib.suppress(OSError):
+                if os.readlink(args.link) == pty:
+                    os.unlink(args.link)
+        os.close(master)
+        os.close(slave)
+    return 0
+
+
+def _code(text: str) -> int:
+    code = int(text, 0)
+    if not 0 <= code <= 0xFFFF:
+        msg = f"a DAC code is 0-65535, got {code}"
+        raise argparse.ArgumentTypeError(msg)
+    return code
+
+
+def _session(text: str) -> int:
+    session = int(text, 0)
+    if not 0 < session <= 0xFFFFFFFF:
+        msg = f"a session is 1 to 2^32-1 (0 means none), got {session}"
+        raise argparse.ArgumentTypeError(msg)
+    return session
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point."""
     parser = argparse.ArgumentParser(prog="device_emulator", description=__doc__.split("\n")[0])
@@ -164,7 +331,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument(
         "--host",
-        help="udp: the driver's address:port (default: whoever sent the newest valid command)",
+        default=DEFAULT_HOST,
+        help="udp: the driver's address:port, the only sender whose commands are applied and "
+        f"where samples go (default {DEFAULT_HOST}, the driver's default)",
+    )
+    parser.add_argument(
+        "--link",
+        help="serial: also make PATH a symlink to the pty (replaced in one step), so that a "
+        "restarted emulator is found at the same path",
     )
     parser.add_argument("--rate", type=float, default=1000.0, help="samples per second")
     parser.add_argument(
@@ -174,6 +348,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="s without a valid command after which the device drives 0 V",
     )
     parser.add_argument(
+        "--dac-ceiling",
+        type=_code,
+        default=default_dac_ceiling(),
+        help="the highest DAC code the device applies; a command above it is refused and the "
+        f"device drives 0 V (default {default_dac_ceiling()}: {PAPER_MAX_VOLTAGE:g} V under "
+        "the paper's scaling)",
+    )
+    parser.add_argument(
+        "--session",
+        type=_session,
+        help="this boot's session (default: the wall clock in ms modulo 2^32; a firmware "
+        "uses a boot counter that only grows)",
+    )
+    parser.add_argument(
         "--realtime-priority",
         type=int,
         default=0,
@@ -181,6 +369,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         "machine this process does not); 0 = leave the scheduler alone",
     )
     args = parser.parse_args(argv)
+    try:
+        rig = Rig(watchdog=args.watchdog, session=args.session, dac_ceiling=args.dac_ceiling)
+        if args.link == "udp":
+            _address(args.host)
+    except ValueError as error:
+        print(f"device_emulator: {error}", file=sys.stderr)
+        return 2
     if args.realtime_priority:
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.realtime_priority))
@@ -193,60 +388,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
-    rig = Rig(watchdog=args.watchdog)
-    if args.link == "udp":
-        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            sock.bind(_address(args.bind))
-        except (OSError, ValueError) as error:
-            print(f"device_emulator: cannot bind {args.bind}: {error}", file=sys.stderr)
-            return 2
-        sock.setblocking(False)
-        host = {"address": _address(args.host) if args.host else None}
-        name = "{}:{}".format(*sock.getsockname()[:2])
-        print(f"udp {name}", flush=True)
-
-        def read_udp() -> list[bytes]:
-            frames: list[bytes] = []
-            while True:
-                try:
-                    frame, source = sock.recvfrom(4 * FRAME_SIZE)
-                except (BlockingIOError, ConnectionRefusedError):
-                    return frames
-                frames.append(frame)
-                if not args.host and _is_command(frame):
-                    host["address"] = (str(source[0]), int(source[1]))
-
-        def write_udp(frame: bytes) -> None:
-            # the driver may not listen (yet): a device just keeps sampling
-            if host["address"] is not None:
-                with contextlib.suppress(OSError):
-                    sock.sendto(frame, host["address"])
-
-        run(rig, args.rate, sock.fileno(), read_udp, write_udp, lambda: stopping["now"])
-        sock.close()
-    else:
-        master, slave = os.openpty()
-        tty.setraw(slave)
-        print(f"serial {os.ttyname(slave)}", flush=True)
-        decoder = SlipDecoder()
-
-        os.set_blocking(master, False)
-
-        def read_serial() -> list[bytes]:
-            try:
-                return decoder.feed(os.read(master, 4096))
-            except (BlockingIOError, OSError):
-                return []
-
-        def write_serial(frame: bytes) -> None:
-            # nobody reads the port: the sample is lost, as on a real UART
-            with contextlib.suppress(OSError):
-                os.write(master, slip_encode(frame))
-
-        run(rig, args.rate, master, read_serial, write_serial, lambda: stopping["now"])
-        os.close(master)
-        os.close(slave)
+    serve = _serve_udp if args.link == "udp" else _serve_serial
+    status = serve(rig, args, lambda: stopping["now"])
+    if status != 0:
+        return status
     drops = ", ".join(f"{r.value} {n}" for r, n in rig.drops.by_reason.items()) or "none"
     last = rig.last_command
     state = (
@@ -257,8 +402,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     )
     print(
-        f"device_emulator done: {rig.samples} samples, {rig.commands} commands, "
-        f"{rig.skipped} sample ticks skipped, "
+        f"device_emulator done: session {rig.session}, {rig.samples} samples, "
+        f"{rig.commands} commands, {rig.skipped} sample ticks skipped, "
         f"dropped: {drops}; last command: {state}",
         flush=True,
     )

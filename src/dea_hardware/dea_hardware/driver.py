@@ -12,6 +12,15 @@ period: so the device gets one frame per sample while the controller answers, an
 per period when it does not, or when the device has gone silent, which is how a timeout's
 0 V reaches it. A lock keeps the two threads apart.
 
+Sessions (:mod:`dea_hardware.wire`): the samples the link accepts carry the device's boot
+session. When the driver first hears a device, and again whenever the device's session changes
+(it rebooted: its link adopted a newer session), it picks a host session newer than the one the
+device echoes, starts its sequence numbers again, and addresses its commands to that device
+session; a reboot also disarms the safety layer (0 V until a fresh command; the output ramps up
+again) and is counted. Until it has heard the device, its frames carry no session, and a device
+drops them, which is harmless: they are 0 V with the output disabled, and the device's watchdog
+holds 0 V anyway.
+
 Units: volts across the DEA, metres, seconds (``now`` is a monotonic time).
 """
 
@@ -26,7 +35,7 @@ from dataclasses import dataclass
 from dea_hardware.links import DeviceLink, LinkError
 from dea_hardware.safety import Fault, SafetyLayer
 from dea_hardware.scaling import RigScaling
-from dea_hardware.wire import Command, DropReason
+from dea_hardware.wire import NO_SESSION, Command, DropReason, Sample, next_session
 
 
 class DeviceClock:
@@ -93,6 +102,7 @@ class DriverCounts:
     commands_ignored: int = 0  # received while the output was disabled
     frames_sent: int = 0
     link_errors: int = 0
+    device_reboots: int = 0  # device sessions adopted after the first (the device restarted)
 
 
 class HardwareDriver:
@@ -105,8 +115,12 @@ class HardwareDriver:
         safety: SafetyLayer,
         sample_period: float,
         clock: Callable[[], float] = time.monotonic,
+        wall_clock_ms: Callable[[], int] = lambda: time.time_ns() // 1_000_000,
     ) -> None:
-        """Drive ``link``; with the output disabled until :meth:`enable`."""
+        """Drive ``link``; with the output disabled until :meth:`enable`.
+
+        ``wall_clock_ms`` seeds the host sessions (a restarted driver is newer than before).
+        """
         if not sample_period > 0.0:
             msg = f"sample_period must be positive, got {sample_period}"
             raise ValueError(msg)
@@ -116,9 +130,12 @@ class HardwareDriver:
         self.sample_period = sample_period
         self.counts = DriverCounts()
         self._clock = clock
+        self._wall_clock_ms = wall_clock_ms
         self._lock = threading.Lock()
         self._enabled = False
-        self._sequence = 0
+        self._device_session = NO_SESSION  # the device boot session the commands are meant for
+        self._host_session = NO_SESSION  # this driver's, picked when it hears the device
+        self._sequence = 0  # of the last command frame, within the host session
         self._applied = 0.0
         self._code = 0  # the DAC code of the last frame sent
         self._sent_at = -math.inf  # when it was sent, s
@@ -128,6 +145,12 @@ class HardwareDriver:
     def enabled(self) -> bool:
         """Whether commands are applied (a lifecycle node's active state)."""
         return self._enabled
+
+    @property
+    def sessions(self) -> tuple[int, int]:
+        """(host session, device session) of the commands sent now; 0: none yet."""
+        with self._lock:
+            return self._host_session, self._device_session
 
     @property
     def applied_voltage(self) -> float:
@@ -224,6 +247,7 @@ class HardwareDriver:
         with self._lock:
             now = self._clock()
             if sample is not None:
+                self._follow_session(sample)
                 reading = self.reading(sample.adc_code, sample.time_ns, rail_flag=sample.adc_rail)
                 self.counts.samples += 1
                 self.safety.sample(reading.position, now, at_rail=reading.at_rail)
@@ -238,12 +262,33 @@ class HardwareDriver:
         return total
 
     def link_restored(self, link: DeviceLink) -> None:
-        """Carry on over a reopened ``link``; 0 V until a fresh sample and command."""
+        """Carry on over a reopened ``link``; 0 V until a fresh sample and command.
+
+        The sessions carry on: the device behind the link may be the one that was there (a
+        cable pulled and put back), and if it rebooted its first samples say so.
+        """
         with self._lock:
             self._retired_drops = self.drops()
             self.link = link
             self.safety.link_up()
             self.safety.disarm()
+
+    def _follow_session(self, sample: Sample) -> None:
+        """Address the device's current boot session (the caller holds the lock).
+
+        The link accepts a new device session only after a few consecutive frames of it and
+        never an older one, so a change here is a reboot, not a stray or replayed frame.
+        """
+        if sample.session == self._device_session:
+            return
+        if self._device_session != NO_SESSION:
+            self.counts.device_reboots += 1
+            # what the controller commanded was for the device as it was: start from 0 V
+            self.safety.disarm()
+        self._device_session = sample.session
+        # newer than the host session the device accepted last (a restarted driver's included)
+        self._host_session = next_session(sample.peer_session, self._wall_clock_ms())
+        self._sequence = 0
 
     def _lose_link(self) -> None:
         """0 V until the link is restored (the caller holds the lock)."""
@@ -273,9 +318,18 @@ class HardwareDriver:
 
     def _send(self, now: float, voltage: float, *, enabled: bool) -> float:
         """One command frame (the caller holds the lock); the voltage its DAC code stands for."""
-        code = self.scaling.dac_code(voltage) if enabled else 0
+        code = self.scaling.dac_code(voltage) if enabled else self.scaling.zero_code
         self._sequence = (self._sequence + 1) & 0xFFFFFFFF
-        self.link.send(Command(code, self._sequence, round(now * 1e9), output_enabled=enabled))
+        self.link.send(
+            Command(
+                code,
+                self._sequence,
+                round(now * 1e9),
+                output_enabled=enabled,
+                session=self._host_session,
+                peer_session=self._device_session,
+            )
+        )
         self._code, self._sent_at = code, now
         self.counts.frames_sent += 1
         self._applied = self.scaling.dac_voltage(code)

@@ -3,6 +3,10 @@
 The paper's rig is the default: a 16-bit DAC (0-10 V) drives a Trek 10/10B-HS amplifier (gain
 1000 V/V), so DAC code 0 is 0 V and full scale 10 kV across the DEA; a Keyence LK-H085 maps
 -20..20 mm to -10..10 V, read by a 16-bit bipolar ADC in two's complement (0.61 um per code).
+
+A scaling under which 0 V across the DEA is not a DAC code is refused: "disabled" and every
+fault drive the DAC code of 0 V (:attr:`RigScaling.zero_code`), which is not code 0 on a
+bipolar DAC (code 0 of a -10..10 V DAC is -10 kV with the paper's amplifier).
 """
 
 from __future__ import annotations
@@ -50,11 +54,22 @@ class RigScaling:
             if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
                 msg = f"{low} must be below {high}, got [{lo}, {hi}]"
                 raise ValueError(msg)
-        for name in ("amplifier_gain", "sensor_metres_per_volt"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value != 0.0):
-                msg = f"{name} must be finite and non-zero, got {value}"
-                raise ValueError(msg)
+        if not (math.isfinite(self.amplifier_gain) and self.amplifier_gain > 0.0):
+            # a negative gain would turn the safety layer's limits upside down
+            msg = f"amplifier_gain must be positive and finite, got {self.amplifier_gain}"
+            raise ValueError(msg)
+        if not self.dac_min_volts <= 0.0 <= self.dac_max_volts:
+            msg = (
+                f"0 V must be within the DAC's range for the output to be disabled, got "
+                f"dac_min_volts {self.dac_min_volts} V to dac_max_volts {self.dac_max_volts} V "
+                f"({self.dac_min_volts * self.amplifier_gain:g} to "
+                f"{self.dac_max_volts * self.amplifier_gain:g} V across the DEA)"
+            )
+            raise ValueError(msg)
+        gauge = self.sensor_metres_per_volt
+        if not (math.isfinite(gauge) and gauge != 0.0):
+            msg = f"sensor_metres_per_volt must be finite and non-zero, got {gauge}"
+            raise ValueError(msg)
         if not math.isfinite(self.sensor_offset):
             msg = f"sensor_offset must be finite, got {self.sensor_offset}"
             raise ValueError(msg)
@@ -63,6 +78,20 @@ class RigScaling:
     def dac_top(self) -> int:
         """The highest DAC code."""
         return (1 << self.dac_bits) - 1
+
+    @property
+    def zero_code(self) -> int:
+        """The DAC code of 0 V across the DEA: what "disabled" and a fault send.
+
+        The highest code not above 0 V, as :meth:`dac_code` rounds every voltage: exactly 0 V
+        where 0 V is a code (0 on the paper's 0-10 V DAC), else within one code below it.
+        """
+        return self.dac_code(0.0)
+
+    @property
+    def max_voltage(self) -> float:
+        """V across the DEA at the top DAC code: the most any command can ask for."""
+        return self.dac_voltage(self.dac_top)
 
     @property
     def adc_lowest(self) -> int:

@@ -121,9 +121,19 @@ class DriverSettings:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
     def __post_init__(self) -> None:
-        """Refuse an unknown backend."""
+        """Refuse an unknown backend, and limits the DAC cannot represent."""
         if self.backend not in BACKENDS:
             msg = f"backend must be one of {', '.join(BACKENDS)}, got {self.backend!r}"
+            raise ValueError(msg)
+        top = self.scaling.max_voltage
+        if self.safety.max_voltage > top:
+            # e.g. a gain typed 100 for 1000: 4 kV would clamp to the top code, 10 kV on the
+            # real amplifier (the device's own ceiling refuses it too)
+            msg = (
+                f"safety.max_voltage {self.safety.max_voltage:g} V is above what the DAC's top "
+                f"code gives ({top:g} V: dac_max_volts {self.scaling.dac_max_volts:g} V x "
+                f"amplifier_gain {self.scaling.amplifier_gain:g})"
+            )
             raise ValueError(msg)
 
     @classmethod

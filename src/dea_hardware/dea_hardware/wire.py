@@ -1,35 +1,35 @@
-"""The device link's frames, byte for byte (ROS-free; standard library only).
+"""The device link's frames, byte for byte, and who may send them (ROS-free; standard library).
 
 Both links carry the same two frames; the UDP link sends one frame per datagram, the serial
 link wraps each frame in SLIP (RFC 1055) so that a receiver can find frame boundaries in a byte
 stream. All fields are little-endian; the checksum is CRC-32 (IEEE 802.3, as ``zlib.crc32``) of
-every byte of the frame before it.
-
-Command, host -> device (24 bytes)::
+every byte of the frame before it. Version 2 (32 bytes), the same layout both ways::
 
     offset size type   field
-    0      4    bytes  magic b"DEAC"
-    4      1    uint8  version (1)
-    5      1    uint8  flags: bit 0 = output enabled (0: the device must drive 0 V)
-    6      2    uint16 dac_code: the amplifier input DAC's code (0 = 0 V)
-    8      4    uint32 sequence number, +1 per command, wrapping at 2^32
-    12     8    uint64 host time of the command, ns (monotonic; for latency only)
-    20     4    uint32 CRC-32 of bytes 0-19
+    0      4    bytes  magic: b"DEAC" (command, host -> device) or b"DEAS" (sample, device -> host)
+    4      1    uint8  version (2)
+    5      1    uint8  flags: command bit 0 = output enabled (0: the device must drive 0 V);
+                       sample bit 0 = output enabled, bit 1 = ADC at a rail
+    6      2    code   command: uint16 DAC code; sample: int16 ADC code (two's complement)
+    8      4    uint32 session: the sender's own (command: the host's; sample: the device's boot)
+    12     4    uint32 peer_session: command: the device boot session it is meant for; sample:
+                       the host session whose commands the device accepts (0: none)
+    16     4    uint32 sequence number, +1 per frame within the sender's session, wrapping
+    20     8    uint64 time, ns: command: host time (monotonic; for latency only); sample: the
+                       device time of the sample (its timer tick) since the device started
+    28     4    uint32 CRC-32 of bytes 0-27
 
-Sample, device -> host (24 bytes)::
+Sessions tell a reboot from a replay. A device's boot session is a boot counter that only grows
+(a counter in non-volatile memory; the emulator: the wall clock in ms); the host picks its
+session newer than the one the device echoes. Session 0 means none and is never a sender's.
+A receiver keeps one :class:`SessionFilter` for its peer: it adopts a session newer than the
+current one only after :data:`CONFIRMATIONS` consecutive in-sequence frames of it (so a single
+corrupted or forged frame that passes the CRC can neither take the link over nor lock it out),
+never adopts an older one (a replay of an earlier boot: ``stale_session``), and within the
+session accepts only newer sequence numbers (``out_of_order``). Sessions and sequence numbers
+compare as RFC 1982 serial numbers modulo 2^32 (:func:`is_newer`).
 
-    offset size type   field
-    0      4    bytes  magic b"DEAS"
-    4      1    uint8  version (1)
-    5      1    uint8  flags: bit 0 = output enabled, bit 1 = ADC at a rail
-    6      2    int16  adc_code: the laser's analog output on the ADC (two's complement)
-    8      4    uint32 sequence number, +1 per sample, wrapping at 2^32
-    12     8    uint64 device time of the sample, ns since the device started
-    20     4    uint32 CRC-32 of bytes 0-19
-
-A receiver drops, and counts by reason, any frame that is too short or too long, has the wrong
-magic or version, fails its checksum, or is not newer than the last one it accepted (sequence
-numbers compared modulo 2^32, so a replayed or reordered frame is refused).
+A CRC detects corruption, not forgery: nothing on this wire is authenticated.
 """
 
 from __future__ import annotations
@@ -39,14 +39,19 @@ import struct
 import zlib
 from dataclasses import dataclass, field
 
-VERSION = 1
+VERSION = 2
 COMMAND_MAGIC = b"DEAC"
 SAMPLE_MAGIC = b"DEAS"
-_BODY = struct.Struct("<4sBBHIQ")  # magic, version, flags, code (16 bits), sequence, time
+# magic, version, flags, code (16 bits), session, peer_session, sequence, time
+_BODY = struct.Struct("<4sBBHIIIQ")
 _CRC = struct.Struct("<I")
-FRAME_SIZE = _BODY.size + _CRC.size  # 24 bytes
+_VERSION_OFFSET = 4  # the version byte, read before the rest so that v1 frames say "version"
+FRAME_SIZE = _BODY.size + _CRC.size  # 32 bytes
 FLAG_OUTPUT_ENABLED = 0x01
 FLAG_ADC_RAIL = 0x02
+NO_SESSION = 0
+CONFIRMATIONS = 3  # consecutive in-sequence frames of a new session before it is adopted
+_MASK = 0xFFFFFFFF
 
 
 class DropReason(enum.Enum):
@@ -56,9 +61,13 @@ class DropReason(enum.Enum):
     MAGIC = "magic"
     VERSION = "version"
     CHECKSUM = "checksum"
-    OUT_OF_ORDER = "out_of_order"
-    FOREIGN_SOURCE = "foreign_source"
+    OUT_OF_ORDER = "out_of_order"  # not newer than the last frame accepted of its session
+    FOREIGN_SOURCE = "foreign_source"  # UDP: not from the configured peer address
     FRAMING = "framing"  # serial: a bad SLIP escape, or no END within a few frames' length
+    STALE_SESSION = "stale_session"  # a session older than the current one: an earlier boot
+    UNCONFIRMED_SESSION = "unconfirmed_session"  # a newer session, not yet seen often enough
+    WRONG_SESSION = "wrong_session"  # session 0, or (device) peer_session not its own
+    ABOVE_CEILING = "above_ceiling"  # device: a DAC code above its own ceiling
 
 
 class FrameError(ValueError):
@@ -75,9 +84,11 @@ class Command:
     """What the host asks the device to output."""
 
     dac_code: int  # 0..65535
-    sequence: int  # 0..2^32-1
+    sequence: int  # 0..2^32-1, +1 per command within ``session``
     time_ns: int
     output_enabled: bool = True
+    session: int = NO_SESSION  # the host's
+    peer_session: int = NO_SESSION  # the device boot session it is meant for
 
 
 @dataclass(frozen=True)
@@ -85,10 +96,12 @@ class Sample:
     """What the device measured."""
 
     adc_code: int  # -32768..32767
-    sequence: int
+    sequence: int  # +1 per sample within ``session``
     time_ns: int
     output_enabled: bool = True
     adc_rail: bool = False
+    session: int = NO_SESSION  # the device's boot session
+    peer_session: int = NO_SESSION  # the host session whose commands it accepts
 
 
 def _seal(body: bytes) -> bytes:
@@ -96,48 +109,71 @@ def _seal(body: bytes) -> bytes:
 
 
 def encode_command(command: Command) -> bytes:
-    """The 24-byte command frame."""
+    """The 32-byte command frame."""
     flags = FLAG_OUTPUT_ENABLED if command.output_enabled else 0
     return _seal(
         _BODY.pack(
-            COMMAND_MAGIC, VERSION, flags, command.dac_code, command.sequence, command.time_ns
+            COMMAND_MAGIC,
+            VERSION,
+            flags,
+            command.dac_code,
+            command.session,
+            command.peer_session,
+            command.sequence,
+            command.time_ns,
         )
     )
 
 
 def encode_sample(sample: Sample) -> bytes:
-    """The 24-byte sample frame (the adc_code's 16 bits as two's complement)."""
+    """The 32-byte sample frame (the adc_code's 16 bits as two's complement)."""
     flags = (FLAG_OUTPUT_ENABLED if sample.output_enabled else 0) | (
         FLAG_ADC_RAIL if sample.adc_rail else 0
     )
-    code = sample.adc_code & 0xFFFF
-    return _seal(_BODY.pack(SAMPLE_MAGIC, VERSION, flags, code, sample.sequence, sample.time_ns))
+    return _seal(
+        _BODY.pack(
+            SAMPLE_MAGIC,
+            VERSION,
+            flags,
+            sample.adc_code & 0xFFFF,
+            sample.session,
+            sample.peer_session,
+            sample.sequence,
+            sample.time_ns,
+        )
+    )
 
 
-def _open(frame: bytes, magic: bytes) -> tuple[int, int, int, int]:
-    """(flags, code, sequence, time) of a checked frame; raises :class:`FrameError`."""
+def _open(frame: bytes, magic: bytes) -> tuple[int, int, int, int, int, int]:
+    """(flags, code, session, peer_session, sequence, time) of a checked frame.
+
+    Raises :class:`FrameError`. The magic and version are checked before the length, so that a
+    version 1 frame (24 bytes, version byte 1) is counted as what it is.
+    """
+    if frame[:4] != magic and len(frame) >= 4:
+        raise FrameError(DropReason.MAGIC, f"magic {frame[:4]!r}, expected {magic!r}")
+    if len(frame) > _VERSION_OFFSET and frame[_VERSION_OFFSET] != VERSION:
+        raise FrameError(
+            DropReason.VERSION, f"version {frame[_VERSION_OFFSET]}, expected {VERSION}"
+        )
     if len(frame) != FRAME_SIZE:
         raise FrameError(DropReason.LENGTH, f"{len(frame)} bytes, a frame has {FRAME_SIZE}")
     body, (crc,) = frame[: _BODY.size], _CRC.unpack(frame[_BODY.size :])
-    got_magic, version, flags, code, sequence, time_ns = _BODY.unpack(body)
-    if got_magic != magic:
-        raise FrameError(DropReason.MAGIC, f"magic {got_magic!r}, expected {magic!r}")
-    if version != VERSION:
-        raise FrameError(DropReason.VERSION, f"version {version}, expected {VERSION}")
     if zlib.crc32(body) != crc:
         raise FrameError(DropReason.CHECKSUM, "CRC-32 mismatch")
-    return flags, code, sequence, time_ns
+    _, _, flags, code, session, peer_session, sequence, time_ns = _BODY.unpack(body)
+    return flags, code, session, peer_session, sequence, time_ns
 
 
 def decode_command(frame: bytes) -> Command:
     """A command frame's content; raises :class:`FrameError` for anything else."""
-    flags, code, sequence, time_ns = _open(frame, COMMAND_MAGIC)
-    return Command(code, sequence, time_ns, bool(flags & FLAG_OUTPUT_ENABLED))
+    flags, code, session, peer, sequence, time_ns = _open(frame, COMMAND_MAGIC)
+    return Command(code, sequence, time_ns, bool(flags & FLAG_OUTPUT_ENABLED), session, peer)
 
 
 def decode_sample(frame: bytes) -> Sample:
     """A sample frame's content; raises :class:`FrameError` for anything else."""
-    flags, code, sequence, time_ns = _open(frame, SAMPLE_MAGIC)
+    flags, code, session, peer, sequence, time_ns = _open(frame, SAMPLE_MAGIC)
     signed = code - 0x10000 if code & 0x8000 else code
     return Sample(
         signed,
@@ -145,13 +181,31 @@ def decode_sample(frame: bytes) -> Sample:
         time_ns,
         bool(flags & FLAG_OUTPUT_ENABLED),
         bool(flags & FLAG_ADC_RAIL),
+        session,
+        peer,
     )
 
 
-def is_newer(sequence: int, last: int) -> bool:
-    """Whether ``sequence`` follows ``last`` (serial-number arithmetic modulo 2^32, RFC 1982)."""
-    difference = (sequence - last) & 0xFFFFFFFF
+def is_newer(number: int, last: int) -> bool:
+    """Whether ``number`` follows ``last`` (serial-number arithmetic modulo 2^32, RFC 1982).
+
+    Numbers exactly 2^31 apart are neither newer nor older (RFC 1982 leaves them undefined).
+    """
+    difference = (number - last) & _MASK
     return 0 < difference < 0x80000000
+
+
+def next_session(echo: int, clock_ms: int) -> int:
+    """A session newer than ``echo`` (0: none): the clock (ms, modulo 2^32) if newer, else echo + 1.
+
+    A wall clock makes a restarted sender newer than its previous run without storing anything;
+    taking echo + 1 when the clock is not newer (set back, or 24.8 days of wrap) keeps it so.
+    Never 0, which means "no session".
+    """
+    session = clock_ms & _MASK
+    if echo != NO_SESSION and not is_newer(session, echo):
+        session = (echo + 1) & _MASK
+    return session or 1
 
 
 @dataclass
@@ -170,14 +224,67 @@ class DropCounts:
         return sum(self.by_reason.values())
 
 
+class SessionFilter:
+    """Which valid frames of a peer to accept, by their (session, sequence).
+
+    The one rule both the host (for samples) and the device (for commands) apply:
+
+    - A frame of the current session is accepted if its sequence number is newer than the last
+      accepted (else ``out_of_order``: a replay or a reordering within the session).
+    - A frame of a session older than the current one is ``stale_session`` (a replay of an
+      earlier boot or an earlier host), as is one exactly 2^31 away (neither newer nor older).
+    - A frame of a newer session (or any session, while none is adopted) is a candidate: it is
+      adopted by the ``confirmations``-th consecutive in-sequence frame of it, which is accepted;
+      until then each is ``unconfirmed_session``. A frame of the current session in between
+      starts the count again, so a stray frame cannot add to a later one's count.
+    - Session 0 is nobody's (``wrong_session``).
+    """
+
+    def __init__(self, confirmations: int = CONFIRMATIONS) -> None:
+        """No session adopted yet."""
+        if confirmations < 1:
+            msg = f"confirmations must be >= 1, got {confirmations}"
+            raise ValueError(msg)
+        self.confirmations = confirmations
+        self.session: int | None = None  # the adopted session
+        self.adopted = 0  # sessions adopted so far (the first one included)
+        self._last = 0  # the sequence of the last frame accepted
+        self._candidate: tuple[int, int, int] | None = None  # session, last sequence, count
+
+    def check(self, session: int, sequence: int) -> DropReason | None:
+        """None to accept the frame (it becomes the last one), or why to drop it."""
+        if session == NO_SESSION:
+            return DropReason.WRONG_SESSION
+        if session == self.session:
+            self._candidate = None
+            if not is_newer(sequence, self._last):
+                return DropReason.OUT_OF_ORDER
+            self._last = sequence
+            return None
+        if self.session is not None and not is_newer(session, self.session):
+            return DropReason.STALE_SESSION
+        candidate = self._candidate
+        if candidate is not None and candidate[0] == session and is_newer(sequence, candidate[1]):
+            count = candidate[2] + 1
+        else:
+            count = 1
+        if count < self.confirmations:
+            self._candidate = (session, sequence, count)
+            return DropReason.UNCONFIRMED_SESSION
+        self._candidate = None
+        self.session, self._last = session, sequence
+        self.adopted += 1
+        return None
+
+
 class SampleReceiver:
-    """Checks incoming sample frames: valid, and newer than the last one accepted."""
+    """The host's side: sample frames that are valid and pass the :class:`SessionFilter`."""
 
     def __init__(self) -> None:
         """No frame accepted yet."""
         self.drops = DropCounts()
         self.accepted = 0
-        self._last: int | None = None
+        self.sessions = SessionFilter()
 
     def receive(self, frame: bytes) -> Sample | None:
         """The sample, or None (counted in ``drops``) for a frame that must be dropped."""
@@ -186,12 +293,52 @@ class SampleReceiver:
         except FrameError as error:
             self.drops.add(error.reason)
             return None
-        if self._last is not None and not is_newer(sample.sequence, self._last):
-            self.drops.add(DropReason.OUT_OF_ORDER)
+        reason = self.sessions.check(sample.session, sample.sequence)
+        if reason is not None:
+            self.drops.add(reason)
             return None
-        self._last = sample.sequence
         self.accepted += 1
         return sample
+
+
+class CommandReceiver:
+    """The device's side: command frames that are valid, meant for this boot and in session.
+
+    Meant for this boot: ``peer_session`` is the device's ``session`` (else ``wrong_session``);
+    in session: the host's session and sequence pass the :class:`SessionFilter`.
+    """
+
+    def __init__(self, session: int) -> None:
+        """For the device booted as ``session`` (not 0)."""
+        if not 0 < session <= _MASK:
+            msg = f"a device session must be 1..2^32-1, got {session}"
+            raise ValueError(msg)
+        self.session = session
+        self.drops = DropCounts()
+        self.accepted = 0
+        self.hosts = SessionFilter()
+
+    @property
+    def host_session(self) -> int:
+        """The host session whose commands are accepted (0: none yet), echoed in samples."""
+        return self.hosts.session or NO_SESSION
+
+    def receive(self, frame: bytes) -> Command | None:
+        """The command, or None (counted in ``drops``) for a frame that must be dropped."""
+        try:
+            command = decode_command(frame)
+        except FrameError as error:
+            self.drops.add(error.reason)
+            return None
+        if command.peer_session != self.session:
+            self.drops.add(DropReason.WRONG_SESSION)
+            return None
+        reason = self.hosts.check(command.session, command.sequence)
+        if reason is not None:
+            self.drops.add(reason)
+            return None
+        self.accepted += 1
+        return command
 
 
 # SLIP (RFC 1055) framing for the serial link
