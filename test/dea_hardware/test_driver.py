@@ -16,7 +16,14 @@ from dea_hardware.driver import DeviceClock, HardwareDriver
 from dea_hardware.links import LinkClosedError, LinkError, UdpLink
 from dea_hardware.safety import Fault, SafetyConfig, SafetyLayer
 from dea_hardware.scaling import RigScaling
-from dea_hardware.wire import Command, DropReason, Sample, decode_command, encode_sample
+from dea_hardware.wire import (
+    Command,
+    DropReason,
+    Sample,
+    decode_command,
+    encode_sample,
+    is_newer,
+)
 
 LOOPBACK = "127.0.0.1"
 PERIOD = 1e-3
@@ -71,6 +78,20 @@ def confirm_session(device: socket.socket, session: int = SESSION) -> None:
 
 def received(device: socket.socket) -> Command:
     return decode_command(device.recv(64))
+
+
+def last_received(device: socket.socket) -> Command:
+    """The newest of the frames sent so far (at least one)."""
+    frames = [device.recv(64)]
+    device.setblocking(False)
+    try:
+        while True:
+            frames.append(device.recv(64))
+    except BlockingIOError:
+        pass
+    finally:
+        device.settimeout(2.0)
+    return decode_command(frames[-1])
 
 
 def test_disabled_driver_sends_zero_with_the_output_disabled_and_ignores_commands() -> None:
@@ -301,3 +322,77 @@ def test_device_clock_starts_afresh_when_the_device_restarts() -> None:
 @pytest.mark.parametrize("voltage", [0.0, 1e-3, 1234.5678, 3999.99, 4000.0, math.pi * 1000])
 def test_the_applied_voltage_is_the_dac_codes_and_never_above_the_command(voltage: float) -> None:
     assert RIG.dac_voltage(RIG.dac_code(voltage)) <= voltage
+
+
+# -- sessions (wire protocol v2) ---------------------------------------------------------------
+
+
+def test_commands_address_the_device_session_once_heard_in_a_host_session_newer_than_echoed() -> (
+    None
+):
+    """Before any sample: no session (a device drops those 0 V frames). After: the device's
+    boot session, and a host session newer than the one the device echoes (a restarted driver
+    is never older than the one before it), its sequence starting again."""
+    with rig() as (fixture, device, clock):
+        # this wall clock (ms) is behind the session a previous driver left on the device
+        driver = HardwareDriver(
+            fixture.link, RIG, SafetyLayer(), PERIOD, clock=clock, wall_clock_ms=lambda: 5_000
+        )
+        driver.disable()
+        first = received(device)
+        assert (first.session, first.peer_session) == (0, 0)
+        echoed = 10_000
+        device.send(encode_sample(Sample(100, 1, 1_000_000, session=SESSION, peer_session=echoed)))
+        clock.now += PERIOD
+        driver.exchange()  # a keepalive is due
+        host_session, device_session = driver.sessions
+        assert device_session == SESSION
+        assert host_session == echoed + 1
+        assert is_newer(host_session, echoed)
+        frame = received(device)
+        assert (frame.session, frame.peer_session, frame.sequence) == (host_session, SESSION, 1)
+
+
+def test_a_device_reboot_disarms_the_output_and_is_counted() -> None:
+    """A new device session (adopted by the link after three frames) is a reboot: 0 V until a
+    fresh command, the output then ramps up again; commands go to the new boot."""
+    with rig() as (driver, device, clock):
+        driver.enable()
+        send_sample(device, 1)
+        driver.exchange()
+        for _ in range(5):
+            clock.now += PERIOD
+            driver.command(4000.0)
+        assert driver.applied_voltage > 1000.0
+        rebooted = SESSION + 1
+        for k in (1, 2, 3):  # its sequence starts again
+            send_sample(device, k, session=rebooted)
+        clock.now += PERIOD
+        exchange = driver.exchange()
+        assert exchange.reading is not None
+        assert exchange.applied_voltage == 0.0
+        assert driver.counts.device_reboots == 1
+        assert driver.sessions[1] == rebooted
+        frame = last_received(device)
+        assert (frame.dac_code, frame.peer_session, frame.sequence) == (0, rebooted, 1)
+        clock.now += PERIOD
+        assert driver.command(4000.0) == pytest.approx(SafetyConfig().slew_rate * PERIOD, abs=1.0)
+
+
+def test_disabled_sends_the_dac_code_of_zero_volts_on_a_bipolar_dac() -> None:
+    """On a -10..10 V DAC code 0 is -10 kV; disabled must send the code of 0 V."""
+    bipolar = RigScaling(dac_min_volts=-10.0, dac_max_volts=10.0)
+    device = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    device.bind((LOOPBACK, 0))
+    device.settimeout(2.0)
+    link = UdpLink((LOOPBACK, 0), device.getsockname())
+    try:
+        driver = HardwareDriver(link, bipolar, SafetyLayer(), PERIOD, clock=FakeClock())
+        assert driver.disable() == bipolar.dac_voltage(bipolar.zero_code)
+        frame = decode_command(device.recv(64))
+        assert frame.dac_code == bipolar.zero_code == 32767
+        assert not frame.output_enabled
+        assert abs(bipolar.dac_voltage(frame.dac_code)) < 1.0
+    finally:
+        link.close()
+        device.close()

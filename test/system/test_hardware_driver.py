@@ -141,8 +141,14 @@ def test_swap_for_plant_sim_tracks_within_the_papers_pbsmc_errors(
 # -- hostile input -------------------------------------------------------------------------------
 
 
-def frame(sequence: int, position: float = 1e-4) -> bytes:
-    return encode_sample(Sample(RIG.adc_code(position), sequence, sequence * 1_000_000))
+SESSION = 900_000  # the boot session of the test acting as the device
+UNCONFIRMED = 2  # a session's first two frames, before the third adopts it
+
+
+def frame(sequence: int, position: float = 1e-4, session: int = SESSION) -> bytes:
+    return encode_sample(
+        Sample(RIG.adc_code(position), sequence, sequence * 1_000_000, session=session)
+    )
 
 
 def hostile_frames(sequence: int) -> dict[str, bytes]:
@@ -158,6 +164,11 @@ def hostile_frames(sequence: int) -> dict[str, bytes]:
         "checksum": bytes(corrupt),
         "version": bytes(wrong_version),
         "out_of_order": frame(max(1, sequence - 5)),
+        "stale_session": frame(sequence + 1, session=SESSION - 1),  # an earlier boot's
+        # one valid frame of a far-future session (corrupted, passing the CRC): no hijack
+        # (at the ADC's rail: taken as a sample, it would latch SENSOR_FAULT)
+        "unconfirmed_session": frame(2**32 - 1, position=1.0, session=SESSION + 2**30),
+        "wrong_session": frame(sequence + 1, session=0),
     }
 
 
@@ -184,7 +195,9 @@ def test_hostile_datagrams_are_dropped_counted_and_survived(tmp_path: Path) -> N
             {"udp.local_port": 0, "udp.device_port": port, "status_period": 0.1},
         )
         _, driver_address = device.recvfrom(64)  # its keepalive frames say where it listens
-        sent: dict[str, int] = {}
+        # discovered (its /diagnostics reach this node), or its first samples go unheard
+        assert run.side.seen.wait(lambda s: bool(s.diagnostics), START), run.logs()
+        sent: dict[str, int] = {"unconfirmed_session": UNCONFIRMED}
         sequence = 0
         for k in range(300):
             sequence += 1
@@ -218,6 +231,7 @@ def test_hostile_datagrams_are_dropped_counted_and_survived(tmp_path: Path) -> N
         for reason, n in sent.items():
             assert counts[reason] >= n, (reason, counts)
         assert int(seen.latest_diagnostics()["dropped"]) == expected_total
+        assert seen.latest_diagnostics()["bad_samples"] == "0"  # no forged sample got through
         assert run.nodes[DRIVER].returncode is None
     device.close()
     stranger.close()
@@ -253,7 +267,14 @@ def test_hostile_serial_bytes_are_dropped_counted_and_survived(tmp_path: Path) -
             {"backend": "serial", "serial.port": os.ttyname(slave), "status_period": 0.1},
         )
         seen = run.side.seen
-        sent = {"framing": 0, "checksum": 0, "length": 0, "out_of_order": 0}
+        sent = {
+            "framing": 0,
+            "checksum": 0,
+            "length": 0,
+            "out_of_order": 0,
+            "stale_session": 0,
+            "unconfirmed_session": UNCONFIRMED,
+        }
         sequence = 0
 
         def stream(samples: int, with_hostile: bool) -> None:
@@ -266,11 +287,13 @@ def test_hostile_serial_bytes_are_dropped_counted_and_survived(tmp_path: Path) -
                     put(slip_encode(bad["checksum"]))
                     put(slip_encode(bad["length"]))
                     put(slip_encode(bad["out_of_order"]))
+                    put(slip_encode(bad["stale_session"]))
                     put(bytes([0xC0, 0x41, 0xDB, 0x00, 0xC0]))  # bad escape
                     put(bytes([0xC0]) + bytes(200))  # an END lost, then the next
                     sent["checksum"] += 1
                     sent["length"] += 1
                     sent["out_of_order"] += 1
+                    sent["stale_session"] += 1
                     sent["framing"] += 2
                 drain()
                 time.sleep(SAMPLE_PERIOD)  # a device's pace, not a wait for an event

@@ -73,7 +73,12 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         read_only=True,
     ),
     ParameterSpec(
-        "reconnect_period", 1.0, "s between attempts to reopen a broken link", read_only=True
+        # short: a rebooted device's serial port comes back at the same path, and the loop
+        # should resume within a second of it
+        "reconnect_period",
+        0.2,
+        "s between attempts to reopen a broken link",
+        read_only=True,
     ),
     ParameterSpec("frame_id", "dea_laser", "frame_id of the displacement samples", read_only=True),
     ParameterSpec("status_period", 0.5, "s between /diagnostics reports", read_only=True),
@@ -412,6 +417,7 @@ class HardwareDriverNode(LifecycleNode):
             "commands_received": str(counts.commands_received if counts else 0),
             "commands_ignored": str(counts.commands_ignored if counts else 0),
             "link_errors": str(counts.link_errors if counts else 0),
+            "device_reboots": str(counts.device_reboots if counts else 0),
             "applied_voltage": f"{driver.applied_voltage if driver else 0.0:.1f}",
             "faults": fault_names(faults),
             "non_finite_commands": str(safety.non_finite_commands),
