@@ -319,6 +319,63 @@ def test_emulator_link_is_replaced_by_a_restarted_emulator(tmp_path: Path) -> No
     assert not path.is_symlink()
 
 
+# a flooder: junk datagrams at an address as fast as one process can send them, for a while
+FLOOD = """
+import os, socket, sys, time
+host, port = sys.argv[1].rsplit(":", 1)
+end = time.monotonic() + float(sys.argv[2])
+junk = [os.urandom(32) for _ in range(64)]
+sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+sent = 0
+print("flooding", flush=True)
+while time.monotonic() < end:
+    for datagram in junk:
+        try:
+            sock.sendto(datagram, (host, int(port)))
+            sent += 1
+        except OSError:
+            pass
+print(sent, flush=True)
+"""
+
+
+def test_a_junk_flood_starves_neither_the_emulators_samples_nor_its_watchdog(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """While another process floods its port with junk, the emulator keeps sampling and its
+    watchdog still drops the output once the host's commands stop: it reads a bounded number
+    of datagrams per wake-up. The junk is counted (foreign_source)."""
+    seconds = 1.0
+    with udp_emulator() as (process, link):
+        host = Host(link)
+        host.answer_until(RIG.dac_code(2000.0))
+        address = "{}:{}".format(*link.device)
+        flooder = subprocess.Popen(
+            [sys.executable, "-c", FLOOD, address, str(seconds)], stdout=subprocess.PIPE, text=True
+        )
+        assert flooder.stdout is not None
+        assert flooder.stdout.readline().strip() == "flooding"
+        started = time.monotonic()
+        host.answer(5, RIG.dac_code(2000.0))  # then no more commands
+        samples = []
+        while time.monotonic() - started < 0.8 * seconds:
+            samples.append(host.sample())
+        elapsed = time.monotonic() - started
+        sent = int(flooder.stdout.readline())
+        flooder.wait(timeout=10)
+        _, drops = exit_report(process)
+    flags = [s.output_enabled for s in samples]
+    with capsys.disabled():
+        print(
+            f"\njunk flood of {sent / seconds:,.0f} datagrams/s: {len(samples)} samples in "
+            f"{elapsed:.2f} s, {drops.get('foreign_source', 0)} datagrams counted"
+        )
+    assert len(samples) >= 0.5 * elapsed * 1000  # half the sample rate, on a busy machine
+    assert flags[0]
+    assert not flags[-1]  # the watchdog fired during the flood
+    assert 0 < drops["foreign_source"] <= sent
+
+
 def test_emulator_refuses_an_address_in_use_with_the_reason() -> None:
     with emulator("udp", "--bind", "127.0.0.1:0") as (_, address):
         taken = subprocess.run(
