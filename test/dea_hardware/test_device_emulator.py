@@ -6,6 +6,8 @@ host, for its boot, in session and in sequence, never above its DAC ceiling."""
 from __future__ import annotations
 
 import os
+import select
+import socket
 import subprocess
 import sys
 import time
@@ -16,9 +18,17 @@ from pathlib import Path
 import pytest
 
 from dea_hardware.device_emulator import Rig, default_dac_ceiling
+from dea_hardware.fuzz import extreme_frames
 from dea_hardware.links import DeviceLink, SerialLink, UdpLink
 from dea_hardware.scaling import RigScaling
-from dea_hardware.wire import Command, Sample, encode_command
+from dea_hardware.wire import (
+    Command,
+    DropCounts,
+    Sample,
+    SampleReceiver,
+    encode_command,
+    slip_encode,
+)
 
 RIG = RigScaling()
 HOST_SESSION = 7_000
@@ -374,6 +384,96 @@ def test_a_junk_flood_starves_neither_the_emulators_samples_nor_its_watchdog(
     assert flags[0]
     assert not flags[-1]  # the watchdog fired during the flood
     assert 0 < drops["foreign_source"] <= sent
+
+
+def udp_kernel_drops(port: int) -> int:
+    """Datagrams the kernel dropped for a full buffer at the loopback UDP socket on ``port``."""
+    for line in Path("/proc/net/udp").read_text().splitlines()[1:]:
+        fields = line.split()
+        if int(fields[1].split(":")[1], 16) == port:
+            return int(fields[-1])
+    raise AssertionError(f"no UDP socket on port {port}")
+
+
+FUZZED = 2500
+
+
+@pytest.mark.parametrize("backend", ["udp", "serial"])
+def test_thousands_of_valid_crc_frames_from_its_host_are_all_counted_and_survived(
+    backend: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Frames with a valid CRC and extreme fields (dea_hardware.fuzz), from the host's own
+    address or on its port: each is applied or dropped and counted by reason (over UDP, but for
+    those the kernel itself dropped), and the emulator still obeys its host afterwards."""
+    if backend == "udp":
+        host_socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        host_socket.bind(("127.0.0.1", 0))
+        host = "{}:{}".format(*host_socket.getsockname())
+        context = emulator("udp", "--bind", "127.0.0.1:0", "--host", host)
+    else:
+        context = emulator("serial")
+    with context as (process, address):
+        if backend == "udp":
+            name, _, port = address.rpartition(":")
+            device = (name, int(port))
+            host_socket.connect(device)
+            # the host's own socket, for its own samples and commands afterwards
+            link: DeviceLink = _Connected(host_socket)
+            put = host_socket.send
+        else:
+            link = SerialLink(address)
+            port_fd = os.open(address, os.O_WRONLY | os.O_NOCTTY)
+
+            def put(frame: bytes) -> int:
+                return os.write(port_fd, slip_encode(frame))
+
+        try:
+            host = Host(link)
+            host.answer_until(RIG.dac_code(100.0))  # its session adopted: fuzz behind that too
+            frames = extreme_frames(FUZZED, seed=11, sessions=(host.device_session, HOST_SESSION))
+            for k, frame in enumerate(frames):
+                put(frame)
+                if k % 16 == 15:
+                    host.drain()  # its samples, read as they come
+            host.answer_until(RIG.dac_code(2000.0))
+            lost = udp_kernel_drops(device[1]) if backend == "udp" else 0
+            line, drops = exit_report(process)
+        finally:
+            link.close()
+            if backend == "serial":
+                os.close(port_fd)
+    applied = int(line.split(" samples, ")[1].split(" commands")[0])
+    with capsys.disabled():
+        print(f"\n{FUZZED} fuzzed frames into the emulator over {backend}: dropped {drops}")
+    assert applied + sum(drops.values()) + lost == FUZZED + host.sequence
+    assert {"version", "magic", "wrong_session", "stale_session", "out_of_order"} <= set(drops)
+
+
+class _Connected:
+    """A host link on a connected UDP socket (as :class:`UdpLink`, which cannot send raw
+    bytes): samples through the real :class:`SampleReceiver`."""
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+        self.receiver = SampleReceiver()
+
+    @property
+    def drops(self) -> DropCounts:
+        return self.receiver.drops
+
+    def send(self, command: Command) -> None:
+        self.sock.send(encode_command(command))
+
+    def receive(self, timeout: float) -> Sample | None:
+        deadline = time.monotonic() + timeout
+        while select.select([self.sock], [], [], max(0.0, deadline - time.monotonic()))[0]:
+            sample = self.receiver.receive(self.sock.recv(64))
+            if sample is not None:
+                return sample
+        return None
+
+    def close(self) -> None:
+        self.sock.close()
 
 
 def test_emulator_refuses_an_address_in_use_with_the_reason() -> None:

@@ -3,7 +3,6 @@ counted, the session rules that tell a reboot from a replay, fuzzing."""
 
 from __future__ import annotations
 
-import random
 import re
 import struct
 import zlib
@@ -13,9 +12,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from dea_hardware.fuzz import extreme_frames
 from dea_hardware.wire import (
     CONFIRMATIONS,
     FRAME_SIZE,
+    SEQUENCE_WINDOW,
     Command,
     CommandReceiver,
     DropReason,
@@ -214,6 +215,27 @@ def test_stray_frames_between_a_new_sessions_frames_restart_its_count() -> None:
     assert sessions.session == SESSION
 
 
+def test_one_frame_far_ahead_in_the_session_does_not_lock_the_peer_out() -> None:
+    """A frame of the current session 2^31 - 1 ahead (a stray, or a forged one) is dropped:
+    the peer's next frames are not taken for old ones."""
+    receiver = confirmed()
+    assert receiver.receive(good(3 + 2**31 - 1)) is None
+    assert receiver.receive(good(3 + SEQUENCE_WINDOW + 1)) is None
+    assert [receiver.receive(good(k)) is not None for k in range(4, 8)] == [True] * 4
+    assert receiver.drops.by_reason == {DropReason.SEQUENCE_JUMP: 2}
+
+
+def test_a_session_resumes_after_a_longer_gap_than_the_window_after_three_frames() -> None:
+    """The link lost more than SEQUENCE_WINDOW frames (a cable out for seconds): the session
+    picks up again on the third consecutive in-sequence frame after the gap."""
+    receiver = confirmed()
+    later = 3 + 10 * SEQUENCE_WINDOW
+    got = [receiver.receive(good(later + k)) is not None for k in range(5)]
+    assert got == [False, False, True, True, True]
+    assert receiver.drops.by_reason == {DropReason.SEQUENCE_JUMP: 2}
+    assert receiver.sessions.adopted == 1  # the same session, not a new one
+
+
 def test_session_zero_is_nobodys() -> None:
     receiver = SampleReceiver()
     for k in range(1, 6):
@@ -293,37 +315,10 @@ def test_random_datagrams_never_crash_the_receiver(datagrams: list[bytes]) -> No
     assert receiver.accepted + receiver.drops.total == len(datagrams)
 
 
-def extreme_frames(count: int, seed: int) -> list[bytes]:
-    """Frames with a valid CRC and fields at and around their extremes (random bytes alone
-    almost never pass the CRC, so they test nothing past it)."""
-    rng = random.Random(seed)
-    edges32 = [0, 1, 2, SESSION - 1, SESSION, SESSION + 1, 2**31 - 1, 2**31, 2**31 + 1, 2**32 - 1]
-    edges64 = [0, 1, 2**63 - 1, 2**63, 2**64 - 1]
-
-    def pick32() -> int:
-        return rng.choice(edges32) if rng.random() < 0.7 else rng.getrandbits(32)
-
-    frames = []
-    for _ in range(count):
-        body = struct.pack(
-            "<4sBBHIIIQ",
-            rng.choice([b"DEAS", b"DEAC", b"DEAS"]),
-            rng.choice([2, 2, 2, 1, 0, 255]),
-            rng.getrandbits(8),
-            rng.choice([0, 0x7FFF, 0x8000, 0xFFFF, rng.getrandbits(16)]),
-            pick32(),
-            pick32(),
-            pick32(),
-            rng.choice(edges64) if rng.random() < 0.7 else rng.getrandbits(64),
-        )
-        frames.append(body + struct.pack("<I", zlib.crc32(body)))
-    return frames
-
-
 def test_thousands_of_valid_crc_frames_with_extreme_fields_never_raise_and_are_counted() -> None:
     """2000 such frames into a host receiver and into a device receiver, each confirmed on a
     session first: every frame is accepted or counted, and the real peer is still heard."""
-    frames = extreme_frames(2000, seed=10)
+    frames = extreme_frames(2000, seed=10, sessions=(SESSION, 9))
     host = confirmed()
     device = CommandReceiver(session=SESSION)
     for k in range(1, CONFIRMATIONS + 1):

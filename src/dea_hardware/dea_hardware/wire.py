@@ -26,8 +26,9 @@ A receiver keeps one :class:`SessionFilter` for its peer: it adopts a session ne
 current one only after :data:`CONFIRMATIONS` consecutive in-sequence frames of it (so a single
 corrupted or forged frame that passes the CRC can neither take the link over nor lock it out),
 never adopts an older one (a replay of an earlier boot: ``stale_session``), and within the
-session accepts only newer sequence numbers (``out_of_order``). Sessions and sequence numbers
-compare as RFC 1982 serial numbers modulo 2^32 (:func:`is_newer`).
+session accepts only newer sequence numbers (``out_of_order``), at most
+:data:`SEQUENCE_WINDOW` ahead unless confirmed the same way (``sequence_jump``). Sessions and
+sequence numbers compare as RFC 1982 serial numbers modulo 2^32 (:func:`is_newer`).
 
 A CRC detects corruption, not forgery: nothing on this wire is authenticated.
 """
@@ -51,6 +52,10 @@ FLAG_OUTPUT_ENABLED = 0x01
 FLAG_ADC_RAIL = 0x02
 NO_SESSION = 0
 CONFIRMATIONS = 3  # consecutive in-sequence frames of a new session before it is adopted
+# frames a sequence number may jump ahead within a session (frames lost on the way): a frame
+# further ahead counts as a candidate like a new session, so a stray one cannot take the
+# sequence so far ahead that the real peer's next frames look old
+SEQUENCE_WINDOW = 1024
 _MASK = 0xFFFFFFFF
 
 
@@ -62,6 +67,7 @@ class DropReason(enum.Enum):
     VERSION = "version"
     CHECKSUM = "checksum"
     OUT_OF_ORDER = "out_of_order"  # not newer than the last frame accepted of its session
+    SEQUENCE_JUMP = "sequence_jump"  # more than SEQUENCE_WINDOW ahead, not yet confirmed
     FOREIGN_SOURCE = "foreign_source"  # UDP: not from the configured peer address
     FRAMING = "framing"  # serial: a bad SLIP escape, or no END within a few frames' length
     STALE_SESSION = "stale_session"  # a session older than the current one: an earlier boot
@@ -230,7 +236,9 @@ class SessionFilter:
     The one rule both the host (for samples) and the device (for commands) apply:
 
     - A frame of the current session is accepted if its sequence number is newer than the last
-      accepted (else ``out_of_order``: a replay or a reordering within the session).
+      accepted (else ``out_of_order``: a replay or a reordering within the session) by at most
+      ``SEQUENCE_WINDOW``; further ahead (the link lost more than that, or a stray frame) it
+      is a candidate like a new session's (``sequence_jump`` until confirmed).
     - A frame of a session older than the current one is ``stale_session`` (a replay of an
       earlier boot or an earlier host), as is one exactly 2^31 away (neither newer nor older).
     - A frame of a newer session (or any session, while none is adopted) is a candidate: it is
@@ -256,13 +264,19 @@ class SessionFilter:
         if session == NO_SESSION:
             return DropReason.WRONG_SESSION
         if session == self.session:
-            self._candidate = None
             if not is_newer(sequence, self._last):
                 return DropReason.OUT_OF_ORDER
-            self._last = sequence
-            return None
+            if (sequence - self._last) & _MASK <= SEQUENCE_WINDOW:
+                self._candidate = None
+                self._last = sequence
+                return None
+            return self._confirm(session, sequence, DropReason.SEQUENCE_JUMP)
         if self.session is not None and not is_newer(session, self.session):
             return DropReason.STALE_SESSION
+        return self._confirm(session, sequence, DropReason.UNCONFIRMED_SESSION)
+
+    def _confirm(self, session: int, sequence: int, pending: DropReason) -> DropReason | None:
+        """Count a candidate frame; adopt (session, sequence) at the last confirmation."""
         candidate = self._candidate
         if candidate is not None and candidate[0] == session and is_newer(sequence, candidate[1]):
             count = candidate[2] + 1
@@ -270,8 +284,11 @@ class SessionFilter:
             count = 1
         if count < self.confirmations:
             self._candidate = (session, sequence, count)
-            return DropReason.UNCONFIRMED_SESSION
+            return pending
         self._candidate = None
+        if session == self.session:
+            self._last = sequence
+            return None
         self.session, self._last = session, sequence
         self.adopted += 1
         return None

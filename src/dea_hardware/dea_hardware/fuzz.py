@@ -1,0 +1,49 @@
+"""Hostile frames for fuzzing a receiver of the wire protocol (ROS-free; standard library).
+
+Random bytes almost never pass the CRC-32 (1 in 2^32), so they test the framing and nothing
+behind it. These frames are sealed with a valid CRC and carry fields at and around their
+extremes (sessions and sequence numbers near 0, 2^31 and 2^32 - 1 and near a given session,
+times near 2^63 and 2^64, codes at the rails), under either magic and a few versions, so that
+every check past the CRC is exercised: the version, the peer session, the session rules, the
+DAC ceiling. Used by the tests and the benchmarks of the device contract.
+"""
+
+from __future__ import annotations
+
+import random
+import struct
+import zlib
+
+from dea_hardware.wire import COMMAND_MAGIC, SAMPLE_MAGIC, VERSION
+
+_BODY = struct.Struct("<4sBBHIIIQ")  # the layout of dea_hardware.wire, written out on purpose
+
+
+def extreme_frames(count: int, seed: int, sessions: tuple[int, ...] = ()) -> list[bytes]:
+    """``count`` frames with a valid CRC and extreme fields, the same for the same ``seed``.
+
+    ``sessions`` are values to stay near (a receiver's own boot session, its peer's), so that
+    some frames get past the session checks and reach the ones behind them.
+    """
+    rng = random.Random(seed)
+    near = [s + d for s in sessions for d in (-1, 0, 1)]
+    edges32 = [0, 1, 2, 2**31 - 1, 2**31, 2**31 + 1, 2**32 - 1, *near]
+    edges64 = [0, 1, 2**63 - 1, 2**63, 2**64 - 1]
+
+    def pick32() -> int:
+        return (rng.choice(edges32) if rng.random() < 0.7 else rng.getrandbits(32)) & 0xFFFFFFFF
+
+    frames = []
+    for _ in range(count):
+        body = _BODY.pack(
+            rng.choice([SAMPLE_MAGIC, COMMAND_MAGIC]),
+            rng.choice([VERSION, VERSION, VERSION, 1, 0, 255]),
+            rng.getrandbits(8),
+            rng.choice([0, 1, 0x7FFF, 0x8000, 0xFFFE, 0xFFFF, rng.getrandbits(16)]),
+            pick32(),
+            pick32(),
+            pick32(),
+            rng.choice(edges64) if rng.random() < 0.7 else rng.getrandbits(64),
+        )
+        frames.append(body + struct.pack("<I", zlib.crc32(body)))
+    return frames
