@@ -31,6 +31,15 @@ DEEP = QoSProfile(depth=5000)
 DRIVER = "hardware_driver"
 
 
+def udp_kernel_drops(port: int) -> int:
+    """Datagrams the kernel dropped, its buffer full, at the UDP socket bound to ``port``."""
+    for line in Path("/proc/net/udp").read_text().splitlines()[1:]:
+        fields = line.split()
+        if int(fields[1].split(":")[1], 16) == port:
+            return int(fields[-1])
+    raise AssertionError(f"no UDP socket on port {port}")
+
+
 def free_udp_port() -> int:
     """A UDP port of loopback that nothing is bound to now (for the driver to bind)."""
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:

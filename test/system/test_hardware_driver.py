@@ -30,10 +30,19 @@ from std_srvs.srv import Trigger
 from dea_controller.bag_reader import node_parameters, read_bag
 from dea_controller.processes import NodeProcess, find_executable
 from dea_controller.ros_io import APPLIED_VOLTAGE_TOPIC
+from dea_hardware.fuzz import extreme_frames
 from dea_hardware.scaling import RigScaling
 from dea_hardware.wire import FRAME_SIZE, Sample, encode_sample, slip_encode
 
-from .hardware_harness import DRIVER, HardwareRun, Seen, emulator, hardware_run, start_loop
+from .hardware_harness import (
+    DRIVER,
+    HardwareRun,
+    Seen,
+    emulator,
+    hardware_run,
+    start_loop,
+    udp_kernel_drops,
+)
 from .harness import env_for, new_domain_id
 
 ALLOWANCE = 0.05  # s: DDS delivery and scheduling, beyond the driver's own bound
@@ -143,6 +152,7 @@ def test_swap_for_plant_sim_tracks_within_the_papers_pbsmc_errors(
 
 SESSION = 900_000  # the boot session of the test acting as the device
 UNCONFIRMED = 2  # a session's first two frames, before the third adopts it
+FORGED = 2000  # valid-CRC frames with extreme fields sent to the driver
 
 
 def frame(sequence: int, position: float = 1e-4, session: int = SESSION) -> bytes:
@@ -180,9 +190,12 @@ def drop_counts(diagnostics: dict[str, str]) -> dict[str, int]:
     }
 
 
-def test_hostile_datagrams_are_dropped_counted_and_survived(tmp_path: Path) -> None:
-    """Malformed, truncated, wrong-checksum, wrong-version, replayed and foreign datagrams,
-    then 2000 random ones: each dropped and counted by reason; samples keep flowing."""
+def test_hostile_datagrams_are_dropped_counted_and_survived(
+    tmp_path: Path, report: list[str]
+) -> None:
+    """Malformed, truncated, wrong-checksum, wrong-version, replayed, earlier-boot, session-0,
+    far-future-session and foreign datagrams, then 2000 random ones and 2000 with a valid CRC
+    and extreme fields: each dropped and counted by reason; samples keep flowing."""
     device = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     device.bind(("127.0.0.1", 0))
     device.settimeout(10.0)
@@ -215,6 +228,11 @@ def test_hostile_datagrams_are_dropped_counted_and_survived(tmp_path: Path) -> N
             device.sendto(junk, driver_address)
             if k % 20 == 19:  # 20 kHz of junk: not more than a socket buffer holds
                 time.sleep(SAMPLE_PERIOD)
+        # frames that pass the CRC, with extreme fields, some near this device's session
+        for k, forged in enumerate(extreme_frames(FORGED, seed=12, sessions=(SESSION,))):
+            device.sendto(forged, driver_address)
+            if k % 20 == 19:
+                time.sleep(SAMPLE_PERIOD)
         before = len(run.side.seen.displacement)
         for _ in range(200):  # the node still takes valid samples
             sequence += 1
@@ -222,15 +240,30 @@ def test_hostile_datagrams_are_dropped_counted_and_survived(tmp_path: Path) -> N
             time.sleep(SAMPLE_PERIOD)
         seen = run.side.seen
         assert seen.wait(lambda s: len(s.displacement) >= before + 150, 10.0), run.logs()
-        expected_total = sum(sent.values()) + 2000
-        assert seen.wait(
-            lambda s: bool(s.diagnostics) and int(s.diagnostics[-1]["dropped"]) >= expected_total,
-            10.0,
-        ), str(seen.latest_diagnostics())
-        counts = drop_counts(seen.latest_diagnostics())
+        # every datagram is a sample taken or a drop counted (a forged one may pass as a sample)
+        # (the genuine frames: sequence of them, of which the first UNCONFIRMED are in sent)
+        expected_total = sum(sent.values()) - UNCONFIRMED + 2000 + FORGED + sequence
+
+        # less those the kernel dropped before the driver could read them (a busy machine)
+        lost = udp_kernel_drops(driver_address[1])
+
+        def all_counted(s: Seen) -> bool:
+            latest = s.diagnostics[-1] if s.diagnostics else {}
+            counted = int(latest.get("dropped", 0)) + int(latest.get("samples", 0))
+            return counted + lost >= expected_total
+
+        assert seen.wait(all_counted, 10.0), (lost, seen.latest_diagnostics())
+        latest = seen.latest_diagnostics()
+        counts = drop_counts(latest)
         for reason, n in sent.items():
             assert counts[reason] >= n, (reason, counts)
-        assert int(seen.latest_diagnostics()["dropped"]) == expected_total
+        report.append(
+            f"hardware_driver over UDP, {expected_total} datagrams (hostile, random, "
+            f"{FORGED} valid-CRC forged, genuine): {lost} lost in the kernel's buffer, "
+            f"{latest['samples']} samples taken, dropped "
+            + ", ".join(f"{reason} {n}" for reason, n in sorted(counts.items()))
+        )
+        assert int(latest["dropped"]) + int(latest["samples"]) + lost == expected_total
         assert seen.latest_diagnostics()["bad_samples"] == "0"  # no forged sample got through
         assert run.nodes[DRIVER].returncode is None
     device.close()
