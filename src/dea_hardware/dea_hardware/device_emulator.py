@@ -21,7 +21,9 @@ Usage::
     python -m dea_hardware.device_emulator serial --link /tmp/dea_rig   # opens a pty
 
 It prints one line ``udp <host>:<port>`` or ``serial <path>`` once it is ready, then samples at
-``--rate`` Hz until SIGINT or SIGTERM, and prints what it received and dropped at exit. Its boot
+``--rate`` Hz until SIGINT or SIGTERM; it prints ``host session N adopted`` whenever it starts
+obeying a host session, ``output driven`` the first time a command drives the output above 0 V,
+and what it received and dropped at exit. Its boot
 session (``--session``, by default the wall clock in ms modulo 2^32, so that a restarted
 emulator is newer, as a firmware's boot counter is) is printed at exit.
 """
@@ -101,6 +103,7 @@ class Rig:
         self.plant = DeaPlant(max_voltage=self.scaling.max_voltage)
         self.dac_code = self.scaling.zero_code  # what the DAC outputs
         self.output_enabled = False
+        self.ever_driven = False  # a command has driven the output above 0 V since boot
         self.commands = 0  # applied
         self.samples = 0
         self.last_command: Command | None = None  # the last one applied
@@ -152,6 +155,7 @@ class Rig:
         self._command_time = now
         if command.output_enabled:
             self.dac_code, self.output_enabled = command.dac_code, True
+            self.ever_driven = self.ever_driven or command.dac_code > self.scaling.zero_code
         else:
             self._drive_zero()
 
@@ -207,8 +211,14 @@ def run(
             write(rig.sample(tick))
             next_tick = tick + period
         if ready:
+            adopted, driven = rig.receiver.hosts.adopted, rig.ever_driven
             for frame in read():
                 rig.command(frame, now)
+            # events a log (or a benchmark timing a reboot) can follow
+            if rig.receiver.hosts.adopted != adopted:
+                print(f"host session {rig.receiver.host_session} adopted", flush=True)
+            if rig.ever_driven and not driven:
+                print("output driven", flush=True)
 
 
 def _serve_udp(rig: Rig, args: argparse.Namespace, stop: Callable[[], bool]) -> int:
