@@ -26,6 +26,7 @@ Units: volts across the DEA, metres, seconds (``now`` is a monotonic time).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import time
@@ -260,6 +261,15 @@ class HardwareDriver:
         for reason, count in dict(self.link.drops.by_reason).items():
             total[reason] = total.get(reason, 0) + count
         return total
+
+    def close_link(self) -> None:
+        """Close the link, never while another thread sends through it (the lock).
+
+        pyserial's write on a port closed under it raises a TypeError, not an error of the
+        link: a command arriving while the I/O thread closed a broken port ended the process.
+        """
+        with self._lock, contextlib.suppress(LinkError, OSError):
+            self.link.close()
 
     def link_restored(self, link: DeviceLink) -> None:
         """Carry on over a reopened ``link``; 0 V until a fresh sample and command.

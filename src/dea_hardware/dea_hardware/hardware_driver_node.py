@@ -22,7 +22,6 @@ configured is 0 V at once and is reopened every ``reconnect_period``; the node k
 
 from __future__ import annotations
 
-import contextlib
 import math
 import threading
 import time
@@ -262,8 +261,7 @@ class HardwareDriverNode(LifecycleNode):
             return
         self._stop_io()
         self._publish_applied(driver.disable())
-        with contextlib.suppress(LinkError, OSError):
-            driver.link.close()
+        driver.close_link()
         self._state = "unconfigured"
         self.get_logger().info(f"released {self.settings.device}: 0 V sent, link closed")
 
@@ -290,8 +288,7 @@ class HardwareDriverNode(LifecycleNode):
         self.get_logger().error(f"device link lost, holding 0 V: {error}")
 
     def _reconnect(self, driver: HardwareDriver) -> None:
-        with contextlib.suppress(LinkError, OSError):
-            driver.link.close()
+        driver.close_link()
         if self._io_stop.wait(self._reconnect_period):
             return
         try:
