@@ -138,7 +138,7 @@ class HardwareDriver:
         self._host_session = NO_SESSION  # this driver's, picked when it hears the device
         self._sequence = 0  # of the last command frame, within the host session
         self._applied = 0.0
-        self._code = 0  # the DAC code of the last frame sent
+        self._code = scaling.zero_code  # the DAC code of the last frame sent
         self._sent_at = -math.inf  # when it was sent, s
         self._retired_drops: dict[DropReason, int] = {}  # of links replaced since
 
