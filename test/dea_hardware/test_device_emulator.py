@@ -476,6 +476,23 @@ class _Connected:
         self.sock.close()
 
 
+def test_emulator_over_a_pty_without_link_makes_no_file(tmp_path: Path) -> None:
+    """Without --link it prints the pty itself and leaves the working directory alone."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "dea_hardware.device_emulator", "serial"],
+        stdout=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+    )
+    try:
+        assert process.stdout is not None
+        assert process.stdout.readline().split()[1].startswith("/dev/pts/")
+    finally:
+        process.terminate()
+        process.wait(timeout=10)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_emulator_refuses_an_address_in_use_with_the_reason() -> None:
     with emulator("udp", "--bind", "127.0.0.1:0") as (_, address):
         taken = subprocess.run(

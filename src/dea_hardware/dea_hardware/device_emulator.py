@@ -276,13 +276,13 @@ def _serve_serial(rig: Rig, args: argparse.Namespace, stop: Callable[[], bool]) 
     master, slave = os.openpty()
     tty.setraw(slave)
     pty = os.ttyname(slave)
-    if args.link:
+    if args.link_path:
         try:
-            _link(args.link, pty)
+            _link(args.link_path, pty)
         except OSError as error:
-            print(f"device_emulator: cannot link {args.link}: {error}", file=sys.stderr)
+            print(f"device_emulator: cannot link {args.link_path}: {error}", file=sys.stderr)
             return 2
-    print(f"serial {args.link or pty}", flush=True)
+    print(f"serial {args.link_path or pty}", flush=True)
     decoder = SlipDecoder()
     os.set_blocking(master, False)
 
@@ -304,11 +304,11 @@ def _serve_serial(rig: Rig, args: argparse.Namespace, stop: Callable[[], bool]) 
     try:
         run(rig, args.rate, master, read_serial, write_serial, stop)
     finally:
-        if args.link:
+        if args.link_path:
             # only our own link: a newer emulator may have replaced it already
             with contextlib.suppress(OSError):
-                if os.readlink(args.link) == pty:
-                    os.unlink(args.link)
+                if os.readlink(args.link_path) == pty:
+                    os.unlink(args.link_path)
         os.close(master)
         os.close(slave)
     return 0
@@ -333,7 +333,7 @@ def _session(text: str) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point."""
     parser = argparse.ArgumentParser(prog="device_emulator", description=__doc__.split("\n")[0])
-    parser.add_argument("link", choices=("udp", "serial"))
+    parser.add_argument("transport", metavar="link", choices=("udp", "serial"))
     parser.add_argument(
         "--bind",
         default="127.0.0.1:50002",
@@ -347,6 +347,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument(
         "--link",
+        dest="link_path",
+        metavar="PATH",
         help="serial: also make PATH a symlink to the pty (replaced in one step), so that a "
         "restarted emulator is found at the same path",
     )
@@ -381,7 +383,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         rig = Rig(watchdog=args.watchdog, session=args.session, dac_ceiling=args.dac_ceiling)
-        if args.link == "udp":
+        if args.transport == "udp":
             _address(args.host)
     except ValueError as error:
         print(f"device_emulator: {error}", file=sys.stderr)
@@ -398,7 +400,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
-    serve = _serve_udp if args.link == "udp" else _serve_serial
+    serve = _serve_udp if args.transport == "udp" else _serve_serial
     status = serve(rig, args, lambda: stopping["now"])
     if status != 0:
         return status
