@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from dea_hardware.fuzz import extreme_frames
 from dea_hardware.wire import (
+    CANDIDATE_PATIENCE,
     CONFIRMATIONS,
     FRAME_SIZE,
     SEQUENCE_WINDOW,
@@ -145,10 +146,20 @@ def test_a_session_is_adopted_after_three_consecutive_in_sequence_frames() -> No
 
 
 def test_frames_out_of_sequence_do_not_confirm_a_session() -> None:
-    """A candidate's count starts again on a frame not newer than its last one."""
+    """Repeated or older frames of a candidate do not count towards its confirmation."""
     sessions = SessionFilter()
-    verdicts = [sessions.check(SESSION, k) for k in (5, 6, 6, 7, 8)]
+    verdicts = [sessions.check(SESSION, k) for k in (5, 6, 6, 4, 7)]
     assert verdicts == [DropReason.UNCONFIRMED_SESSION] * 4 + [None]
+
+
+def test_frames_of_a_session_with_scattered_sequences_do_not_confirm_it() -> None:
+    """Three frames of a new session, each newer than the last but far apart (forged, or
+    corrupted past the CRC): not a run, not adopted."""
+    sessions = SessionFilter()
+    step = SEQUENCE_WINDOW + 1
+    verdicts = [sessions.check(SESSION, k * step) for k in (1, 2, 3, 4)]
+    assert verdicts == [DropReason.UNCONFIRMED_SESSION] * 4
+    assert sessions.session is None
 
 
 def test_a_rebooted_device_is_adopted_and_its_old_session_is_then_stale() -> None:
@@ -189,11 +200,29 @@ def test_one_valid_frame_of_a_far_future_session_neither_hijacks_nor_locks_out()
 
 def test_one_stray_frame_before_the_device_is_heard_does_not_lock_it_out() -> None:
     """Before any session is adopted, a single far-future frame is not adopted, so the real
-    device's (older) session is not refused as stale."""
+    device's (older) session is not refused as stale: its run starts once the stray's has
+    waited CANDIDATE_PATIENCE frames in vain."""
     receiver = SampleReceiver()
     receiver.receive(good(1, (SESSION + 2**30) & 0xFFFFFFFF))
-    accepted = [receiver.receive(good(k)) is not None for k in range(1, 5)]
-    assert accepted == [False, False, True, True]
+    accepted = [receiver.receive(good(k)) is not None for k in range(1, 40)]
+    first = CANDIDATE_PATIENCE + CONFIRMATIONS
+    assert accepted == [False] * (first - 1) + [True] * (40 - first)
+    assert receiver.sessions.session == SESSION
+
+
+def test_stray_frames_between_a_devices_first_frames_do_not_lock_it_out() -> None:
+    """Valid frames of ever new sessions, 15 between each two of the real device's first
+    frames: its session is adopted all the same (strays wait their turn and never progress),
+    and from then on every frame of it is taken."""
+    receiver = SampleReceiver()
+    verdicts = []
+    for k in range(1, 2001):
+        for stray in range(15):
+            receiver.receive(good(stray, (SESSION + 1000 * k + stray) & 0xFFFFFFFF))
+        verdicts.append(receiver.receive(good(k)) is not None)
+    first = verdicts.index(True)
+    assert first < 1000
+    assert all(verdicts[first:])
     assert receiver.sessions.session == SESSION
 
 

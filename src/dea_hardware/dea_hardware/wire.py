@@ -56,6 +56,9 @@ CONFIRMATIONS = 3  # consecutive in-sequence frames of a new session before it i
 # further ahead counts as a candidate like a new session, so a stray one cannot take the
 # sequence so far ahead that the real peer's next frames look old
 SEQUENCE_WINDOW = 1024
+# frames a candidate run may go without progress before another can take its place: stray
+# frames of other sessions in between do not reset a real peer's run in progress
+CANDIDATE_PATIENCE = 32
 _MASK = 0xFFFFFFFF
 
 
@@ -242,9 +245,12 @@ class SessionFilter:
     - A frame of a session older than the current one is ``stale_session`` (a replay of an
       earlier boot or an earlier host), as is one exactly 2^31 away (neither newer nor older).
     - A frame of a newer session (or any session, while none is adopted) is a candidate: it is
-      adopted by the ``confirmations``-th consecutive in-sequence frame of it, which is accepted;
-      until then each is ``unconfirmed_session``. A frame of the current session in between
-      starts the count again, so a stray frame cannot add to a later one's count.
+      adopted by the ``confirmations``-th consecutive in-sequence frame of it (each at most
+      ``SEQUENCE_WINDOW`` after the one before), which is accepted; until then each is
+      ``unconfirmed_session``. A frame of the current session in between starts the count
+      again. One run is confirmed at a time; frames of other sessions take its place only
+      once it has made no progress for ``CANDIDATE_PATIENCE`` frames, so stray frames in
+      between neither reset a real peer's run nor lock it out.
     - Session 0 is nobody's (``wrong_session``).
     """
 
@@ -257,7 +263,8 @@ class SessionFilter:
         self.session: int | None = None  # the adopted session
         self.adopted = 0  # sessions adopted so far (the first one included)
         self._last = 0  # the sequence of the last frame accepted
-        self._candidate: tuple[int, int, int] | None = None  # session, last sequence, count
+        # the run being confirmed: session, last sequence, count, frames since it progressed
+        self._candidate: tuple[int, int, int, int] | None = None
 
     def check(self, session: int, sequence: int) -> DropReason | None:
         """None to accept the frame (it becomes the last one), or why to drop it."""
@@ -276,14 +283,28 @@ class SessionFilter:
         return self._confirm(session, sequence, DropReason.UNCONFIRMED_SESSION)
 
     def _confirm(self, session: int, sequence: int, pending: DropReason) -> DropReason | None:
-        """Count a candidate frame; adopt (session, sequence) at the last confirmation."""
+        """Count a candidate frame; adopt (session, sequence) at the last confirmation.
+
+        In sequence means at most ``SEQUENCE_WINDOW`` after the candidate's last frame: frames
+        of the same session with sequence numbers all over the place (forged, or corrupted and
+        passing the CRC) neither confirm a run of their own nor add to a real one.
+        """
         candidate = self._candidate
-        if candidate is not None and candidate[0] == session and is_newer(sequence, candidate[1]):
+        if (
+            candidate is not None
+            and candidate[0] == session
+            and 0 < (sequence - candidate[1]) & _MASK <= SEQUENCE_WINDOW
+        ):
             count = candidate[2] + 1
+        elif candidate is not None and candidate[3] < CANDIDATE_PATIENCE:
+            # a run in progress keeps its place for a while: a stray frame cannot reset it
+            session_, last, count_, idle = candidate
+            self._candidate = (session_, last, count_, idle + 1)
+            return pending
         else:
             count = 1
         if count < self.confirmations:
-            self._candidate = (session, sequence, count)
+            self._candidate = (session, sequence, count, 0)
             return pending
         self._candidate = None
         if session == self.session:
