@@ -18,11 +18,20 @@ from dea_hardware.driver import DeviceClock, HardwareDriver
 from dea_hardware.links import LinkClosedError, LinkError, UdpLink
 from dea_hardware.safety import Fault, SafetyConfig, SafetyLayer
 from dea_hardware.scaling import RigScaling
-from dea_hardware.wire import Command, DropCounts, Sample, decode_command, encode_sample
+from dea_hardware.wire import (
+    Command,
+    DropCounts,
+    DropReason,
+    Sample,
+    decode_command,
+    encode_sample,
+    is_newer,
+)
 
 LOOPBACK = "127.0.0.1"
 PERIOD = 1e-3
 RIG = RigScaling()
+SESSION = 31337  # the device's boot session
 
 
 class FakeClock:
@@ -45,6 +54,7 @@ def rig(
     device.settimeout(2.0)
     link = UdpLink((LOOPBACK, 0), device.getsockname())
     device.connect(link.local_address)
+    confirm_session(device)
     clock = FakeClock()
     driver = HardwareDriver(link, RIG, SafetyLayer(config), PERIOD, clock=clock)
     try:
@@ -54,13 +64,37 @@ def rig(
         device.close()
 
 
-def send_sample(device: socket.socket, sequence: int, position: float = 1e-4) -> None:
+def send_sample(
+    device: socket.socket, sequence: int, position: float = 1e-4, session: int = SESSION
+) -> None:
     code = RIG.adc_code(position)
-    device.send(encode_sample(Sample(code, sequence, sequence * 1_000_000, adc_rail=False)))
+    device.send(
+        encode_sample(Sample(code, sequence, sequence * 1_000_000, adc_rail=False, session=session))
+    )
+
+
+def confirm_session(device: socket.socket, session: int = SESSION) -> None:
+    """The two frames before sample 1 that make it the third of its session (adopted)."""
+    for sequence in (2**32 - 2, 2**32 - 1):
+        send_sample(device, sequence, session=session)
 
 
 def received(device: socket.socket) -> Command:
     return decode_command(device.recv(64))
+
+
+def last_received(device: socket.socket) -> Command:
+    """The newest of the frames sent so far (at least one)."""
+    frames = [device.recv(64)]
+    device.setblocking(False)
+    try:
+        while True:
+            frames.append(device.recv(64))
+    except BlockingIOError:
+        pass
+    finally:
+        device.settimeout(2.0)
+    return decode_command(frames[-1])
 
 
 def test_disabled_driver_sends_zero_with_the_output_disabled_and_ignores_commands() -> None:
@@ -157,7 +191,7 @@ def test_a_sample_at_the_rail_latches_zero_volts_until_reset() -> None:
         driver.exchange()
         driver.command(500.0)
         clock.now += PERIOD
-        device.send(encode_sample(Sample(RIG.adc_highest, 2, 2_000_000)))
+        device.send(encode_sample(Sample(RIG.adc_highest, 2, 2_000_000, session=SESSION)))
         exchange = driver.exchange()
         assert exchange.reading is not None
         assert exchange.reading.at_rail
@@ -217,7 +251,8 @@ def test_a_broken_link_raises_holds_zero_and_recovers_on_a_new_link() -> None:
         driver.enable()
         assert not driver.link_down
         clock.now += PERIOD
-        send_sample(device, 2)
+        for k in (2, 3, 4):  # a new link adopts the session afresh
+            send_sample(device, k)
         driver.exchange()
         clock.now += PERIOD
         sent = driver.command(500.0)
@@ -237,7 +272,8 @@ def test_drops_are_counted_across_links() -> None:
         old.close()
         device.send(b"more garbage")
         driver.exchange()
-        assert sum(driver.drops().values()) == 2
+        assert driver.drops()[DropReason.MAGIC] == 2
+        assert driver.drops()[DropReason.UNCONFIRMED_SESSION] == 2  # confirm_session's
 
 
 def test_a_bad_sample_period_is_refused() -> None:
@@ -478,3 +514,77 @@ def test_a_slew_in_progress_adds_no_frame_of_its_own_at_a_sample() -> None:
         )
         for (t0, a), (t1, b) in itertools.pairwise(frames):
             assert volts(b) - volts(a) <= config.slew_rate * (t1 - t0) + RIG.dac_voltage(1)
+
+
+# -- sessions (wire protocol v2) ---------------------------------------------------------------
+
+
+def test_commands_address_the_device_session_once_heard_in_a_host_session_newer_than_echoed() -> (
+    None
+):
+    """Before any sample: no session (a device drops those 0 V frames). After: the device's
+    boot session, and a host session newer than the one the device echoes (a restarted driver
+    is never older than the one before it), its sequence starting again."""
+    with rig() as (fixture, device, clock):
+        # this wall clock (ms) is behind the session a previous driver left on the device
+        driver = HardwareDriver(
+            fixture.link, RIG, SafetyLayer(), PERIOD, clock=clock, wall_clock_ms=lambda: 5_000
+        )
+        driver.disable()
+        first = received(device)
+        assert (first.session, first.peer_session) == (0, 0)
+        echoed = 10_000
+        device.send(encode_sample(Sample(100, 1, 1_000_000, session=SESSION, peer_session=echoed)))
+        clock.now += PERIOD
+        driver.exchange()  # a keepalive is due
+        host_session, device_session = driver.sessions
+        assert device_session == SESSION
+        assert host_session == echoed + 1
+        assert is_newer(host_session, echoed)
+        frame = received(device)
+        assert (frame.session, frame.peer_session, frame.sequence) == (host_session, SESSION, 1)
+
+
+def test_a_device_reboot_disarms_the_output_and_is_counted() -> None:
+    """A new device session (adopted by the link after three frames) is a reboot: 0 V until a
+    fresh command, the output then ramps up again; commands go to the new boot."""
+    with rig() as (driver, device, clock):
+        driver.enable()
+        send_sample(device, 1)
+        driver.exchange()
+        for _ in range(5):
+            clock.now += PERIOD
+            driver.command(4000.0)
+        assert driver.applied_voltage > 1000.0
+        rebooted = SESSION + 1
+        for k in (1, 2, 3):  # its sequence starts again
+            send_sample(device, k, session=rebooted)
+        clock.now += PERIOD
+        exchange = driver.exchange()
+        assert exchange.reading is not None
+        assert exchange.applied_voltage == 0.0
+        assert driver.counts.device_reboots == 1
+        assert driver.sessions[1] == rebooted
+        frame = last_received(device)
+        assert (frame.dac_code, frame.peer_session, frame.sequence) == (0, rebooted, 1)
+        clock.now += PERIOD
+        assert driver.command(4000.0) == pytest.approx(SafetyConfig().slew_rate * PERIOD, abs=1.0)
+
+
+def test_disabled_sends_the_dac_code_of_zero_volts_on_a_bipolar_dac() -> None:
+    """On a -10..10 V DAC code 0 is -10 kV; disabled must send the code of 0 V."""
+    bipolar = RigScaling(dac_min_volts=-10.0, dac_max_volts=10.0)
+    device = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    device.bind((LOOPBACK, 0))
+    device.settimeout(2.0)
+    link = UdpLink((LOOPBACK, 0), device.getsockname())
+    try:
+        driver = HardwareDriver(link, bipolar, SafetyLayer(), PERIOD, clock=FakeClock())
+        assert driver.disable() == bipolar.dac_voltage(bipolar.zero_code)
+        frame = decode_command(device.recv(64))
+        assert frame.dac_code == bipolar.zero_code == 32767
+        assert not frame.output_enabled
+        assert abs(bipolar.dac_voltage(frame.dac_code)) < 1.0
+    finally:
+        link.close()
+        device.close()

@@ -30,10 +30,19 @@ from std_srvs.srv import Trigger
 from dea_controller.bag_reader import node_parameters, read_bag
 from dea_controller.processes import NodeProcess, find_executable
 from dea_controller.ros_io import APPLIED_VOLTAGE_TOPIC
+from dea_hardware.fuzz import extreme_frames
 from dea_hardware.scaling import RigScaling
 from dea_hardware.wire import FRAME_SIZE, Sample, encode_sample, slip_encode
 
-from .hardware_harness import DRIVER, HardwareRun, Seen, emulator, hardware_run, start_loop
+from .hardware_harness import (
+    DRIVER,
+    HardwareRun,
+    Seen,
+    emulator,
+    hardware_run,
+    start_loop,
+    udp_kernel_drops,
+)
 from .harness import env_for, new_domain_id
 
 ALLOWANCE = 0.05  # s: DDS delivery and scheduling, beyond the driver's own bound
@@ -141,8 +150,15 @@ def test_swap_for_plant_sim_tracks_within_the_papers_pbsmc_errors(
 # -- hostile input -------------------------------------------------------------------------------
 
 
-def frame(sequence: int, position: float = 1e-4) -> bytes:
-    return encode_sample(Sample(RIG.adc_code(position), sequence, sequence * 1_000_000))
+SESSION = 900_000  # the boot session of the test acting as the device
+UNCONFIRMED = 2  # a session's first two frames, before the third adopts it
+FORGED = 2000  # valid-CRC frames with extreme fields sent to the driver
+
+
+def frame(sequence: int, position: float = 1e-4, session: int = SESSION) -> bytes:
+    return encode_sample(
+        Sample(RIG.adc_code(position), sequence, sequence * 1_000_000, session=session)
+    )
 
 
 def hostile_frames(sequence: int) -> dict[str, bytes]:
@@ -158,6 +174,11 @@ def hostile_frames(sequence: int) -> dict[str, bytes]:
         "checksum": bytes(corrupt),
         "version": bytes(wrong_version),
         "out_of_order": frame(max(1, sequence - 5)),
+        "stale_session": frame(sequence + 1, session=SESSION - 1),  # an earlier boot's
+        # one valid frame of a far-future session (corrupted, passing the CRC): no hijack
+        # (at the ADC's rail: taken as a sample, it would latch SENSOR_FAULT)
+        "unconfirmed_session": frame(2**32 - 1, position=1.0, session=SESSION + 2**30),
+        "wrong_session": frame(sequence + 1, session=0),
     }
 
 
@@ -169,9 +190,12 @@ def drop_counts(diagnostics: dict[str, str]) -> dict[str, int]:
     }
 
 
-def test_hostile_datagrams_are_dropped_counted_and_survived(tmp_path: Path) -> None:
-    """Malformed, truncated, wrong-checksum, wrong-version, replayed and foreign datagrams,
-    then 2000 random ones: each dropped and counted by reason; samples keep flowing."""
+def test_hostile_datagrams_are_dropped_counted_and_survived(
+    tmp_path: Path, report: list[str]
+) -> None:
+    """Malformed, truncated, wrong-checksum, wrong-version, replayed, earlier-boot, session-0,
+    far-future-session and foreign datagrams, then 2000 random ones and 2000 with a valid CRC
+    and extreme fields: each dropped and counted by reason; samples keep flowing."""
     device = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     device.bind(("127.0.0.1", 0))
     device.settimeout(10.0)
@@ -184,7 +208,9 @@ def test_hostile_datagrams_are_dropped_counted_and_survived(tmp_path: Path) -> N
             {"udp.local_port": 0, "udp.device_port": port, "status_period": 0.1},
         )
         _, driver_address = device.recvfrom(64)  # its keepalive frames say where it listens
-        sent: dict[str, int] = {}
+        # discovered (its /diagnostics reach this node), or its first samples go unheard
+        assert run.side.seen.wait(lambda s: bool(s.diagnostics), START), run.logs()
+        sent: dict[str, int] = {"unconfirmed_session": UNCONFIRMED}
         sequence = 0
         for k in range(300):
             sequence += 1
@@ -202,6 +228,11 @@ def test_hostile_datagrams_are_dropped_counted_and_survived(tmp_path: Path) -> N
             device.sendto(junk, driver_address)
             if k % 20 == 19:  # 20 kHz of junk: not more than a socket buffer holds
                 time.sleep(SAMPLE_PERIOD)
+        # frames that pass the CRC, with extreme fields, some near this device's session
+        for k, forged in enumerate(extreme_frames(FORGED, seed=12, sessions=(SESSION,))):
+            device.sendto(forged, driver_address)
+            if k % 20 == 19:
+                time.sleep(SAMPLE_PERIOD)
         before = len(run.side.seen.displacement)
         for _ in range(200):  # the node still takes valid samples
             sequence += 1
@@ -209,15 +240,31 @@ def test_hostile_datagrams_are_dropped_counted_and_survived(tmp_path: Path) -> N
             time.sleep(SAMPLE_PERIOD)
         seen = run.side.seen
         assert seen.wait(lambda s: len(s.displacement) >= before + 150, 10.0), run.logs()
-        expected_total = sum(sent.values()) + 2000
-        assert seen.wait(
-            lambda s: bool(s.diagnostics) and int(s.diagnostics[-1]["dropped"]) >= expected_total,
-            10.0,
-        ), str(seen.latest_diagnostics())
-        counts = drop_counts(seen.latest_diagnostics())
+        # every datagram is a sample taken or a drop counted (a forged one may pass as a sample)
+        # (the genuine frames: sequence of them, of which the first UNCONFIRMED are in sent)
+        expected_total = sum(sent.values()) - UNCONFIRMED + 2000 + FORGED + sequence
+
+        # less those the kernel dropped before the driver could read them (a busy machine)
+        lost = udp_kernel_drops(driver_address[1])
+
+        def all_counted(s: Seen) -> bool:
+            latest = s.diagnostics[-1] if s.diagnostics else {}
+            counted = int(latest.get("dropped", 0)) + int(latest.get("samples", 0))
+            return counted + lost >= expected_total
+
+        assert seen.wait(all_counted, 10.0), (lost, seen.latest_diagnostics())
+        latest = seen.latest_diagnostics()
+        counts = drop_counts(latest)
         for reason, n in sent.items():
             assert counts[reason] >= n, (reason, counts)
-        assert int(seen.latest_diagnostics()["dropped"]) == expected_total
+        report.append(
+            f"hardware_driver over UDP, {expected_total} datagrams (hostile, random, "
+            f"{FORGED} valid-CRC forged, genuine): {lost} lost in the kernel's buffer, "
+            f"{latest['samples']} samples taken, dropped "
+            + ", ".join(f"{reason} {n}" for reason, n in sorted(counts.items()))
+        )
+        assert int(latest["dropped"]) + int(latest["samples"]) + lost == expected_total
+        assert seen.latest_diagnostics()["bad_samples"] == "0"  # no forged sample got through
         assert run.nodes[DRIVER].returncode is None
     device.close()
     stranger.close()
@@ -253,7 +300,14 @@ def test_hostile_serial_bytes_are_dropped_counted_and_survived(tmp_path: Path) -
             {"backend": "serial", "serial.port": os.ttyname(slave), "status_period": 0.1},
         )
         seen = run.side.seen
-        sent = {"framing": 0, "checksum": 0, "length": 0, "out_of_order": 0}
+        sent = {
+            "framing": 0,
+            "checksum": 0,
+            "length": 0,
+            "out_of_order": 0,
+            "stale_session": 0,
+            "unconfirmed_session": UNCONFIRMED,
+        }
         sequence = 0
 
         def stream(samples: int, with_hostile: bool) -> None:
@@ -266,11 +320,13 @@ def test_hostile_serial_bytes_are_dropped_counted_and_survived(tmp_path: Path) -
                     put(slip_encode(bad["checksum"]))
                     put(slip_encode(bad["length"]))
                     put(slip_encode(bad["out_of_order"]))
+                    put(slip_encode(bad["stale_session"]))
                     put(bytes([0xC0, 0x41, 0xDB, 0x00, 0xC0]))  # bad escape
                     put(bytes([0xC0]) + bytes(200))  # an END lost, then the next
                     sent["checksum"] += 1
                     sent["length"] += 1
                     sent["out_of_order"] += 1
+                    sent["stale_session"] += 1
                     sent["framing"] += 2
                 drain()
                 time.sleep(SAMPLE_PERIOD)  # a device's pace, not a wait for an event

@@ -108,7 +108,12 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         read_only=True,
     ),
     ParameterSpec(
-        "reconnect_period", 1.0, "s between attempts to reopen a broken link", read_only=True
+        # short: a rebooted device's serial port comes back at the same path, and the loop
+        # should resume within a second of it
+        "reconnect_period",
+        0.2,
+        "s between attempts to reopen a broken link",
+        read_only=True,
     ),
     ParameterSpec("frame_id", "dea_laser", "frame_id of the displacement samples", read_only=True),
     ParameterSpec("status_period", 0.5, "s between /diagnostics reports", read_only=True),
@@ -460,8 +465,7 @@ class HardwareDriverNode(LifecycleNode):
         self._driver = None
         self._reset_gate()
         self._publish_applied(driver.disable())
-        with contextlib.suppress(LinkError, OSError):
-            driver.link.close()
+        driver.close_link()
         self._state = "unconfigured"
         self.get_logger().info(f"released {self.settings.device}: 0 V sent, link closed")
 
@@ -495,8 +499,7 @@ class HardwareDriverNode(LifecycleNode):
         self.get_logger().error(f"device link lost, holding 0 V: {error}")
 
     def _reconnect(self, driver: HardwareDriver) -> None:
-        with contextlib.suppress(LinkError, OSError):
-            driver.link.close()
+        driver.close_link()
         if self._io_stop.wait(self._reconnect_period):
             return
         try:
@@ -665,6 +668,7 @@ class HardwareDriverNode(LifecycleNode):
                 for reason in DROP_REASONS
             },
             "link_errors": str(counts.link_errors),
+            "device_reboots": str(counts.device_reboots),
             "applied_voltage": f"{snap.applied_voltage:.1f}",
             "faults": fault_names(faults),
             "internal_error": error or "none",
