@@ -154,7 +154,7 @@ def test_udp_receive_returns_after_a_bounded_number_of_junk_datagrams(
         got = received_until(link, 1002)
         assert got
         assert got[-1].sequence == 1002
-        reason = DropReason.FOREIGN_SOURCE if sender == "foreign" else DropReason.LENGTH
+        reason = DropReason.FOREIGN_SOURCE if sender == "foreign" else DropReason.MAGIC
         assert link.drops.by_reason[reason] == junk_count
     finally:
         stranger.close()
