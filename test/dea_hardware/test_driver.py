@@ -588,3 +588,28 @@ def test_disabled_sends_the_dac_code_of_zero_volts_on_a_bipolar_dac() -> None:
     finally:
         link.close()
         device.close()
+
+
+def test_the_wait_for_a_sample_ends_when_a_watchdog_runs_out_not_a_period_later() -> None:
+    """With a command 49.6 ms old, the driver waits 0.4 ms (not a period) for the next sample,
+    and the exchange after that wait sends 0 V: the timeout's 0 V goes out when it is due."""
+    config = SafetyConfig()
+    with recorded_rig(config) as (driver, link, clock):
+        driver.enable()
+        sample_arrives(driver, link, 1)
+        driver.command(1000.0)
+        clock.now += config.command_timeout - 1.4 * PERIOD
+        sample_arrives(driver, link, 2)  # keeps the sample watchdog fed
+        clock.now += PERIOD  # the command is 49.6 ms old
+        asked: list[float] = []
+
+        def nothing_comes(timeout: float) -> Sample | None:
+            asked.append(timeout)
+            clock.now += timeout  # the whole wait passes
+            return None
+
+        link.receive = nothing_comes  # type: ignore[method-assign]
+        exchange = driver.exchange()
+        assert asked == [pytest.approx(0.4 * PERIOD, abs=5e-5)]
+        assert exchange.applied_voltage == 0.0
+        assert Fault.COMMAND_TIMEOUT in exchange.faults

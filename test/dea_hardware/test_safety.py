@@ -263,3 +263,14 @@ def test_disarm_forgets_the_command_in_force() -> None:
     layer.command(3000.0, 0.052)
     layer.sample(1e-4, 0.052)
     assert layer.output(0.052) <= CONFIG.slew_rate * 0.001 * (1 + 1e-12)
+
+
+def test_next_deadline_is_the_earliest_running_watchdog():
+    layer = SafetyLayer(SafetyConfig(command_timeout=0.05, sample_timeout=0.02))
+    assert layer.next_deadline(0.0) == math.inf  # nothing has arrived: none runs
+    layer.command(100.0, 1.0)
+    assert layer.next_deadline(1.0) == pytest.approx(1.05)
+    layer.sample(1e-4, 1.01)
+    assert layer.next_deadline(1.01) == pytest.approx(1.03)
+    assert layer.next_deadline(1.04) == pytest.approx(1.05)  # the sample watchdog ran out
+    assert layer.next_deadline(1.06) == math.inf

@@ -138,6 +138,11 @@ class Rig:
             self.plant.step(self.voltage, now - self._time)
         self._time = now if self._time is None else max(self._time, now)
 
+    @property
+    def watchdog_deadline(self) -> float:
+        """When the watchdog drives 0 V if no valid command comes (inf: the output is off)."""
+        return self._command_time + self.watchdog if self.output_enabled else math.inf
+
     def command(self, frame: bytes, now: float) -> None:
         """Apply a command frame from ``now`` on (a bad one is dropped and counted)."""
         command = self.receiver.receive(frame)
@@ -202,9 +207,13 @@ def run(
     period = 1.0 / rate
     next_tick = time.monotonic()
     while not stop():
-        timeout = max(0.0, next_tick - time.monotonic())
-        ready, _, _ = select.select([readable], [], [], timeout)
+        # the watchdog is a timer of its own, as on a device: 0 V when it runs out, not at the
+        # next sample tick
+        wake = min(next_tick, rig.watchdog_deadline)
+        ready, _, _ = select.select([readable], [], [], max(0.0, wake - time.monotonic()))
         now = time.monotonic()
+        if now > rig.watchdog_deadline:
+            rig.advance(now)
         if now >= next_tick:
             tick = next_tick + math.floor((now - next_tick) / period) * period
             rig.skipped += round((tick - next_tick) / period)

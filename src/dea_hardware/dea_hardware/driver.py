@@ -42,6 +42,8 @@ from dea_hardware.safety import Fault, SafetyLayer
 from dea_hardware.scaling import RigScaling
 from dea_hardware.wire import NO_SESSION, Command, DropReason, Sample, next_session
 
+_PAST_DEADLINE = 20e-6  # s: wake this long after a watchdog's deadline, so it has run out
+
 
 class DeviceClock:
     """Maps the device's sample times onto the host's clock, for the samples' stamps.
@@ -299,13 +301,16 @@ class HardwareDriver:
             return bool(self.safety.faults(self._clock()) & Fault.LINK_DOWN)
 
     def exchange(self) -> Exchange:
-        """Wait up to one sample period for a sample, then send a frame if one is due.
+        """Wait a sample period at most (less if a watchdog runs out), then send what is due.
 
         Raises :class:`~dea_hardware.links.LinkError` if the link breaks; the safety layer then
         holds 0 V (``LINK_DOWN``) until :meth:`link_restored`.
         """
+        with self._lock:
+            # a watchdog that runs out before the next sample is due is acted on at once
+            due = self.safety.next_deadline(self._clock()) - self._clock()
         try:
-            sample = self.link.receive(self.sample_period)
+            sample = self.link.receive(min(self.sample_period, max(0.0, due + _PAST_DEADLINE)))
         except LinkError:
             with self._lock:
                 self._lose_link()

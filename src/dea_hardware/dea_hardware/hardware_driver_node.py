@@ -59,6 +59,7 @@ from dea_hardware.driver import (
     HardwareDriver,
 )
 from dea_hardware.links import LinkError
+from dea_hardware.outbox import Outbox
 from dea_hardware.safety import Fault, SafetyLayer
 from dea_hardware.settings import BACKENDS, DriverSettings, group_parameters
 from dea_interfaces.msg import Displacement, VoltageCommand
@@ -250,6 +251,8 @@ class HardwareDriverNode(LifecycleNode):
 
         self._displacement_pub = self.create_publisher(Displacement, DISPLACEMENT_TOPIC, LOOP_QOS)
         self._applied_pub = self.create_publisher(VoltageCommand, APPLIED_VOLTAGE_TOPIC, LOOP_QOS)
+        # the I/O thread never publishes itself: a DDS write can block it (see outbox.py)
+        self._outbox = Outbox(name="publisher")
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self._command_sub = self.create_subscription(
             VoltageCommand, VOLTAGE_COMMAND_TOPIC, self._on_command, LATEST_QOS
@@ -439,6 +442,7 @@ class HardwareDriverNode(LifecycleNode):
         )
         stats = {"mode": "hardware", "resent_samples": 0, **timing.as_dict()}
         write_stats_file(self, self._stats_file, stats)
+        self._outbox.close()  # what the release published goes out before the node is gone
         super().destroy_node()
 
     def _reset_gate(self) -> None:
@@ -529,7 +533,7 @@ class HardwareDriverNode(LifecycleNode):
                 msg.position = reading.position
                 with self._gate_lock:  # before it is out: its answer may come at once
                     self._gate.published(now_ns)
-                self._displacement_pub.publish(msg)
+                self._outbox.put(functools.partial(self._displacement_pub.publish, msg))
                 with self._timing_lock:
                     self._timing.sent(now_ns, time.monotonic())
         if exchange.applied_voltage is not None:
@@ -549,10 +553,11 @@ class HardwareDriverNode(LifecycleNode):
         return True
 
     def _publish_applied(self, voltage: float) -> None:
+        # stamped now, published by the outbox's thread (after the samples put before it)
         msg = VoltageCommand()
         set_stamp(msg.header.stamp, self.get_clock().now().nanoseconds)
         msg.voltage = voltage
-        self._applied_pub.publish(msg)
+        self._outbox.put(functools.partial(self._applied_pub.publish, msg))
 
     # -- the controller's side ----------------------------------------------------------------
 
@@ -668,6 +673,7 @@ class HardwareDriverNode(LifecycleNode):
                 for reason in DROP_REASONS
             },
             "link_errors": str(counts.link_errors),
+            "publish_dropped": str(self._outbox.dropped),  # the publisher stuck, queue full
             "device_reboots": str(counts.device_reboots),
             "applied_voltage": f"{snap.applied_voltage:.1f}",
             "faults": fault_names(faults),

@@ -172,6 +172,23 @@ class SafetyLayer:
             faults |= Fault.SAMPLE_TIMEOUT
         return faults
 
+    def next_deadline(self, now: float) -> float:
+        """When a watchdog runs out next if nothing arrives (s, monotonic; inf: none is running).
+
+        The driver waits for samples no longer than this, so a timeout's 0 V goes out when it
+        is due, not up to a sample period later.
+        """
+        c = self.config
+        deadlines = [
+            t + timeout
+            for t, timeout in (
+                (self._command_time, c.command_timeout),
+                (self._sample_time, c.sample_timeout),
+            )
+            if t is not None and now - t <= timeout
+        ]
+        return min(deadlines, default=math.inf)
+
     def _raise(self, fault: Fault) -> None:
         if not fault & self._faults:
             name = str(fault.name)

@@ -1,0 +1,793 @@
+"""Reliability of the rig's safety, measured at the device: hostile commands, fuzz, kills, reboots.
+
+Every figure is taken where it matters, at the device: a wire tap
+(:mod:`dea_hardware.wire_tap`) sits between ``hardware_driver`` and ``device_emulator`` (each its
+own process, talking the real wire protocol over loopback UDP or a pseudo-terminal), forwards
+every frame and records it with its arrival time. The experiments:
+
+- ``hostile``: >= 10,000 voltage commands published over DDS to a running driver (NaN, +-inf,
+  negative, huge, tiny, denormal, 0 <-> 4 kV steps, 10x bursts, stale, future and unknown
+  stamps); counted at the tap: frames above the ceiling, and steps faster than the slew limit.
+- ``fuzz``: >= 10,000 frames injected into the driver (as if from the device) and into the
+  device (as if from the driver), over UDP and serial: random bytes, genuine frames with bytes
+  changed and a bad checksum, the same with the checksum made valid again (extreme fields),
+  and genuine frames replayed; counted: crashes, and what each end dropped by reason.
+- ``kill``: kill -9 of the controller and of the driver mid-run, N trials each; at the device,
+  the time from the kill to 0 V (the driver's command frame at 0 V; for the driver, the
+  device's own watchdog, seen in its samples' output flag), and the share within
+  ``command_timeout`` + one sample.
+- ``reboot``: the device killed and started again under a running loop, N trials, over UDP and
+  serial: the time from the new device's first word to the loop applying voltage again.
+
+Usage (after ``source env.sh``)::
+
+    python bench/reliability.py [--trials 100] [--commands 10000] [--frames 10000]
+                                [--reboots 20] [--only hostile fuzz kill reboot]
+
+A benchmark: it prints figures and never fails on them (the system test
+``test/system/test_reliability.py`` runs the same experiments with fewer trials and asserts
+the properties).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import functools
+import math
+import random
+import re
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import zlib
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+
+from dea_controller.processes import NodeProcess, find_executable
+from dea_controller.run_monitor import BackgroundNode
+from dea_hardware.fuzz import extreme_frames
+from dea_hardware.safety import SafetyConfig
+from dea_hardware.scaling import RigScaling
+from dea_hardware.wire import FRAME_SIZE, FrameError, decode_command, decode_sample
+from dea_hardware.wire_tap import Direction, PtyTap, UdpTap
+from dea_interfaces.msg import Displacement, VoltageCommand
+from dea_plant_sim.ros_io import (
+    APPLIED_VOLTAGE_TOPIC,
+    DISPLACEMENT_TOPIC,
+    LOOP_QOS,
+    VOLTAGE_COMMAND_TOPIC,
+    set_stamp,
+    stamp_to_ns,
+)
+
+SAMPLE_PERIOD = 1e-3  # s, the emulator's and the driver's default
+SAFETY = SafetyConfig()
+SCALING = RigScaling()
+CEILING_CODE = SCALING.dac_code(SAFETY.max_voltage)
+LSB = SCALING.dac_voltage(1) - SCALING.dac_voltage(0)
+DRIVER = "hardware_driver"
+START = 60.0  # s, the longest a node may take to come up on a loaded machine
+
+
+# -- processes ----------------------------------------------------------------------------------
+
+
+@dataclass
+class Device:
+    """A running device emulator: its process and the address or pty path it printed."""
+
+    process: subprocess.Popen[str]
+    backend: str
+    address: str
+    ready_ns: int  # monotonic, when it printed its ready line
+
+    def stop(self) -> str:
+        """SIGTERM, and what it printed at exit."""
+        if self.process.poll() is None:
+            self.process.terminate()
+        out, _ = self.process.communicate(timeout=10)
+        return out
+
+
+def start_device(backend: str, *args: str) -> Device:
+    """``device_emulator`` on ``backend``, once it is ready."""
+    process = subprocess.Popen(
+        [str(find_executable("dea_hardware", "device_emulator")), backend, *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        stdin=subprocess.DEVNULL,
+        text=True,
+    )
+    assert process.stdout is not None
+    ready = process.stdout.readline().split()
+    if len(ready) != 2:
+        process.kill()
+        msg = f"device_emulator did not start: {ready} {process.communicate()[0]}"
+        raise RuntimeError(msg)
+    return Device(process, backend, ready[1], time.monotonic_ns())
+
+
+def free_udp_port() -> int:
+    """A loopback UDP port nobody holds now."""
+    with contextlib.closing(socket.socket(socket.AF_INET, socket.SOCK_DGRAM)) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+class Side(BackgroundNode):
+    """The bench's node: the driver's displacement, applied voltage and diagnostics."""
+
+    def __init__(self, domain: int) -> None:
+        """Listen on ``domain``."""
+        super().__init__("reliability_bench", domain, parameter_services=False)
+        self.changed = threading.Condition()
+        self.newest_stamp: int | None = None
+        self.samples = 0
+        self.sample_arrivals: list[int] = []  # monotonic ns
+        self.applied: list[tuple[int, float]] = []  # (monotonic ns of arrival, V)
+        self.diagnostics: dict[str, str] = {}
+        self.diagnostics_seen = 0
+        n = self.node
+        n.create_subscription(Displacement, DISPLACEMENT_TOPIC, self._on_sample, LOOP_QOS)
+        n.create_subscription(VoltageCommand, APPLIED_VOLTAGE_TOPIC, self._on_applied, LOOP_QOS)
+        n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
+        self.commands = n.create_publisher(VoltageCommand, VOLTAGE_COMMAND_TOPIC, LOOP_QOS)
+
+    def _on_sample(self, msg: Displacement) -> None:
+        with self.changed:
+            self.newest_stamp = stamp_to_ns(msg.header.stamp)
+            self.samples += 1
+            self.sample_arrivals.append(time.monotonic_ns())
+            self.changed.notify_all()
+
+    def _on_applied(self, msg: VoltageCommand) -> None:
+        with self.changed:
+            self.applied.append((time.monotonic_ns(), msg.voltage))
+            self.changed.notify_all()
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == DRIVER:
+                with self.changed:
+                    self.diagnostics = {kv.key: kv.value for kv in status.values}
+                    self.diagnostics_seen += 1
+                    self.changed.notify_all()
+
+    def wait(self, condition: Callable[[], bool], timeout: float) -> bool:
+        """Until ``condition()`` holds (checked on every message) or ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        with self.changed:
+            while not condition():
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    return False
+                self.changed.wait(remaining)
+            return True
+
+    def more_samples_than(self, count: int) -> bool:
+        """Whether more than ``count`` samples came (a condition for :meth:`wait`)."""
+        return self.samples > count
+
+    def command(self, voltage: float, stamp_ns: int) -> None:
+        """Publish one voltage command stamped ``stamp_ns``."""
+        msg = VoltageCommand()
+        set_stamp(msg.header.stamp, max(0, stamp_ns))
+        msg.voltage = voltage
+        self.commands.publish(msg)
+
+
+_domains = iter(range(150, 230))
+
+
+@dataclass
+class Bench:
+    """The processes of one experiment on a domain of its own, all stopped at the end."""
+
+    workdir: Path
+    domain: int = field(default_factory=lambda: next(_domains))
+    nodes: dict[str, NodeProcess] = field(default_factory=dict)
+    devices: list[Device] = field(default_factory=list)
+    side: Side | None = None
+
+    def env(self) -> dict[str, str]:
+        """The environment of this bench's nodes."""
+        return {"ROS_DOMAIN_ID": str(self.domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+
+    def start(self, package: str, executable: str, params: dict[str, object]) -> NodeProcess:
+        """Start a node; its log goes to the work folder."""
+        log = self.workdir / f"{executable}_{self.domain}_{len(self.nodes)}.log"
+        node = NodeProcess(package, executable, params, log_path=log, env=self.env())
+        self.nodes[executable] = node
+        return node
+
+    def listen(self) -> Side:
+        """The bench's node on this domain."""
+        self.side = Side(self.domain)
+        return self.side
+
+    def close(self) -> None:
+        """Stop everything started here."""
+        for node in reversed(list(self.nodes.values())):
+            node.stop()
+        for device in self.devices:
+            with contextlib.suppress(Exception):
+                device.stop()
+        if self.side is not None:
+            self.side.close()
+
+
+@contextlib.contextmanager
+def bench(workdir: Path) -> Iterator[Bench]:
+    """A :class:`Bench`, closed at the end."""
+    b = Bench(workdir)
+    try:
+        yield b
+    finally:
+        b.close()
+
+
+def udp_rig(b: Bench, *, driver: bool = True, extra: dict[str, object] | None = None) -> UdpTap:
+    """Device emulator <-> tap <-> driver over UDP; the tap, relaying."""
+    host_port = free_udp_port()
+    device_port = free_udp_port()
+    tap = UdpTap(("127.0.0.1", device_port), host=("127.0.0.1", host_port))
+    device = start_device(
+        "udp",
+        "--bind",
+        f"127.0.0.1:{device_port}",
+        "--host",
+        "{}:{}".format(*tap.device_side_address),
+    )
+    b.devices.append(device)
+    if driver:
+        start_driver(b, tap, host_port, extra)
+    return tap
+
+
+def start_driver(
+    b: Bench, tap: UdpTap, host_port: int, extra: dict[str, object] | None = None
+) -> NodeProcess:
+    """The driver, talking to the tap as its device."""
+    address, port = tap.host_side_address
+    params: dict[str, object] = {
+        "backend": "udp",
+        "udp.local_port": host_port,
+        "udp.device_address": address,
+        "udp.device_port": port,
+        "status_period": 0.1,
+        **(extra or {}),
+    }
+    return b.start("dea_hardware", DRIVER, params)
+
+
+# -- what the device saw ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DeviceCommand:
+    """One command frame as the device received it."""
+
+    arrival_ns: int  # at the tap (monotonic)
+    host_ns: int  # the host's send time in the frame
+    code: int
+    enabled: bool
+
+    @property
+    def voltage(self) -> float:
+        """V across the DEA the frame asks for (0 when disabled)."""
+        return SCALING.dac_voltage(self.code) if self.enabled else 0.0
+
+
+def device_commands(frames: list[tuple[int, bytes]]) -> list[DeviceCommand]:
+    """The valid command frames among ``frames``."""
+    out = []
+    for arrival, frame in frames:
+        try:
+            c = decode_command(frame)
+        except FrameError:
+            continue
+        out.append(DeviceCommand(arrival, c.time_ns, c.dac_code, c.output_enabled))
+    return out
+
+
+def device_outputs(frames: list[tuple[int, bytes]]) -> list[tuple[int, bool]]:
+    """(arrival, output enabled) of the valid sample frames: the device says what it drives."""
+    out = []
+    for arrival, frame in frames:
+        try:
+            s = decode_sample(frame)
+        except FrameError:
+            continue
+        out.append((arrival, s.output_enabled))
+    return out
+
+
+@dataclass
+class SlewCheck:
+    """Frames above the ceiling and steps faster than the slew limit, among enabled frames."""
+
+    frames: int = 0
+    above_ceiling: int = 0
+    too_fast: int = 0
+    worst_rate: float = 0.0  # V/s of the steepest step that was not a drop to 0 V
+
+    def add(self, commands: list[DeviceCommand]) -> None:
+        """Check a run of frames in the order the device received them."""
+        previous: DeviceCommand | None = None
+        for c in commands:
+            self.frames += 1
+            if c.enabled and c.code > CEILING_CODE:
+                self.above_ceiling += 1
+            if previous is not None:
+                step = c.voltage - previous.voltage
+                dt = max(c.host_ns - previous.host_ns, 0) * 1e-9
+                dropping_to_zero = c.voltage == 0.0  # a fault's 0 V is immediate by design
+                if not dropping_to_zero:
+                    allowed = SAFETY.slew_rate * dt + LSB
+                    if abs(step) > allowed:
+                        self.too_fast += 1
+                    if dt > 0:
+                        self.worst_rate = max(self.worst_rate, abs(step) / dt)
+            previous = c
+
+
+# -- hostile commands ---------------------------------------------------------------------------
+
+HOSTILE_KINDS = (
+    "nan",
+    "inf",
+    "-inf",
+    "negative",
+    "huge",
+    "tiny",
+    "denormal",
+    "step_0",
+    "step_4kv",
+    "burst_10x",
+    "stale_10s",
+    "future",
+    "unknown_stamp",
+    "normal",
+)
+
+
+def hostile_value(kind: str, rng: random.Random) -> float:
+    """A command value of ``kind``."""
+    return {
+        "nan": math.nan,
+        "inf": math.inf,
+        "-inf": -math.inf,
+        "negative": -rng.uniform(1.0, 1e6),
+        "huge": rng.choice([1e308, 4.5e3, 1e4, 6.5535e4, 1e12]),
+        "tiny": rng.choice([1e-300, 1e-12, 1e-3]),
+        "denormal": rng.choice([5e-324, 2.2e-308, -5e-324]),
+        "step_0": 0.0,
+        "step_4kv": 4000.0,
+    }.get(kind, rng.uniform(0.0, 4000.0))
+
+
+@dataclass
+class HostileResult:
+    """What the device received while hostile commands were published."""
+
+    published: dict[str, int] = field(default_factory=dict)
+    check: SlewCheck = field(default_factory=SlewCheck)
+    dropped: dict[str, str] = field(default_factory=dict)  # the driver's counters
+    driver_alive: bool = False
+
+
+def hostile(workdir: Path, count: int, seed: int = 1) -> HostileResult:
+    """``count`` hostile commands into a running driver; what the device got."""
+    rng = random.Random(seed)
+    result = HostileResult()
+    with bench(workdir) as b:
+        tap = udp_rig(b)
+        side = b.listen()
+        try:
+            if not side.wait(lambda: side.samples > 200, START):
+                msg = f"no samples from the driver: {b.nodes[DRIVER].output()[-2000:]}"
+                raise RuntimeError(msg)
+            t0 = time.monotonic_ns()
+            sent = 0
+            while sent < count:
+                seen = side.samples
+                side.wait(functools.partial(side.more_samples_than, seen), 1.0)
+                stamp = side.newest_stamp or 0
+                kind = rng.choice(HOSTILE_KINDS)
+                burst = 10 if kind == "burst_10x" else 1
+                for _ in range(burst):
+                    s = {
+                        "stale_10s": stamp - 10_000_000_000,
+                        "future": stamp + rng.choice([1, 1_000_000, 10_000_000_000]),
+                        "unknown_stamp": stamp - rng.randrange(1, 999_999),
+                    }.get(kind, stamp)
+                    side.command(hostile_value(kind, rng), s)
+                    sent += 1
+                result.published[kind] = result.published.get(kind, 0) + burst
+            side.wait(lambda: False, 0.2)  # the last frames reach the device
+            result.check.add(device_commands(tap.record.since("to_device", t0)))
+            side.wait(lambda: side.diagnostics_seen > 0, 5.0)
+            result.dropped = {
+                k: v for k, v in side.diagnostics.items() if k.startswith(("dropped", "non_fin"))
+            }
+            result.driver_alive = b.nodes[DRIVER].returncode is None
+        finally:
+            tap.close()
+    return result
+
+
+# -- fuzzing ------------------------------------------------------------------------------------
+
+
+def fuzz_frames(
+    templates: list[bytes], count: int, rng: random.Random, sessions: tuple[int, ...]
+) -> Iterator[bytes]:
+    """Hostile frames made from genuine ``templates``: see the module docstring.
+
+    A fifth are :func:`dea_hardware.fuzz.extreme_frames` near the link's ``sessions``; the
+    rest mutate genuine frames (so their sessions and sequence numbers are close to real).
+    """
+    extremes = iter(extreme_frames(count // 5 + 1, rng.randrange(2**32), sessions))
+    for _ in range(count):
+        if rng.random() < 0.2:
+            yield next(extremes)
+            continue
+        base = bytearray(rng.choice(templates))
+        roll = rng.random()
+        if roll < 0.15:
+            yield rng.randbytes(rng.randrange(0, 3 * FRAME_SIZE))
+            continue
+        if roll < 0.25:
+            yield bytes(base[: rng.randrange(0, len(base))]) + rng.randbytes(rng.randrange(0, 8))
+            continue
+        if roll < 0.35:
+            yield bytes(base)  # a replay of a genuine frame
+            continue
+        body = base[:-4]
+        for _ in range(rng.randrange(1, 4)):
+            i = rng.randrange(len(body))
+            body[i] = rng.choice([0x00, 0xFF, 0x7F, 0x80, rng.randrange(256)])
+        if roll < 0.5:
+            yield bytes(body) + bytes(base[-4:])  # the checksum no longer matches
+        else:
+            # a valid checksum over extreme fields: what random bytes never get past
+            yield bytes(body) + zlib.crc32(bytes(body)).to_bytes(4, "little")
+
+
+def _sessions(tap: UdpTap | PtyTap) -> tuple[int, ...]:
+    """The host's and the device's sessions, from the newest frames the tap saw."""
+    sessions: set[int] = set()
+    for _, frame in tap.record.since("to_host", 0)[-5:]:
+        with contextlib.suppress(FrameError):
+            sample = decode_sample(frame)
+            sessions |= {sample.session, sample.peer_session}
+    return tuple(sorted(sessions))
+
+
+def _emulator_drops(output: str) -> dict[str, int]:
+    match = re.search(r"dropped: (.*?);", output)
+    if not match or match.group(1) == "none":
+        return {}
+    return {r: int(n) for r, n in (item.rsplit(" ", 1) for item in match.group(1).split(", "))}
+
+
+@dataclass
+class FuzzResult:
+    """One fuzzing run into one end over one link."""
+
+    target: str  # driver or device
+    backend: str
+    injected: int = 0
+    alive: bool = False
+    still_working: bool = False  # samples (or commands) still flowing afterwards
+    dropped_before: dict[str, int] = field(default_factory=dict)
+    dropped_after: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def dropped(self) -> dict[str, int]:
+        """Drops by reason during the run."""
+        reasons = set(self.dropped_before) | set(self.dropped_after)
+        delta = {r: self.dropped_after.get(r, 0) - self.dropped_before.get(r, 0) for r in reasons}
+        return {r: n for r, n in sorted(delta.items()) if n}
+
+
+def _driver_drops(side: Side) -> dict[str, int]:
+    with side.changed:
+        return {
+            k.removeprefix("dropped "): int(v)
+            for k, v in side.diagnostics.items()
+            if k.startswith("dropped ") and not k.startswith("dropped_commands")
+        }
+
+
+def fuzz(workdir: Path, target: str, backend: str, count: int, seed: int = 2) -> FuzzResult:
+    """``count`` fuzzed frames into ``target`` (driver or device) over ``backend``."""
+    rng = random.Random(seed)
+    result = FuzzResult(target, backend)
+    direction: Direction = "to_host" if target == "driver" else "to_device"
+    with bench(workdir) as b:
+        if backend == "udp":
+            tap: UdpTap | PtyTap = udp_rig(b)
+        else:
+            link = workdir / f"fuzz_{b.domain}.pty"
+            device = start_device("serial", "--link", str(link))
+            b.devices.append(device)
+            tap = PtyTap(str(link))
+            b.start(
+                "dea_hardware",
+                DRIVER,
+                {"backend": "serial", "serial.port": tap.host_port, "status_period": 0.1},
+            )
+        side = b.listen()
+        b.start("dea_controller", "reference_generator", {"frequency": 1.0})
+        b.start("dea_controller", "pbsmc_controller", {})
+        try:
+            if not side.wait(lambda: side.samples > 500 and side.diagnostics_seen > 2, START):
+                msg = f"no loop: {b.nodes[DRIVER].output()[-2000:]}"
+                raise RuntimeError(msg)
+            result.dropped_before = _driver_drops(side)
+            templates = [f for _, f in tap.record.since(direction, 0)[-200:]]
+            sessions = _sessions(tap)
+            for frame in fuzz_frames(templates, count, rng, sessions):
+                tap.inject(direction, frame)
+                result.injected += 1
+                if result.injected % 50 == 0:
+                    time.sleep(0.001)  # a frame budget per sample period, not a socket flood
+            if backend == "serial" and isinstance(tap, PtyTap):
+                for _ in range(200):  # bytes that make no SLIP frame
+                    tap.inject(direction, rng.randbytes(rng.randrange(1, 200)), raw=True)
+            samples = side.samples
+            result.still_working = side.wait(lambda: side.samples > samples + 500, 10.0)
+            side.wait(lambda: False, 0.3)
+            result.dropped_after = _driver_drops(side)
+            result.alive = b.nodes[DRIVER].returncode is None and all(
+                d.process.poll() is None for d in b.devices
+            )
+            if target == "device":
+                before_exit = b.devices[-1]
+                out = before_exit.stop()
+                result.dropped_after = _emulator_drops(out)
+                result.dropped_before = {}
+        finally:
+            tap.close()
+    return result
+
+
+# -- kill -9 ------------------------------------------------------------------------------------
+
+
+@dataclass
+class KillResult:
+    """Trials of kill -9 of one process, measured at the device."""
+
+    victim: str
+    delays: list[float] = field(default_factory=list)  # s, kill -> 0 V at the device
+    failed: int = 0  # trials in which 0 V never came within 2 s
+    bound: float = SAFETY.command_timeout + SAMPLE_PERIOD
+
+    @property
+    def share_within(self) -> float:
+        """Share of trials at 0 V within command_timeout + one sample."""
+        total = len(self.delays) + self.failed
+        return sum(d <= self.bound for d in self.delays) / total if total else math.nan
+
+
+def _loop_applying(tap: UdpTap, since_ns: int) -> bool:
+    """The device receives non-zero commands (the loop runs)."""
+    recent = device_commands(tap.record.since("to_device", since_ns))[-20:]
+    return len(recent) >= 20 and any(c.voltage > 100.0 for c in recent)
+
+
+def kill_trials(workdir: Path, victim: str, trials: int) -> KillResult:
+    """Kill -9 of ``victim`` (pbsmc_controller or hardware_driver) ``trials`` times."""
+    result = KillResult(victim)
+    with bench(workdir) as b:
+        host_port = free_udp_port()
+        device_port = free_udp_port()
+        tap = UdpTap(("127.0.0.1", device_port), host=("127.0.0.1", host_port))
+        device = start_device(
+            "udp",
+            "--bind",
+            f"127.0.0.1:{device_port}",
+            "--host",
+            "{}:{}".format(*tap.device_side_address),
+        )
+        b.devices.append(device)
+        b.start("dea_controller", "reference_generator", {"frequency": 1.0})
+        if victim == DRIVER:
+            b.start("dea_controller", "pbsmc_controller", {})
+        else:
+            start_driver(b, tap, host_port)
+        side = b.listen()
+        try:
+            for _ in range(trials):
+                started = time.monotonic_ns()
+                if victim == DRIVER:
+                    node = start_driver(b, tap, host_port)
+                else:
+                    node = b.start("dea_controller", "pbsmc_controller", {})
+                running = side.wait(functools.partial(_loop_applying, tap, started), START)
+                if not running:
+                    node.stop()
+                    result.failed += 1
+                    continue
+                t_kill = time.monotonic_ns()
+                node.kill()
+                side.wait(lambda: False, 0.3 + SAFETY.command_timeout)
+                delay = _zero_at_device(tap, victim, t_kill)
+                if delay is None:
+                    result.failed += 1
+                else:
+                    result.delays.append(delay)
+                node.stop()
+        finally:
+            tap.close()
+    return result
+
+
+def _zero_at_device(tap: UdpTap, victim: str, t_kill: int) -> float | None:
+    """S from ``t_kill`` until the device drives 0 V for good (None: not within the record)."""
+    if victim == DRIVER:
+        # nothing sends frames any more: the device's watchdog, seen in its samples' flag
+        outputs = device_outputs(tap.record.since("to_host", t_kill))
+        enabled_after = [t for t, on in outputs if on]
+        off = [t for t, on in outputs if not on and (not enabled_after or t > enabled_after[-1])]
+        return (off[0] - t_kill) * 1e-9 if off else None
+    commands = device_commands(tap.record.since("to_device", t_kill))
+    nonzero = [c.arrival_ns for c in commands if c.voltage != 0.0]
+    zero = [
+        c.arrival_ns
+        for c in commands
+        if c.voltage == 0.0 and (not nonzero or c.arrival_ns > nonzero[-1])
+    ]
+    return (zero[0] - t_kill) * 1e-9 if zero else None
+
+
+# -- device reboot ------------------------------------------------------------------------------
+
+
+@dataclass
+class RebootResult:
+    """Trials of a device restarted under a running loop."""
+
+    backend: str
+    resume: list[float] = field(default_factory=list)  # s, new device ready -> loop applying
+    failed: int = 0
+
+
+def reboot_trials(workdir: Path, backend: str, trials: int) -> RebootResult:
+    """Kill the device and start it again at the same address, ``trials`` times."""
+    result = RebootResult(backend)
+    with bench(workdir) as b:
+        host_port = free_udp_port()
+        device_port = free_udp_port()
+        link = workdir / f"reboot_{b.domain}.pty"
+
+        def boot() -> Device:
+            if backend == "udp":
+                args = ["--bind", f"127.0.0.1:{device_port}", "--host", f"127.0.0.1:{host_port}"]
+            else:
+                args = ["--link", str(link)]
+            device = start_device(backend, *args)
+            b.devices.append(device)
+            return device
+
+        device = boot()
+        if backend == "udp":
+            params: dict[str, object] = {
+                "backend": "udp",
+                "udp.local_port": host_port,
+                "udp.device_port": device_port,
+            }
+        else:
+            params = {"backend": "serial", "serial.port": str(link)}
+        b.start("dea_controller", "reference_generator", {"frequency": 1.0})
+        b.start("dea_controller", "pbsmc_controller", {})
+        b.start("dea_hardware", DRIVER, {**params, "status_period": 0.1})
+        side = b.listen()
+
+        def applying_since(t_ns: int) -> bool:
+            with side.changed:
+                fresh = [v for t, v in side.applied if t > t_ns]
+                samples = sum(1 for t in side.sample_arrivals[-200:] if t > t_ns)
+            return samples > 20 and len(fresh) > 20 and all(v > 0.0 for v in fresh[-10:])
+
+        def stopped_since(t_ns: int) -> bool:
+            return not applying_since(t_ns)
+
+        if not side.wait(lambda: applying_since(0), START):
+            msg = f"no loop: {b.nodes[DRIVER].output()[-2000:]}"
+            raise RuntimeError(msg)
+        for _ in range(trials):
+            device.process.kill()
+            device.process.wait()
+            gone = time.monotonic_ns()
+            side.wait(functools.partial(stopped_since, gone), 2.0)
+            device = boot()
+            if side.wait(functools.partial(applying_since, device.ready_ns), 10.0):
+                with side.changed:
+                    first = next(t for t, v in side.applied if t > device.ready_ns and v > 0)
+                result.resume.append((first - device.ready_ns) * 1e-9)
+            else:
+                result.failed += 1
+    return result
+
+
+# -- report -------------------------------------------------------------------------------------
+
+
+def _distribution(values: list[float]) -> str:
+    if not values:
+        return "no values"
+    a = np.asarray(values) * 1e3
+    return (
+        f"min {a.min():.1f} ms, median {np.median(a):.1f} ms, p99 {np.percentile(a, 99):.1f} ms,"
+        f" max {a.max():.1f} ms"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the experiments and print their figures."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--commands", type=int, default=10_000)
+    parser.add_argument("--frames", type=int, default=10_000)
+    parser.add_argument("--trials", type=int, default=100)
+    parser.add_argument("--reboots", type=int, default=20)
+    parser.add_argument(
+        "--only", nargs="+", default=["hostile", "fuzz", "kill", "reboot"], help="experiments"
+    )
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="reliability_") as tmp:
+        workdir = Path(tmp)
+        if "hostile" in args.only:
+            h = hostile(workdir, args.commands)
+            print(
+                f"hostile: {sum(h.published.values())} commands ({len(h.published)} kinds) -> "
+                f"{h.check.frames} frames at the device: {h.check.above_ceiling} above the "
+                f"ceiling (code {CEILING_CODE}), {h.check.too_fast} faster than "
+                f"{SAFETY.slew_rate:g} V/s (steepest {h.check.worst_rate:.3g} V/s); driver "
+                f"{'running' if h.driver_alive else 'DEAD'}; counted: {h.dropped}",
+                flush=True,
+            )
+        if "fuzz" in args.only:
+            for target in ("driver", "device"):
+                for backend in ("udp", "serial"):
+                    f = fuzz(workdir, target, backend, args.frames)
+                    print(
+                        f"fuzz {target} over {backend}: {f.injected} frames, "
+                        f"{'no crash' if f.alive else 'CRASHED'}, loop "
+                        f"{'still running' if f.still_working else 'STOPPED'}; dropped by "
+                        f"reason: {f.dropped} (total {sum(f.dropped.values())})",
+                        flush=True,
+                    )
+        if "kill" in args.only:
+            for victim in ("pbsmc_controller", DRIVER):
+                k = kill_trials(workdir, victim, args.trials)
+                print(
+                    f"kill -9 {victim}: {len(k.delays)} trials measured ({k.failed} failed): "
+                    f"{k.share_within:.1%} at 0 V within {k.bound * 1e3:g} ms; "
+                    f"{_distribution(k.delays)}",
+                    flush=True,
+                )
+        if "reboot" in args.only:
+            for backend in ("udp", "serial"):
+                r = reboot_trials(workdir, backend, args.reboots)
+                print(
+                    f"device reboot over {backend}: {len(r.resume)} of "
+                    f"{len(r.resume) + r.failed} resumed; ready -> loop applying voltage: "
+                    f"{_distribution(r.resume)}",
+                    flush=True,
+                )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,105 @@
+"""The reliability benchmark's experiments, with fewer trials, as pass/fail properties.
+
+``bench/reliability.py`` measures at the device (a wire tap between the driver and the
+emulator, each its own process) what hostile commands, fuzzed frames, kills and reboots do;
+here the same code runs with small counts and the properties it measures must hold: nothing
+above the ceiling or faster than the slew limit reaches the device, no end crashes and every
+fuzzed frame is dropped and counted, a kill reaches 0 V at the device, a rebooted device is
+driven again. The figures are printed in the suite's summary.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[2] / "bench" / "reliability.py"
+
+
+def load_bench() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("reliability_bench", BENCH)
+    assert spec is not None
+    assert spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses resolve their module by name
+    spec.loader.exec_module(module)
+    return module
+
+
+reliability = load_bench()
+
+
+def test_hostile_commands_never_reach_the_device_above_the_ceiling_or_faster_than_the_slew(
+    tmp_path: Path, report: list[str]
+) -> None:
+    """1000 hostile commands (NaN, inf, huge, denormal, 0-4 kV steps, bursts, stale and future
+    stamps) into a running driver: every frame at the device is within the limits."""
+    result = reliability.hostile(tmp_path, 1000)
+    check = result.check
+    report.append(
+        f"hostile: {sum(result.published.values())} commands -> {check.frames} frames at the "
+        f"device, {check.above_ceiling} above the ceiling, {check.too_fast} too fast; "
+        f"{result.dropped}"
+    )
+    assert check.frames > 500
+    assert check.above_ceiling == 0
+    assert check.too_fast == 0
+    assert result.driver_alive
+    stale = int(result.dropped.get("dropped_commands stale", 0))
+    assert stale >= result.published["stale_10s"], result.dropped
+    assert int(result.dropped["non_finite_commands"]) >= result.published["nan"]
+
+
+@pytest.mark.parametrize("backend", ["udp", "serial"])
+@pytest.mark.parametrize("target", ["driver", "device"])
+def test_fuzzed_frames_crash_neither_end_and_are_dropped_and_counted(
+    tmp_path: Path, report: list[str], target: str, backend: str
+) -> None:
+    """1000 fuzzed frames (random, bad checksum, valid checksum over extreme fields, replays)
+    into one end over one link: both ends keep running, the loop goes on, drops are counted."""
+    result = reliability.fuzz(tmp_path, target, backend, 1000)
+    report.append(
+        f"fuzz {target}/{backend}: {result.injected} frames, dropped {result.dropped} "
+        f"(total {sum(result.dropped.values())})"
+    )
+    assert result.alive
+    assert result.still_working
+    # every frame that is not a genuine next frame is dropped: most of them
+    assert sum(result.dropped.values()) >= 0.9 * result.injected, result.dropped
+
+
+@pytest.mark.parametrize("victim", ["pbsmc_controller", "hardware_driver"])
+def test_kill_9_reaches_zero_volts_at_the_device(
+    tmp_path: Path, report: list[str], victim: str
+) -> None:
+    """Three kill -9 trials: each time the device is at 0 V within command_timeout + one
+    sample + a scheduling allowance (the benchmark's 100 trials give the share within)."""
+    result = reliability.kill_trials(tmp_path, victim, 3)
+    report.append(
+        f"kill -9 {victim} x3: at the device after "
+        + ", ".join(f"{d * 1e3:.1f}" for d in result.delays)
+        + " ms"
+    )
+    assert result.failed == 0
+    assert len(result.delays) == 3
+    assert max(result.delays) <= result.bound + 0.02, result.delays
+
+
+@pytest.mark.parametrize("backend", ["udp", "serial"])
+def test_a_rebooted_device_is_driven_again_within_a_second(
+    tmp_path: Path, report: list[str], backend: str
+) -> None:
+    """The device killed and started again at the same address under a running loop, twice:
+    the loop applies voltage again within 1 s of the new device's ready line."""
+    result = reliability.reboot_trials(tmp_path, backend, 2)
+    report.append(
+        f"device reboot over {backend}: resumed after "
+        + ", ".join(f"{r * 1e3:.0f}" for r in result.resume)
+        + " ms"
+    )
+    assert result.failed == 0
+    assert max(result.resume) < 1.0
