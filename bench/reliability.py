@@ -13,8 +13,9 @@ every frame and records it with its arrival time. The experiments:
   changed and a bad checksum, the same with the checksum made valid again (extreme fields),
   and genuine frames replayed; counted: crashes, and what each end dropped by reason.
 - ``kill``: kill -9 of the controller and of the driver mid-run, N trials each; at the device,
-  the time from the kill to 0 V (the driver's command frame at 0 V; for the driver, the
-  device's own watchdog, seen in its samples' output flag), and the share within
+  the time from the kill to 0 V (the driver's command frame at 0 V as the tap passes it to
+  the device; for the driver, the instant the device's own watchdog drove 0 V, as the
+  emulator prints it on the machine's monotonic clock), and the share within
   ``command_timeout`` + one sample.
 - ``reboot``: the device killed and started again under a running loop, N trials, over UDP and
   serial: the time from the new device's first word to the loop applying voltage again.
@@ -82,19 +83,42 @@ START = 60.0  # s, the longest a node may take to come up on a loaded machine
 
 @dataclass
 class Device:
-    """A running device emulator: its process and the address or pty path it printed."""
+    """A running device emulator: its process, the address or pty path it printed, its lines."""
 
     process: subprocess.Popen[str]
     backend: str
     address: str
     ready_ns: int  # monotonic, when it printed its ready line
+    lines: list[str] = field(default_factory=list)  # what it printed since, as it came
+
+    def read_lines(self) -> None:
+        """Keep every line the emulator prints (a thread: its pipe must never fill)."""
+        assert self.process.stdout is not None
+        for line in self.process.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    def zero_volts(self) -> list[tuple[int, str]]:
+        """When the device's output went to 0 V (monotonic ns, as it printed) and why."""
+        matches = map(ZERO_LINE.match, list(self.lines))
+        return [(int(m.group(1)), m.group(2)) for m in matches if m]
 
     def stop(self) -> str:
-        """SIGTERM, and what it printed at exit."""
+        """SIGTERM, and what it printed."""
         if self.process.poll() is None:
             self.process.terminate()
-        out, _ = self.process.communicate(timeout=10)
-        return out
+        self.process.wait(timeout=10)
+        self._reader.join(timeout=5)
+        return "\n".join(self.lines)
+
+    _reader: threading.Thread = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        """Start reading its output."""
+        self._reader = threading.Thread(target=self.read_lines, daemon=True)
+        self._reader.start()
+
+
+ZERO_LINE = re.compile(r"output 0 V at (\d+) ns by the (watchdog|command)")
 
 
 def start_device(backend: str, *args: str) -> Device:
@@ -171,6 +195,13 @@ class Side(BackgroundNode):
                     return False
                 self.changed.wait(remaining)
             return True
+
+    def applying_since(self, t_ns: int) -> bool:
+        """Samples flowing and the driver applying over 100 V since ``t_ns`` (monotonic)."""
+        with self.changed:
+            fresh = [v for t, v in self.applied if t > t_ns]
+            samples = sum(1 for t in self.sample_arrivals[-200:] if t > t_ns)
+        return samples > 20 and len(fresh) > 20 and any(v > 100.0 for v in fresh[-20:])
 
     def more_samples_than(self, count: int) -> bool:
         """Whether more than ``count`` samples came (a condition for :meth:`wait`)."""
@@ -295,18 +326,6 @@ def device_commands(frames: list[tuple[int, bytes]]) -> list[DeviceCommand]:
         except FrameError:
             continue
         out.append(DeviceCommand(arrival, c.time_ns, c.dac_code, c.output_enabled))
-    return out
-
-
-def device_outputs(frames: list[tuple[int, bytes]]) -> list[tuple[int, bool]]:
-    """(arrival, output enabled) of the valid sample frames: the device says what it drives."""
-    out = []
-    for arrival, frame in frames:
-        try:
-            s = decode_sample(frame)
-        except FrameError:
-            continue
-        out.append((arrival, s.output_enabled))
     return out
 
 
@@ -435,7 +454,7 @@ def fuzz_frames(
     A fifth are :func:`dea_hardware.fuzz.extreme_frames` near the link's ``sessions``; the
     rest mutate genuine frames (so their sessions and sequence numbers are close to real).
     """
-    extremes = iter(extreme_frames(count // 5 + 1, rng.randrange(2**32), sessions))
+    extremes = iter(extreme_frames(count, rng.randrange(2**32), sessions))
     for _ in range(count):
         if rng.random() < 0.2:
             yield next(extremes)
@@ -580,74 +599,62 @@ class KillResult:
         return sum(d <= self.bound for d in self.delays) / total if total else math.nan
 
 
-def _loop_applying(tap: UdpTap, since_ns: int) -> bool:
-    """The device receives non-zero commands (the loop runs)."""
-    recent = device_commands(tap.record.since("to_device", since_ns))[-20:]
-    return len(recent) >= 20 and any(c.voltage > 100.0 for c in recent)
-
-
 def kill_trials(workdir: Path, victim: str, trials: int) -> KillResult:
-    """Kill -9 of ``victim`` (pbsmc_controller or hardware_driver) ``trials`` times."""
+    """Kill -9 of ``victim`` (pbsmc_controller or hardware_driver) ``trials`` times.
+
+    No tap here: the device's own account of when its output went to 0 V is the measure, and
+    a relay in this process would add its own delay to the driver's frames.
+    """
     result = KillResult(victim)
     with bench(workdir) as b:
         host_port = free_udp_port()
         device_port = free_udp_port()
-        tap = UdpTap(("127.0.0.1", device_port), host=("127.0.0.1", host_port))
         device = start_device(
-            "udp",
-            "--bind",
-            f"127.0.0.1:{device_port}",
-            "--host",
-            "{}:{}".format(*tap.device_side_address),
+            "udp", "--bind", f"127.0.0.1:{device_port}", "--host", f"127.0.0.1:{host_port}"
         )
         b.devices.append(device)
+        driver_params: dict[str, object] = {
+            "backend": "udp",
+            "udp.local_port": host_port,
+            "udp.device_port": device_port,
+            "status_period": 0.1,
+        }
         b.start("dea_controller", "reference_generator", {"frequency": 1.0})
         if victim == DRIVER:
             b.start("dea_controller", "pbsmc_controller", {})
         else:
-            start_driver(b, tap, host_port)
+            b.start("dea_hardware", DRIVER, driver_params)
         side = b.listen()
-        try:
-            for _ in range(trials):
-                started = time.monotonic_ns()
-                if victim == DRIVER:
-                    node = start_driver(b, tap, host_port)
-                else:
-                    node = b.start("dea_controller", "pbsmc_controller", {})
-                running = side.wait(functools.partial(_loop_applying, tap, started), START)
-                if not running:
-                    node.stop()
-                    result.failed += 1
-                    continue
-                t_kill = time.monotonic_ns()
-                node.kill()
-                side.wait(lambda: False, 0.3 + SAFETY.command_timeout)
-                delay = _zero_at_device(tap, victim, t_kill)
-                if delay is None:
-                    result.failed += 1
-                else:
-                    result.delays.append(delay)
+        for _ in range(trials):
+            started = time.monotonic_ns()
+            if victim == DRIVER:
+                node = b.start("dea_hardware", DRIVER, driver_params)
+            else:
+                node = b.start("dea_controller", "pbsmc_controller", {})
+            if not side.wait(functools.partial(side.applying_since, started), START):
                 node.stop()
-        finally:
-            tap.close()
+                result.failed += 1
+                continue
+            t_kill = time.monotonic_ns()
+            node.kill()
+            side.wait(lambda: False, 0.3 + SAFETY.command_timeout)  # the device's 0 V comes
+            delay = _zero_at_device(device, victim, t_kill)
+            if delay is None:
+                result.failed += 1
+            else:
+                result.delays.append(delay)
+            node.stop()
     return result
 
 
-def _zero_at_device(tap: UdpTap, victim: str, t_kill: int) -> float | None:
-    """S from ``t_kill`` until the device drives 0 V for good (None: not within the record)."""
-    if victim == DRIVER:
-        # nothing sends frames any more: the device's watchdog, seen in its samples' flag
-        outputs = device_outputs(tap.record.since("to_host", t_kill))
-        enabled_after = [t for t, on in outputs if on]
-        off = [t for t, on in outputs if not on and (not enabled_after or t > enabled_after[-1])]
-        return (off[0] - t_kill) * 1e-9 if off else None
-    commands = device_commands(tap.record.since("to_device", t_kill))
-    nonzero = [c.arrival_ns for c in commands if c.voltage != 0.0]
-    zero = [
-        c.arrival_ns
-        for c in commands
-        if c.voltage == 0.0 and (not nonzero or c.arrival_ns > nonzero[-1])
-    ]
+def _zero_at_device(device: Device, victim: str, t_kill: int) -> float | None:
+    """S from ``t_kill`` until the device drove 0 V (None: it did not), on its own word.
+
+    The controller's death reaches the device as the driver's 0 V command; the driver's, as
+    the device's own watchdog.
+    """
+    cause = "watchdog" if victim == DRIVER else "command"
+    zero = [t for t, why in device.zero_volts() if t > t_kill and why == cause]
     return (zero[0] - t_kill) * 1e-9 if zero else None
 
 
@@ -694,25 +701,14 @@ def reboot_trials(workdir: Path, backend: str, trials: int) -> RebootResult:
         b.start("dea_hardware", DRIVER, {**params, "status_period": 0.1})
         side = b.listen()
 
-        def applying_since(t_ns: int) -> bool:
-            with side.changed:
-                fresh = [v for t, v in side.applied if t > t_ns]
-                samples = sum(1 for t in side.sample_arrivals[-200:] if t > t_ns)
-            return samples > 20 and len(fresh) > 20 and all(v > 0.0 for v in fresh[-10:])
-
-        def stopped_since(t_ns: int) -> bool:
-            return not applying_since(t_ns)
-
-        if not side.wait(lambda: applying_since(0), START):
+        if not side.wait(functools.partial(side.applying_since, 0), START):
             msg = f"no loop: {b.nodes[DRIVER].output()[-2000:]}"
             raise RuntimeError(msg)
         for _ in range(trials):
             device.process.kill()
             device.process.wait()
-            gone = time.monotonic_ns()
-            side.wait(functools.partial(stopped_since, gone), 2.0)
             device = boot()
-            if side.wait(functools.partial(applying_since, device.ready_ns), 10.0):
+            if side.wait(functools.partial(side.applying_since, device.ready_ns), 10.0):
                 with side.changed:
                     first = next(t for t, v in side.applied if t > device.ready_ns and v > 0)
                 result.resume.append((first - device.ready_ns) * 1e-9)

@@ -139,6 +139,11 @@ class Rig:
         self._time = now if self._time is None else max(self._time, now)
 
     @property
+    def output_on(self) -> bool:
+        """Whether the amplifier is driven above 0 V."""
+        return self.output_enabled and self.dac_code != self.scaling.zero_code
+
+    @property
     def watchdog_deadline(self) -> float:
         """When the watchdog drives 0 V if no valid command comes (inf: the output is off)."""
         return self._command_time + self.watchdog if self.output_enabled else math.inf
@@ -212,7 +217,9 @@ def run(
         wake = min(next_tick, rig.watchdog_deadline)
         ready, _, _ = select.select([readable], [], [], max(0.0, wake - time.monotonic()))
         now = time.monotonic()
-        if now > rig.watchdog_deadline:
+        on = rig.output_on
+        tripped = now > rig.watchdog_deadline
+        if tripped:
             rig.advance(now)
         if now >= next_tick:
             tick = next_tick + math.floor((now - next_tick) / period) * period
@@ -228,6 +235,11 @@ def run(
                 print(f"host session {rig.receiver.host_session} adopted", flush=True)
             if rig.ever_driven and not driven:
                 print("output driven", flush=True)
+        if on and not rig.output_on:
+            # the instant the output went to 0 V, on the machine's monotonic clock (what a
+            # benchmark of the kill -9 trials measures against)
+            cause = "watchdog" if tripped else "command"
+            print(f"output 0 V at {round(now * 1e9)} ns by the {cause}", flush=True)
 
 
 def _serve_udp(rig: Rig, args: argparse.Namespace, stop: Callable[[], bool]) -> int:
