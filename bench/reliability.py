@@ -97,10 +97,20 @@ class Device:
         for line in self.process.stdout:
             self.lines.append(line.rstrip("\n"))
 
-    def zero_volts(self) -> list[tuple[int, str]]:
-        """When the device's output went to 0 V (monotonic ns, as it printed) and why."""
-        matches = map(ZERO_LINE.match, list(self.lines))
-        return [(int(m.group(1)), m.group(2)) for m in matches if m]
+    def output_events(self) -> list[tuple[int, str]]:
+        """(monotonic ns, on|command|watchdog): the device's output going on or to 0 V."""
+        events = []
+        for line in list(self.lines):
+            if m := ZERO_LINE.match(line):
+                events.append((int(m.group(1)), m.group(2)))
+            elif m := ON_LINE.match(line):
+                events.append((int(m.group(1)), "on"))
+        return events
+
+    def output_is_on(self) -> bool:
+        """Whether the device said last that its output went on."""
+        events = self.output_events()
+        return bool(events) and events[-1][1] == "on"
 
     def stop(self) -> str:
         """SIGTERM, and what it printed."""
@@ -119,6 +129,7 @@ class Device:
 
 
 ZERO_LINE = re.compile(r"output 0 V at (\d+) ns by the (watchdog|command)")
+ON_LINE = re.compile(r"output on at (\d+) ns")
 
 
 def start_device(backend: str, *args: str) -> Device:
@@ -635,6 +646,8 @@ def kill_trials(workdir: Path, victim: str, trials: int) -> KillResult:
                 node.stop()
                 result.failed += 1
                 continue
+            # killed while the device drives a voltage (PBSMC may ask for 0 V now and then)
+            side.wait(device.output_is_on, 5.0)
             t_kill = time.monotonic_ns()
             node.kill()
             side.wait(lambda: False, 0.3 + SAFETY.command_timeout)  # the device's 0 V comes
@@ -648,17 +661,17 @@ def kill_trials(workdir: Path, victim: str, trials: int) -> KillResult:
 
 
 def _zero_at_device(device: Device, victim: str, t_kill: int) -> float | None:
-    """S from ``t_kill`` until the device drove 0 V (None: it did not), on its own word.
+    """S from ``t_kill`` until the device drove 0 V for good (None: it did not), on its word.
 
-    The controller's death reaches the device as the driver's 0 V command; the driver's, as
-    the device's own watchdog.
+    For good: the first 0 V after the kill that no "on" follows (the controller may itself
+    have asked for 0 V a moment before it died). The controller's death reaches the device as
+    the driver's 0 V command; the driver's, as the device's own watchdog.
     """
+    events = [(t, how) for t, how in device.output_events() if t > t_kill]
+    last_on = max((t for t, how in events if how == "on"), default=t_kill)
     cause = "watchdog" if victim == DRIVER else "command"
-    zero = [t for t, why in device.zero_volts() if t > t_kill and why == cause]
+    zero = [t for t, how in events if t > last_on and how == cause]
     return (zero[0] - t_kill) * 1e-9 if zero else None
-
-
-# -- device reboot ------------------------------------------------------------------------------
 
 
 @dataclass

@@ -613,3 +613,37 @@ def test_the_wait_for_a_sample_ends_when_a_watchdog_runs_out_not_a_period_later(
         assert asked == [pytest.approx(0.4 * PERIOD, abs=5e-5)]
         assert exchange.applied_voltage == 0.0
         assert Fault.COMMAND_TIMEOUT in exchange.faults
+
+
+def test_a_device_holding_a_newer_host_session_makes_the_driver_step_past_it() -> None:
+    """The device's samples echo a host session newer than the driver's (forged frames took
+    the device's command side, or another host did): the driver picks a newer one, so that the
+    device takes its commands again; an echo of 0 (nobody adopted yet) or of its own changes
+    nothing."""
+    with rig() as (fixture, device, clock):
+        driver = HardwareDriver(
+            fixture.link, RIG, SafetyLayer(), PERIOD, clock=clock, wall_clock_ms=lambda: 5_000
+        )
+        driver.disable()
+        received(device)
+
+        def sample(sequence: int, echo: int) -> None:
+            device.send(
+                encode_sample(Sample(100, sequence, sequence, session=SESSION, peer_session=echo))
+            )
+            clock.now += PERIOD
+            driver.exchange()
+
+        sample(1, 0)
+        ours, _ = driver.sessions
+        sample(2, 0)
+        sample(3, ours)
+        assert driver.sessions[0] == ours
+        assert driver.counts.host_sessions_renewed == 0
+        forged = ours + 1000
+        sample(4, forged)
+        renewed, _ = driver.sessions
+        assert is_newer(renewed, forged)
+        assert driver.counts.host_sessions_renewed == 1
+        sample(5, ours)  # the device still echoes the forged or an older one: no churn
+        assert driver.sessions[0] == renewed

@@ -178,13 +178,37 @@ def test_a_rebooted_device_is_adopted_and_its_old_session_is_then_stale() -> Non
     }
 
 
-def test_a_replay_of_an_earlier_boot_is_refused_however_long() -> None:
-    """Frames of an older session never take over, however many and however in sequence."""
+def test_a_replay_of_an_earlier_boot_is_refused_however_long_while_the_device_speaks() -> None:
+    """Frames of an older session never take over while the current one is alive, however
+    many and however in sequence they are."""
     receiver = confirmed(session=SESSION)
     for k in range(1, 101):
         assert receiver.receive(good(10_000 + k, SESSION - 1)) is None
+        assert receiver.receive(good(3 + k)) is not None  # the device's own frames
     assert receiver.drops.by_reason == {DropReason.STALE_SESSION: 100}
-    assert receiver.receive(good(4)) is not None  # the device's own frames still come through
+
+
+def test_a_forged_session_that_took_the_link_gives_it_back_to_the_real_device() -> None:
+    """Three valid-CRC frames of a newer session in sequence (forged: nothing is
+    authenticated) take the link; the real device, still sending its own session, is stale
+    only until the forged one has been quiet for CANDIDATE_PATIENCE frames, then adopted again
+    by a confirmed run. Without taking back, the device would be shut out for good."""
+    receiver = confirmed(session=SESSION)
+    forged = SESSION + 1
+    for k in (1, 2, 3):
+        receiver.receive(good(k, forged))
+    assert receiver.sessions.session == forged
+    back = [receiver.receive(good(100 + k)) is not None for k in range(60)]
+    assert receiver.sessions.session == SESSION
+    first_back = back.index(True)
+    assert CANDIDATE_PATIENCE < first_back <= CANDIDATE_PATIENCE + CONFIRMATIONS + 1
+    assert all(back[first_back:])
+    device_filter = SessionFilter()  # the device's side: a replayed host never takes over
+    for k in (1, 2, 3):
+        device_filter.check(SESSION, k)
+    for k in (1, 2, 3):
+        device_filter.check(forged, k)
+    assert all(device_filter.check(SESSION, 100 + k) is not None for k in range(200))
 
 
 def test_one_valid_frame_of_a_far_future_session_neither_hijacks_nor_locks_out() -> None:

@@ -235,11 +235,14 @@ def run(
                 print(f"host session {rig.receiver.host_session} adopted", flush=True)
             if rig.ever_driven and not driven:
                 print("output driven", flush=True)
-        if on and not rig.output_on:
-            # the instant the output went to 0 V, on the machine's monotonic clock (what a
-            # benchmark of the kill -9 trials measures against)
-            cause = "watchdog" if tripped else "command"
-            print(f"output 0 V at {round(now * 1e9)} ns by the {cause}", flush=True)
+        if on != rig.output_on:
+            # the instants the output left and reached 0 V, on the machine's monotonic clock
+            # (what a benchmark of the kill -9 trials measures against)
+            if rig.output_on:
+                print(f"output on at {round(now * 1e9)} ns", flush=True)
+            else:
+                cause = "watchdog" if tripped else "command"
+                print(f"output 0 V at {round(now * 1e9)} ns by the {cause}", flush=True)
 
 
 def _serve_udp(rig: Rig, args: argparse.Namespace, stop: Callable[[], bool]) -> int:

@@ -40,7 +40,7 @@ from dataclasses import dataclass, replace
 from dea_hardware.links import DeviceLink, LinkError
 from dea_hardware.safety import Fault, SafetyLayer
 from dea_hardware.scaling import RigScaling
-from dea_hardware.wire import NO_SESSION, Command, DropReason, Sample, next_session
+from dea_hardware.wire import NO_SESSION, Command, DropReason, Sample, is_newer, next_session
 
 _PAST_DEADLINE = 20e-6  # s: wake this long after a watchdog's deadline, so it has run out
 
@@ -111,6 +111,7 @@ class DriverCounts:
     link_errors: int = 0
     commands_coalesced: int = 0  # not sent at once: a frame had gone out since the last sample
     device_reboots: int = 0  # device sessions adopted after the first (the device restarted)
+    host_sessions_renewed: int = 0  # the device echoed a newer host session than ours
 
 
 @dataclass(frozen=True)
@@ -364,6 +365,13 @@ class HardwareDriver:
         never an older one, so a change here is a reboot, not a stray or replayed frame.
         """
         if sample.session == self._device_session:
+            echo = sample.peer_session
+            if echo not in (NO_SESSION, self._host_session) and is_newer(echo, self._host_session):
+                # the device holds a newer host session than ours (a forged one, or another
+                # host's): step past it, so that it takes our commands again
+                self._host_session = next_session(echo, self._wall_clock_ms())
+                self._sequence = 0
+                self.counts.host_sessions_renewed += 1
             return
         if self._device_session != NO_SESSION:
             self.counts.device_reboots += 1

@@ -675,6 +675,7 @@ class HardwareDriverNode(LifecycleNode):
             "link_errors": str(counts.link_errors),
             "publish_dropped": str(self._outbox.dropped),  # the publisher stuck, queue full
             "device_reboots": str(counts.device_reboots),
+            "host_sessions_renewed": str(counts.host_sessions_renewed),
             "applied_voltage": f"{snap.applied_voltage:.1f}",
             "faults": fault_names(faults),
             "internal_error": error or "none",

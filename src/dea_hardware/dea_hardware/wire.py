@@ -252,22 +252,34 @@ class SessionFilter:
       once it has made no progress for ``CANDIDATE_PATIENCE`` frames, so stray frames in
       between neither reset a real peer's run nor lock it out.
     - Session 0 is nobody's (``wrong_session``).
+    - With ``take_back``, an older session is stale only while the current one is alive: once
+      ``CANDIDATE_PATIENCE`` frames have come with none of the current session accepted, a
+      run of an older one is confirmed like a new session's. A forged frame run that took the
+      link over (valid CRCs: nothing on the wire is authenticated) goes quiet, and the real
+      peer, still sending its own session, gets the link back within a few dozen frames
+      instead of never. The host's samples use it; the device's commands do not: there, a
+      replayed host session taking over would drive the amplifier, while a forged one holding
+      the link only keeps the output at 0 V, and the driver steps past it (it picks a host
+      session newer than the one the device echoes).
     """
 
-    def __init__(self, confirmations: int = CONFIRMATIONS) -> None:
+    def __init__(self, confirmations: int = CONFIRMATIONS, *, take_back: bool = False) -> None:
         """No session adopted yet."""
         if confirmations < 1:
             msg = f"confirmations must be >= 1, got {confirmations}"
             raise ValueError(msg)
         self.confirmations = confirmations
+        self.take_back = take_back
         self.session: int | None = None  # the adopted session
         self.adopted = 0  # sessions adopted so far (the first one included)
         self._last = 0  # the sequence of the last frame accepted
+        self._quiet = 0  # frames checked since the current session last had one accepted
         # the run being confirmed: session, last sequence, count, frames since it progressed
         self._candidate: tuple[int, int, int, int] | None = None
 
     def check(self, session: int, sequence: int) -> DropReason | None:
         """None to accept the frame (it becomes the last one), or why to drop it."""
+        self._quiet += 1
         if session == NO_SESSION:
             return DropReason.WRONG_SESSION
         if session == self.session:
@@ -276,10 +288,13 @@ class SessionFilter:
             if (sequence - self._last) & _MASK <= SEQUENCE_WINDOW:
                 self._candidate = None
                 self._last = sequence
+                self._quiet = 0
                 return None
             return self._confirm(session, sequence, DropReason.SEQUENCE_JUMP)
         if self.session is not None and not is_newer(session, self.session):
-            return DropReason.STALE_SESSION
+            if not (self.take_back and self._quiet > CANDIDATE_PATIENCE):
+                return DropReason.STALE_SESSION
+            return self._confirm(session, sequence, DropReason.STALE_SESSION)
         return self._confirm(session, sequence, DropReason.UNCONFIRMED_SESSION)
 
     def _confirm(self, session: int, sequence: int, pending: DropReason) -> DropReason | None:
@@ -312,6 +327,7 @@ class SessionFilter:
             return None
         self.session, self._last = session, sequence
         self.adopted += 1
+        self._quiet = 0
         return None
 
 
@@ -322,7 +338,7 @@ class SampleReceiver:
         """No frame accepted yet."""
         self.drops = DropCounts()
         self.accepted = 0
-        self.sessions = SessionFilter()
+        self.sessions = SessionFilter(take_back=True)
 
     def receive(self, frame: bytes) -> Sample | None:
         """The sample, or None (counted in ``drops``) for a frame that must be dropped."""
