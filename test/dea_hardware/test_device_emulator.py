@@ -29,6 +29,7 @@ from dea_hardware.wire import (
     encode_command,
     slip_encode,
 )
+from dea_hardware.wire_tap import udp_kernel_drops
 
 RIG = RigScaling()
 HOST_SESSION = 7_000
@@ -384,15 +385,6 @@ def test_a_junk_flood_starves_neither_the_emulators_samples_nor_its_watchdog(
     assert len(samples) >= 0.5 * elapsed * 1000  # half the sample rate, on a busy machine
     assert not flags[-1]  # the watchdog fired during the flood
     assert 0 < drops["foreign_source"] <= sent
-
-
-def udp_kernel_drops(port: int) -> int:
-    """Datagrams the kernel dropped for a full buffer at the loopback UDP socket on ``port``."""
-    for line in Path("/proc/net/udp").read_text().splitlines()[1:]:
-        fields = line.split()
-        if int(fields[1].split(":")[1], 16) == port:
-            return int(fields[-1])
-    raise AssertionError(f"no UDP socket on port {port}")
 
 
 FUZZED = 2500

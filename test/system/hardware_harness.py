@@ -31,15 +31,6 @@ DEEP = QoSProfile(depth=5000)
 DRIVER = "hardware_driver"
 
 
-def udp_kernel_drops(port: int) -> int:
-    """Datagrams the kernel dropped, its buffer full, at the UDP socket bound to ``port``."""
-    for line in Path("/proc/net/udp").read_text().splitlines()[1:]:
-        fields = line.split()
-        if int(fields[1].split(":")[1], 16) == port:
-            return int(fields[-1])
-    raise AssertionError(f"no UDP socket on port {port}")
-
-
 def free_udp_port() -> int:
     """A UDP port of loopback that nothing is bound to now (for the driver to bind)."""
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
@@ -246,3 +237,18 @@ def start_loop(
     run.start("dea_controller", "reference_generator", {"frequency": 1.0})
     run.start("dea_controller", "pbsmc_controller", {})
     run.start("dea_hardware", DRIVER, {**device.driver_params(), **(driver or {})})
+
+
+def loop_running(seen: Seen) -> bool:
+    """A second of samples, and the loop applying a voltage."""
+    return len(seen.displacement) > 1000 and any(v > 100.0 for _, v in seen.applied[-50:])
+
+
+def zero_after(seen: Seen, since_ns: int) -> int | None:
+    """The stamp from which every applied voltage after ``since_ns`` is 0 V (None: not yet)."""
+    with seen.changed:
+        after = [(s, v) for s, v in seen.applied if s > since_ns]
+    if not after or after[-1][1] != 0.0:
+        return None
+    nonzero = [s for s, v in after if v != 0.0]
+    return next(s for s, v in after if v == 0.0 and (not nonzero or s > nonzero[-1]))

@@ -20,7 +20,16 @@ from pathlib import Path
 
 import pytest
 
-from .hardware_harness import DRIVER, HardwareRun, Seen, emulator, hardware_run, start_loop
+from .hardware_harness import (
+    DRIVER,
+    HardwareRun,
+    Seen,
+    emulator,
+    hardware_run,
+    loop_running,
+    start_loop,
+    zero_after,
+)
 
 ALLOWANCE = 0.05  # s: DDS delivery and scheduling, beyond the watchdog's own bound
 SAMPLE_PERIOD = 1e-3  # s: plant_sim's, the emulator's and the driver's default
@@ -29,28 +38,13 @@ START = 30.0  # s for a loop to come up on a busy machine
 HELD_SAMPLES = 200  # displacement samples past the bound with the output still at 0 V
 
 
-def loop_running(seen: Seen) -> bool:
-    """A second of samples, and the plant applying a voltage."""
-    return len(seen.displacement) > 1000 and any(v > 100.0 for _, v in seen.applied[-50:])
-
-
-def zero_from(seen: Seen, since_ns: int) -> int | None:
-    """The stamp from which every voltage applied after ``since_ns`` is 0 V (None: not so)."""
-    with seen.changed:
-        after = [(s, v) for s, v in seen.applied if s > since_ns]
-    if not after or after[-1][1] != 0.0:
-        return None
-    nonzero = [s for s, v in after if v != 0.0]
-    return next(s for s, v in after if v == 0.0 and (not nonzero or s > nonzero[-1]))
-
-
 def held_at_zero(seen: Seen, since_ns: int, settled_ns: int) -> bool:
     """0 V for good: applied since ``since_ns`` and not left again, while the plant kept
     sampling for HELD_SAMPLES samples past ``settled_ns`` (plant_sim publishes only changes
     of the voltage, so silence on dea/applied_voltage alone would prove nothing)."""
     with seen.changed:
         sampled = sum(1 for s, _ in seen.displacement if s > settled_ns)
-    return sampled >= HELD_SAMPLES and zero_from(seen, since_ns) is not None
+    return sampled >= HELD_SAMPLES and zero_after(seen, since_ns) is not None
 
 
 @contextmanager
@@ -87,7 +81,7 @@ def test_killing_the_controller_brings_zero_volts_within_the_command_timeout(
                 f"{(st - t_kill) * 1e-6:.1f} ms: {v:.0f} V" for st, v in seen.applied if st > t_kill
             )
         assert held, f"the applied voltage after the kill: {history[:2000]}\n{run.logs()}"
-        first_zero = zero_from(seen, t_kill)
+        first_zero = zero_after(seen, t_kill)
         assert first_zero is not None, history[:2000]
         elapsed = (first_zero - t_kill) * 1e-9
         line = (

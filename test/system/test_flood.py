@@ -26,9 +26,10 @@ from pathlib import Path
 import pytest
 
 from dea_hardware.wire import FrameError, decode_command
+from dea_hardware.wire_tap import udp_kernel_drops
 
 from .hardware_harness import DRIVER, Seen, emulator, hardware_run, start_loop
-from .wire_tap import Tapped, WireTap
+from .kernel_tap import KernelTap, Tapped
 
 START = 30.0  # s for a loop to come up on a busy machine
 TIMEOUT = 0.05  # s: command_timeout, and the emulator's watchdog (defaults)
@@ -73,15 +74,6 @@ def command_frames(tapped: list[Tapped]) -> list[Tapped]:
     return frames
 
 
-def kernel_drops(port: int) -> int | None:
-    """Datagrams the kernel dropped for the UDP socket bound to ``port`` (its buffer full)."""
-    for line in Path("/proc/net/udp").read_text().splitlines()[1:]:
-        fields = line.split()
-        if int(fields[1].rsplit(":", 1)[1], 16) == port:
-            return int(fields[-1])
-    return None
-
-
 def test_a_junk_flood_never_starves_the_device_of_command_frames(
     tmp_path: Path, report: list[str]
 ) -> None:
@@ -94,7 +86,7 @@ def test_a_junk_flood_never_starves_the_device_of_command_frames(
     with emulator("udp", "--realtime-priority", "60") as device, hardware_run(tmp_path) as run:
         device_port = int(device.address.rpartition(":")[2])
         try:
-            tap = WireTap(device_port)
+            tap = KernelTap(device_port)
         except PermissionError:
             pytest.skip("the wire tap needs a raw socket (root or CAP_NET_RAW)")
         try:
@@ -118,7 +110,7 @@ def test_a_junk_flood_never_starves_the_device_of_command_frames(
                 f"no samples after the flood; {seen.latest_diagnostics()}\n{run.logs()}"
             )
             frames = command_frames(tap.snapshot())
-            dropped_by_kernel = kernel_drops(driver_port)
+            dropped_by_kernel = udp_kernel_drops(driver_port)
         finally:
             tap.close()
         counted = int(seen.latest_diagnostics().get("dropped foreign_source", "0"))

@@ -33,6 +33,7 @@ from dea_controller.ros_io import APPLIED_VOLTAGE_TOPIC
 from dea_hardware.fuzz import extreme_frames
 from dea_hardware.scaling import RigScaling
 from dea_hardware.wire import FRAME_SIZE, Sample, encode_sample, slip_encode
+from dea_hardware.wire_tap import udp_kernel_drops
 
 from .hardware_harness import (
     DRIVER,
@@ -40,8 +41,9 @@ from .hardware_harness import (
     Seen,
     emulator,
     hardware_run,
+    loop_running,
     start_loop,
-    udp_kernel_drops,
+    zero_after,
 )
 from .harness import env_for, new_domain_id
 
@@ -52,21 +54,6 @@ PAPER_PBSMC_1HZ = (4.81, 1.24)  # Table 3
 ATTEMPTS = 3  # runs of the swap test, the best of which must track (see its docstring)
 RIG = RigScaling()
 START = 30.0  # s for a loop to come up on a busy machine
-
-
-def loop_running(seen: Seen) -> bool:
-    """A second of samples, and the loop applying a voltage."""
-    return len(seen.displacement) > 1000 and any(v > 100.0 for _, v in seen.applied[-50:])
-
-
-def zero_after(seen: Seen, since_ns: int) -> int | None:
-    """The stamp from which every applied voltage after ``since_ns`` is 0 V (None: not yet)."""
-    with seen.changed:
-        after = [(s, v) for s, v in seen.applied if s > since_ns]
-    if not after or after[-1][1] != 0.0:
-        return None
-    nonzero = [s for s, v in after if v != 0.0]
-    return next(s for s, v in after if v == 0.0 and (not nonzero or s > nonzero[-1]))
 
 
 def held_at_zero(seen: Seen, since_ns: int, count: int) -> bool:

@@ -31,6 +31,7 @@ DISPLACEMENT = "/dea/displacement"
 REFERENCE = "/dea/reference"
 CONTROLLER_STATE = "/dea/controller_state"
 VOLTAGE_COMMAND = "/dea/voltage_command"
+APPLIED_VOLTAGE = "/dea/applied_voltage"
 STAMP_FIELDS = ("header.stamp.sec", "header.stamp.nanosec")
 CONTROLLER_NODES = {
     "pbsmc_controller": "pbsmc",

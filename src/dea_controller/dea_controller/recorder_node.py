@@ -81,6 +81,9 @@ KNOWN_TYPES = {
     VOLTAGE_COMMAND_TOPIC: "dea_interfaces/msg/VoltageCommand",
     REFERENCE_TOPIC: "dea_interfaces/msg/Reference",
     CONTROLLER_STATE_TOPIC: "dea_interfaces/msg/ControllerState",
+    # subscribed from the start too: the driver and plant_sim on the wall clock publish it
+    # from their first command on, before a discovery round would have found it
+    APPLIED_VOLTAGE_TOPIC: "dea_interfaces/msg/VoltageCommand",
 }
 DIAGNOSTICS_TOPIC = "/diagnostics"
 STATUS_NAME = "recorder"

@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import TextIO
 
 from dea_controller.bag_metrics import (
+    APPLIED_VOLTAGE,
     CONTROLLER_STATE,
     DISPLACEMENT,
     REFERENCE,
@@ -329,6 +330,8 @@ class Run:
         if self.stats_file.is_file():
             stats = json.loads(self.stats_file.read_text(encoding="utf-8"))
             counts[DISPLACEMENT] = int(stats["samples"]) + int(stats["resent_samples"])
+            if applied := int(stats.get("applied_voltages", 0)):  # none in lockstep
+                counts[APPLIED_VOLTAGE] = applied
         controller = self.nodes.get(CONTROLLER_EXECUTABLES[self.spec.controller])
         if controller is not None:
             log = controller.output()
@@ -401,7 +404,8 @@ def run_sweep(
             else:
                 result.e_m, result.e_rms = metrics.e_m, metrics.e_rms
                 result.samples = metrics.samples
-                result.written = metrics.messages
+                # topics the recorder subscribed that nobody published on are left out
+                result.written = {t: n for t, n in metrics.messages.items() if n}
         result.wall_time = time.monotonic() - start
         results.append(result)
         if interactive:

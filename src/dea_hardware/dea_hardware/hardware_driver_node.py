@@ -253,6 +253,7 @@ class HardwareDriverNode(LifecycleNode):
         self._applied_pub = self.create_publisher(VoltageCommand, APPLIED_VOLTAGE_TOPIC, LOOP_QOS)
         # the I/O thread never publishes itself: a DDS write can block it (see outbox.py)
         self._outbox = Outbox(name="publisher")
+        self._applied_published = 0  # written by the outbox's thread only
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self._command_sub = self.create_subscription(
             VoltageCommand, VOLTAGE_COMMAND_TOPIC, self._on_command, LATEST_QOS
@@ -440,9 +441,14 @@ class HardwareDriverNode(LifecycleNode):
             f"{timing.latency_p99 * 1e3:.3f} ms; commands: {accepted} accepted, dropped: "
             f"{dropped}"
         )
-        stats = {"mode": "hardware", "resent_samples": 0, **timing.as_dict()}
-        write_stats_file(self, self._stats_file, stats)
         self._outbox.close()  # what the release published goes out before the node is gone
+        stats = {
+            "mode": "hardware",
+            "resent_samples": 0,
+            "applied_voltages": self._applied_published,
+            **timing.as_dict(),
+        }
+        write_stats_file(self, self._stats_file, stats)
         super().destroy_node()
 
     def _reset_gate(self) -> None:
@@ -557,7 +563,12 @@ class HardwareDriverNode(LifecycleNode):
         msg = VoltageCommand()
         set_stamp(msg.header.stamp, self.get_clock().now().nanoseconds)
         msg.voltage = voltage
-        self._outbox.put(functools.partial(self._applied_pub.publish, msg))
+        self._outbox.put(functools.partial(self._send_applied, msg))
+
+    def _send_applied(self, msg: VoltageCommand) -> None:
+        """On the outbox's thread: publish, and count it (for the stats file)."""
+        self._applied_pub.publish(msg)
+        self._applied_published += 1
 
     # -- the controller's side ----------------------------------------------------------------
 

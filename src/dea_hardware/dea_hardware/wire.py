@@ -252,15 +252,16 @@ class SessionFilter:
       once it has made no progress for ``CANDIDATE_PATIENCE`` frames, so stray frames in
       between neither reset a real peer's run nor lock it out.
     - Session 0 is nobody's (``wrong_session``).
-    - With ``take_back``, an older session is stale only while the current one is alive: once
-      ``CANDIDATE_PATIENCE`` frames have come with none of the current session accepted, a
-      run of an older one is confirmed like a new session's. A forged frame run that took the
-      link over (valid CRCs: nothing on the wire is authenticated) goes quiet, and the real
-      peer, still sending its own session, gets the link back within a few dozen frames
-      instead of never. The host's samples use it; the device's commands do not: there, a
-      replayed host session taking over would drive the amplifier, while a forged one holding
-      the link only keeps the output at 0 V, and the driver steps past it (it picks a host
-      session newer than the one the device echoes).
+    - With ``take_back``, the session the current one took over from is stale only while the
+      current one is alive: once ``CANDIDATE_PATIENCE`` frames have come with none of the
+      current session accepted, a run of it is confirmed like a new session's (older
+      sessions than that stay stale: replays of earlier boots never come back). A forged
+      frame run that took the link over (valid CRCs: nothing on the wire is authenticated)
+      goes quiet, and the real peer, still sending its own session, gets the link back
+      within a few dozen frames instead of never. The host's samples use it; the device's
+      commands do not: there, a replayed host session taking over would drive the amplifier,
+      while a forged one holding the link only keeps the output at 0 V, and the driver steps
+      past it (it picks a host session newer than the one the device echoes).
     """
 
     def __init__(self, confirmations: int = CONFIRMATIONS, *, take_back: bool = False) -> None:
@@ -274,6 +275,7 @@ class SessionFilter:
         self.adopted = 0  # sessions adopted so far (the first one included)
         self._last = 0  # the sequence of the last frame accepted
         self._quiet = 0  # frames checked since the current session last had one accepted
+        self._replaced: int | None = None  # the session the current one took over from
         # the run being confirmed: session, last sequence, count, frames since it progressed
         self._candidate: tuple[int, int, int, int] | None = None
 
@@ -292,7 +294,9 @@ class SessionFilter:
                 return None
             return self._confirm(session, sequence, DropReason.SEQUENCE_JUMP)
         if self.session is not None and not is_newer(session, self.session):
-            if not (self.take_back and self._quiet > CANDIDATE_PATIENCE):
+            if not (
+                self.take_back and session == self._replaced and self._quiet > CANDIDATE_PATIENCE
+            ):
                 return DropReason.STALE_SESSION
             return self._confirm(session, sequence, DropReason.STALE_SESSION)
         return self._confirm(session, sequence, DropReason.UNCONFIRMED_SESSION)
@@ -325,6 +329,7 @@ class SessionFilter:
         if session == self.session:
             self._last = sequence
             return None
+        self._replaced = self.session
         self.session, self._last = session, sequence
         self.adopted += 1
         self._quiet = 0

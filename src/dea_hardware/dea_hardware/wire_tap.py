@@ -20,6 +20,7 @@ import threading
 import time
 import tty
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Literal
 
 from dea_hardware.wire import SlipDecoder, slip_encode
@@ -188,3 +189,17 @@ class PtyTap:
         for fd in (self._master, self._slave, self._device):
             with contextlib.suppress(OSError):
                 os.close(fd)
+
+
+def udp_kernel_drops(port: int) -> int:
+    """Datagrams the kernel dropped for a full buffer at the UDP socket bound to ``port``.
+
+    Linux's ``/proc/net/udp`` (its last column): what a flood cost before any receiver saw it,
+    so that a count of drops by reason can be checked against what was sent.
+    """
+    for line in Path("/proc/net/udp").read_text(encoding="ascii").splitlines()[1:]:
+        fields = line.split()
+        if int(fields[1].split(":")[1], 16) == port:
+            return int(fields[-1])
+    msg = f"no UDP socket on port {port}"
+    raise LookupError(msg)

@@ -212,6 +212,7 @@ class PlantSimNode(Node):
         self.stale_commands = 0  # lockstep: answers to no pending sample (duplicates, late)
         self.resends = 0  # lockstep samples sent again for want of an answer
         self.non_finite_commands = 0  # applied as the amplifier's lowest voltage
+        self.applied_voltages = 0  # published on dea/applied_voltage (realtime)
         self._timing = LoopTiming(self._period_ns * 1e-9)
         self._stats_file = str(value["stats_file"])
         self._displacement_pub = self.create_publisher(Displacement, DISPLACEMENT_TOPIC, LOOP_QOS)
@@ -272,6 +273,7 @@ class PlantSimNode(Node):
             "command_timeouts": self._watchdog.expirations,
             "resent_samples": self.resends,
             "non_finite_commands": self.non_finite_commands,
+            "applied_voltages": self.applied_voltages,  # none in lockstep
             **timing.as_dict(),
         }
         write_stats_file(self, self._stats_file, stats)
@@ -375,6 +377,7 @@ class PlantSimNode(Node):
         set_stamp(msg.header.stamp, now_ns)
         msg.voltage = output
         self._applied_pub.publish(msg)
+        self.applied_voltages += 1
 
     # -- both ---------------------------------------------------------------------------------
 

@@ -47,7 +47,7 @@ class Tapped:
     payload: bytes
 
 
-class WireTap:
+class KernelTap:
     """Records the datagrams to ``port`` on this machine, in a thread, until :meth:`close`."""
 
     def __init__(self, port: int) -> None:
