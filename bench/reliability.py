@@ -33,6 +33,7 @@ the properties).
 from __future__ import annotations
 
 import argparse
+import bisect
 import contextlib
 import functools
 import math
@@ -210,7 +211,9 @@ class Side(BackgroundNode):
     def applying_since(self, t_ns: int) -> bool:
         """Samples flowing and the driver applying over 100 V since ``t_ns`` (monotonic)."""
         with self.changed:
-            fresh = [v for t, v in self.applied if t > t_ns]
+            # checked on every message: look at the newest only (arrival times only grow)
+            start = bisect.bisect_right(self.applied, t_ns, key=lambda entry: entry[0])
+            fresh = [v for _, v in self.applied[max(start, len(self.applied) - 50) :]]
             samples = sum(1 for t in self.sample_arrivals[-200:] if t > t_ns)
         return samples > 20 and len(fresh) > 20 and any(v > 100.0 for v in fresh[-20:])
 
@@ -610,7 +613,7 @@ class KillResult:
         return sum(d <= self.bound for d in self.delays) / total if total else math.nan
 
 
-def kill_trials(workdir: Path, victim: str, trials: int) -> KillResult:
+def kill_trials(workdir: Path, victim: str, trials: int, priority: int = 0) -> KillResult:
     """Kill -9 of ``victim`` (pbsmc_controller or hardware_driver) ``trials`` times.
 
     No tap here: the device's own account of when its output went to 0 V is the measure, and
@@ -621,18 +624,26 @@ def kill_trials(workdir: Path, victim: str, trials: int) -> KillResult:
         host_port = free_udp_port()
         device_port = free_udp_port()
         device = start_device(
-            "udp", "--bind", f"127.0.0.1:{device_port}", "--host", f"127.0.0.1:{host_port}"
+            "udp",
+            "--bind",
+            f"127.0.0.1:{device_port}",
+            "--host",
+            f"127.0.0.1:{host_port}",
+            "--realtime-priority",
+            str(priority),
         )
         b.devices.append(device)
+        realtime: dict[str, object] = {"realtime_priority": priority} if priority else {}
         driver_params: dict[str, object] = {
             "backend": "udp",
             "udp.local_port": host_port,
             "udp.device_port": device_port,
             "status_period": 0.1,
+            **realtime,
         }
         b.start("dea_controller", "reference_generator", {"frequency": 1.0})
         if victim == DRIVER:
-            b.start("dea_controller", "pbsmc_controller", {})
+            b.start("dea_controller", "pbsmc_controller", realtime)
         else:
             b.start("dea_hardware", DRIVER, driver_params)
         side = b.listen()
@@ -641,7 +652,7 @@ def kill_trials(workdir: Path, victim: str, trials: int) -> KillResult:
             if victim == DRIVER:
                 node = b.start("dea_hardware", DRIVER, driver_params)
             else:
-                node = b.start("dea_controller", "pbsmc_controller", {})
+                node = b.start("dea_controller", "pbsmc_controller", realtime)
             if not side.wait(functools.partial(side.applying_since, started), START):
                 node.stop()
                 result.failed += 1
@@ -753,6 +764,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--only", nargs="+", default=["hostile", "fuzz", "kill", "reboot"], help="experiments"
     )
+    parser.add_argument(
+        "--realtime-priority",
+        type=int,
+        default=0,
+        help="1-99: the kill trials' driver, controller and device under SCHED_FIFO (as on a rig)",
+    )
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="reliability_") as tmp:
         workdir = Path(tmp)
@@ -779,9 +796,10 @@ def main(argv: list[str] | None = None) -> int:
                     )
         if "kill" in args.only:
             for victim in ("pbsmc_controller", DRIVER):
-                k = kill_trials(workdir, victim, args.trials)
+                k = kill_trials(workdir, victim, args.trials, args.realtime_priority)
+                fifo = f", SCHED_FIFO {args.realtime_priority}" if args.realtime_priority else ""
                 print(
-                    f"kill -9 {victim}: {len(k.delays)} trials measured ({k.failed} failed): "
+                    f"kill -9 {victim}{fifo}: {len(k.delays)} trials measured ({k.failed} failed): "
                     f"{k.share_within:.1%} at 0 V within {k.bound * 1e3:g} ms; "
                     f"{_distribution(k.delays)}",
                     flush=True,

@@ -211,6 +211,20 @@ def test_a_forged_session_that_took_the_link_gives_it_back_to_the_real_device() 
     assert all(device_filter.check(SESSION, 100 + k) is not None for k in range(200))
 
 
+def test_forged_frames_that_moved_the_sequence_on_cannot_shut_the_device_out() -> None:
+    """Valid-CRC frames of the device's own session, each up to the window ahead, push the
+    last sequence thousands ahead of the device's: its own frames are out of order, but only
+    until the session has been quiet for CANDIDATE_PATIENCE frames; then a run of three of
+    them sets the sequence back and they come through again."""
+    receiver = confirmed(session=SESSION)
+    for k in range(1, 20):
+        receiver.receive(good(3 + k * 1000))  # each within the window of the one before
+    back = [receiver.receive(good(4 + k)) is not None for k in range(60)]
+    first_back = back.index(True)
+    assert CANDIDATE_PATIENCE - 20 < first_back <= CANDIDATE_PATIENCE + CONFIRMATIONS + 1
+    assert all(back[first_back:])
+
+
 def test_one_valid_frame_of_a_far_future_session_neither_hijacks_nor_locks_out() -> None:
     """A corrupted frame that passes the CRC by chance, claiming a session far ahead: it is
     dropped, and the current session's frames keep coming (none are called stale)."""

@@ -261,7 +261,10 @@ class SessionFilter:
       within a few dozen frames instead of never. The host's samples use it; the device's
       commands do not: there, a replayed host session taking over would drive the amplifier,
       while a forged one holding the link only keeps the output at 0 V, and the driver steps
-      past it (it picks a host session newer than the one the device echoes).
+      past it (it picks a host session newer than the one the device echoes). The same holds
+      within the current session: once it has been quiet that long, a confirmed run of its
+      own frames behind the last accepted one (forged frames had moved the sequence on) sets
+      the sequence back.
     """
 
     def __init__(self, confirmations: int = CONFIRMATIONS, *, take_back: bool = False) -> None:
@@ -286,6 +289,10 @@ class SessionFilter:
             return DropReason.WRONG_SESSION
         if session == self.session:
             if not is_newer(sequence, self._last):
+                if self.take_back and self._quiet > CANDIDATE_PATIENCE:
+                    # forged frames of this session moved its sequence on: the peer's own
+                    # frames, in sequence among themselves, take it back
+                    return self._confirm(session, sequence, DropReason.OUT_OF_ORDER)
                 return DropReason.OUT_OF_ORDER
             if (sequence - self._last) & _MASK <= SEQUENCE_WINDOW:
                 self._candidate = None
@@ -328,6 +335,7 @@ class SessionFilter:
         self._candidate = None
         if session == self.session:
             self._last = sequence
+            self._quiet = 0
             return None
         self._replaced = self.session
         self.session, self._last = session, sequence
