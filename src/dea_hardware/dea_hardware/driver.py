@@ -309,7 +309,8 @@ class HardwareDriver:
         """
         with self._lock:
             # a watchdog that runs out before the next sample is due is acted on at once
-            due = self.safety.next_deadline(self._clock()) - self._clock()
+            now = self._clock()
+            due = self.safety.next_deadline(now) - now
         try:
             sample = self.link.receive(min(self.sample_period, max(0.0, due + _PAST_DEADLINE)))
         except LinkError:
