@@ -604,6 +604,7 @@ class KillResult:
     victim: str
     delays: list[float] = field(default_factory=list)  # s, kill -> 0 V at the device
     failed: int = 0  # trials in which 0 V never came within 2 s
+    skipped: int = 0  # trials not made: the device was at 0 V when the kill was due
     bound: float = SAFETY.command_timeout + SAMPLE_PERIOD
 
     @property
@@ -647,7 +648,7 @@ def kill_trials(workdir: Path, victim: str, trials: int, priority: int = 0) -> K
         else:
             b.start("dea_hardware", DRIVER, driver_params)
         side = b.listen()
-        for _ in range(trials):
+        while len(result.delays) + result.failed < trials and result.skipped < trials:
             started = time.monotonic_ns()
             if victim == DRIVER:
                 node = b.start("dea_hardware", DRIVER, driver_params)
@@ -658,7 +659,10 @@ def kill_trials(workdir: Path, victim: str, trials: int, priority: int = 0) -> K
                 result.failed += 1
                 continue
             # killed while the device drives a voltage (PBSMC may ask for 0 V now and then)
-            side.wait(device.output_is_on, 5.0)
+            if not side.wait(device.output_is_on, 5.0):
+                node.stop()  # nothing to discharge: this trial would measure nothing
+                result.skipped += 1
+                continue
             t_kill = time.monotonic_ns()
             node.kill()
             side.wait(lambda: False, 0.3 + SAFETY.command_timeout)  # the device's 0 V comes
