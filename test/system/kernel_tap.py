@@ -54,7 +54,7 @@ class KernelTap:
         """Open the raw socket (PermissionError without CAP_NET_RAW) and start recording."""
         self.port = port
         self.seen: list[Tapped] = []
-        self.lock = threading.Lock()
+        self._recorded = threading.Condition()
         self._socket = socket.socket(socket.AF_INET, socket.SOCK_RAW, socket.IPPROTO_UDP)
         program = _destination_port_filter(port)
         self._program = ctypes.create_string_buffer(
@@ -95,12 +95,29 @@ class KernelTap:
             )
             if arrival is None:
                 continue  # cannot happen with SO_TIMESTAMPNS set; never guess a time
-            with self.lock:
+            with self._recorded:
                 self.seen.append(Tapped(arrival, source, packet[header + 8 :]))
+                self._recorded.notify_all()
 
     def snapshot(self) -> list[Tapped]:
         """What was recorded so far, by arrival."""
-        with self.lock:
+        with self._recorded:
+            return list(self.seen)
+
+    def snapshot_past(self, instant_ns: int, timeout: float) -> list[Tapped] | None:
+        """Everything that arrived up to ``instant_ns`` (CLOCK_REALTIME), and on.
+
+        The kernel queues the datagrams in arrival order, so once one that arrived after
+        ``instant_ns`` is recorded, none before it is still waiting in the socket: a snapshot
+        taken earlier can miss the newest frames when this thread is behind (a loaded
+        machine), and a gap would be measured that the device never saw. None if no datagram
+        after ``instant_ns`` was recorded within ``timeout`` s.
+        """
+        with self._recorded:
+            if not self._recorded.wait_for(
+                lambda: bool(self.seen) and self.seen[-1].arrival_ns > instant_ns, timeout
+            ):
+                return None
             return list(self.seen)
 
     def close(self) -> None:

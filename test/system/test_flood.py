@@ -109,7 +109,9 @@ def test_a_junk_flood_never_starves_the_device_of_command_frames(
             assert seen.wait(lambda s: int(s.diagnostics[-1]["samples"]) > samples + 500, 10.0), (
                 f"no samples after the flood; {seen.latest_diagnostics()}\n{run.logs()}"
             )
-            frames = command_frames(tap.snapshot())
+            tapped = tap.snapshot_past(flood_end, 10.0)
+            assert tapped is not None, f"no frame reached the device after the flood\n{run.logs()}"
+            frames = command_frames(tapped)
             dropped_by_kernel = udp_kernel_drops(driver_port)
         finally:
             tap.close()
@@ -118,15 +120,16 @@ def test_a_junk_flood_never_starves_the_device_of_command_frames(
     rate = sent / ((flood_end - flood_start) * 1e-9)
     arrivals = [f.arrival_ns for f in frames if flood_start <= f.arrival_ns <= flood_end]
     edges = [flood_start, *arrivals, flood_end]
-    gaps = sorted(b - a for a, b in itertools.pairwise(edges))
-    longest = gaps[-1] * 1e-9
+    gaps = sorted((b - a, a) for a, b in itertools.pairwise(edges))
+    longest, longest_from = gaps[-1][0] * 1e-9, (gaps[-1][1] - flood_start) * 1e-9
     report.append(
         f"junk flood at the driver's UDP port: {sent} datagrams in "
         f"{(flood_end - flood_start) * 1e-9:.2f} s ({rate:,.0f}/s); the device got "
         f"{len(arrivals)} command frames meanwhile ({len(arrivals) / FLOOD_SECONDS:.0f}/s), "
-        f"longest gap {longest * 1e3:.1f} ms (watchdog {TIMEOUT * 1e3:g} ms), median "
-        f"{gaps[len(gaps) // 2] * 1e-6:.2f} ms; the driver read and counted {counted} "
-        f"(foreign_source), the kernel dropped {dropped_by_kernel} (socket buffer full)"
+        f"longest gap {longest * 1e3:.1f} ms from {longest_from:.3f} s into the flood (watchdog "
+        f"{TIMEOUT * 1e3:g} ms), median {gaps[len(gaps) // 2][0] * 1e-6:.2f} ms; the driver "
+        f"read and counted {counted} (foreign_source), the kernel dropped {dropped_by_kernel} "
+        "(socket buffer full)"
     )
     assert sent > 0
     assert longest <= TIMEOUT, report[-1]
