@@ -603,9 +603,14 @@ class KillResult:
 
     victim: str
     delays: list[float] = field(default_factory=list)  # s, kill -> 0 V at the device
-    failed: int = 0  # trials in which 0 V never came within 2 s
+    failures: list[str] = field(default_factory=list)  # why each failed trial failed
     skipped: int = 0  # trials not made: the device was at 0 V when the kill was due
     bound: float = SAFETY.command_timeout + SAMPLE_PERIOD
+
+    @property
+    def failed(self) -> int:
+        """Trials without a loop to kill, or whose 0 V never came."""
+        return len(self.failures)
 
     @property
     def share_within(self) -> float:
@@ -655,8 +660,11 @@ def kill_trials(workdir: Path, victim: str, trials: int, priority: int = 0) -> K
             else:
                 node = b.start("dea_controller", "pbsmc_controller", realtime)
             if not side.wait(functools.partial(side.applying_since, started), START):
+                result.failures.append(
+                    f"no voltage applied within {START:g} s of the {node.name} start:\n"
+                    + node.output()[-1500:]
+                )
                 node.stop()
-                result.failed += 1
                 continue
             # killed while the device drives a voltage (PBSMC may ask for 0 V now and then)
             if not side.wait(device.output_is_on, 5.0):
@@ -665,14 +673,24 @@ def kill_trials(workdir: Path, victim: str, trials: int, priority: int = 0) -> K
                 continue
             t_kill = time.monotonic_ns()
             node.kill()
-            side.wait(lambda: False, 0.3 + SAFETY.command_timeout)  # the device's 0 V comes
-            delay = _zero_at_device(device, victim, t_kill)
+            zero_came = functools.partial(_zero_at_device, device, victim, t_kill)
+            side.wait(lambda: zero_came() is not None, 2.0)  # noqa: B023 (called at once)
+            delay = zero_came()
             if delay is None:
-                result.failed += 1
+                events = [(round((t - t_kill) * 1e-6, 1), how) for t, how in device.output_events()]
+                result.failures.append(
+                    f"no 0 V by the {_ZERO_CAUSE[victim]} within 2 s of the kill; the device's "
+                    f"output events (ms from the kill): {events[-8:]}"
+                )
             else:
                 result.delays.append(delay)
             node.stop()
     return result
+
+
+# how the device's output falls when each dies: the controller's death reaches the device as
+# the driver's 0 V command; the driver's, as the device's own watchdog
+_ZERO_CAUSE = {DRIVER: "watchdog", "pbsmc_controller": "command"}
 
 
 def _zero_at_device(device: Device, victim: str, t_kill: int) -> float | None:
@@ -684,8 +702,7 @@ def _zero_at_device(device: Device, victim: str, t_kill: int) -> float | None:
     """
     events = [(t, how) for t, how in device.output_events() if t > t_kill]
     last_on = max((t for t, how in events if how == "on"), default=t_kill)
-    cause = "watchdog" if victim == DRIVER else "command"
-    zero = [t for t, how in events if t > last_on and how == cause]
+    zero = [t for t, how in events if t > last_on and how == _ZERO_CAUSE[victim]]
     return (zero[0] - t_kill) * 1e-9 if zero else None
 
 

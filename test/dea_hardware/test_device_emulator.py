@@ -72,15 +72,18 @@ def exit_report(process: subprocess.Popen[str]) -> tuple[str, dict[str, int]]:
 @contextmanager
 def udp_emulator(*args: str) -> Iterator[tuple[subprocess.Popen[str], UdpLink]]:
     """An emulator whose ``--host`` is a link of this test's."""
-    link = UdpLink(("127.0.0.1", 0), ("127.0.0.1", 9))
-    host = "{}:{}".format(*link.local_address)
-    try:
-        with emulator("udp", "--bind", "127.0.0.1:0", "--host", host, *args) as (process, address):
-            name, _, port = address.rpartition(":")
-            link.device = (name, int(port))
+    # a free port for the link, known before the emulator's (the link is connected to it)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        local = probe.getsockname()
+    host = "{}:{}".format(*local)
+    with emulator("udp", "--bind", "127.0.0.1:0", "--host", host, *args) as (process, address):
+        name, _, port = address.rpartition(":")
+        link = UdpLink(local, (name, int(port)))
+        try:
             yield process, link
-    finally:
-        link.close()
+        finally:
+            link.close()
 
 
 class Host:

@@ -6,10 +6,11 @@ frame, with the fake clock: how many frames per sample is the point, not the soc
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 import socket
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 import pytest
@@ -370,6 +371,50 @@ def sample_arrives(driver: HardwareDriver, link: RecordingLink, sequence: int) -
     assert driver.exchange().reading is not None
 
 
+class ScheduledLink(RecordingLink):
+    """A recording link whose waits pass on the fake clock through a schedule of events: a
+    sample arriving (returned by receive) or the controller's thread commanding (run then)."""
+
+    def __init__(self, clock: FakeClock) -> None:
+        super().__init__(clock)
+        self.events: list[tuple[float, Callable[[], Sample | None]]] = []
+
+    def receive(self, timeout: float) -> Sample | None:
+        end = self.clock.now + timeout
+        self.events.sort(key=lambda event: event[0])
+        while self.events and self.events[0][0] <= end:
+            at, happen = self.events.pop(0)
+            self.clock.now = max(self.clock.now, at)
+            sample = happen()
+            if sample is not None:
+                return sample
+        self.clock.now = end
+        return None
+
+
+def test_a_controller_that_misses_answers_leaves_no_gap_between_frames_over_a_period() -> None:
+    """Samples every period; the controller answers two in three, 0.1 periods late, and misses
+    the third: a keepalive goes out one period after the last frame, so no gap between frames
+    exceeds a sample period (the wait for the next sample alone left gaps of 1.9 periods)."""
+    clock = FakeClock()
+    link = ScheduledLink(clock)
+    driver = HardwareDriver(link, RIG, SafetyLayer(), PERIOD, clock=clock)
+    driver.enable()
+    start = clock.now
+    code = RIG.adc_code(1e-4)
+    for k in range(1, 61):
+        at = start + k * PERIOD
+        link.events.append((at, functools.partial(Sample, code, k, k * 1_000_000)))
+        if k % 3:
+            link.events.append((at + 0.1 * PERIOD, lambda: driver.command(500.0) and None))
+    while clock.now < start + 60 * PERIOD:
+        driver.exchange()
+    times = [t for t, _ in link.frames if t > start + 2 * PERIOD]
+    gaps = [b - a for a, b in itertools.pairwise(times)]
+    assert max(gaps) <= PERIOD + 1e-9, max(gaps) / PERIOD
+    assert len(times) <= 2 * 58  # an answer and a keepalive per period at most
+
+
 def volts(frame: Command) -> float:
     return RIG.dac_voltage(frame.dac_code)
 
@@ -598,9 +643,9 @@ def test_the_wait_for_a_sample_ends_when_a_watchdog_runs_out_not_a_period_later(
         driver.enable()
         sample_arrives(driver, link, 1)
         driver.command(1000.0)
-        clock.now += config.command_timeout - 1.4 * PERIOD
-        sample_arrives(driver, link, 2)  # keeps the sample watchdog fed
-        clock.now += PERIOD  # the command is 49.6 ms old
+        clock.now += config.command_timeout - 0.8 * PERIOD
+        sample_arrives(driver, link, 2)  # keeps the sample watchdog fed; a keepalive goes
+        clock.now += 0.4 * PERIOD  # the command is 49.6 ms old; the next keepalive is 0.6 away
         asked: list[float] = []
 
         def nothing_comes(timeout: float) -> Sample | None:
@@ -613,6 +658,29 @@ def test_the_wait_for_a_sample_ends_when_a_watchdog_runs_out_not_a_period_later(
         assert asked == [pytest.approx(0.4 * PERIOD, abs=5e-5)]
         assert exchange.applied_voltage == 0.0
         assert Fault.COMMAND_TIMEOUT in exchange.faults
+
+
+def test_the_wait_for_a_sample_ends_when_a_keepalive_is_due() -> None:
+    """A frame went out 0.3 periods ago and no sample comes: the driver waits 0.7 periods, not
+    one, and then sends a keepalive: no gap between frames is longer than a sample period."""
+    with recorded_rig() as (driver, link, clock):
+        driver.enable()
+        sample_arrives(driver, link, 1)
+        driver.command(1000.0)
+        frames = len(link.frames)
+        clock.now += 0.3 * PERIOD
+        asked: list[float] = []
+
+        def nothing_comes(timeout: float) -> Sample | None:
+            asked.append(timeout)
+            clock.now += timeout
+            return None
+
+        link.receive = nothing_comes  # type: ignore[method-assign]
+        exchange = driver.exchange()
+        assert asked == [pytest.approx(0.7 * PERIOD, abs=5e-5)]
+        assert exchange.applied_voltage is not None
+        assert len(link.frames) == frames + 1
 
 
 def test_a_device_holding_a_newer_host_session_makes_the_driver_step_past_it() -> None:

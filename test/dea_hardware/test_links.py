@@ -34,6 +34,7 @@ from dea_hardware.wire import (
     encode_sample,
     slip_encode,
 )
+from dea_hardware.wire_tap import udp_no_ports
 
 LOOPBACK = "127.0.0.1"
 SESSION = 4242  # the device's boot session
@@ -101,9 +102,6 @@ def test_udp_drops_and_counts_every_bad_datagram(udp: tuple[UdpLink, socket.sock
     link, device = udp
     for k in (5, 6, 7):
         device.send(sample(k))
-    foreign = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    foreign.sendto(sample(100), link.local_address)  # valid, but not from the device
-    foreign.close()
     good = sample(10)
     for datagram in (
         b"hello",
@@ -119,7 +117,6 @@ def test_udp_drops_and_counts_every_bad_datagram(udp: tuple[UdpLink, socket.sock
     assert sequences(link, 3) == [7, 10, 11]
     assert link.drops.by_reason == {
         DropReason.UNCONFIRMED_SESSION: 2,
-        DropReason.FOREIGN_SOURCE: 1,
         DropReason.LENGTH: 1,  # the truncated frame
         DropReason.CHECKSUM: 1,
         DropReason.MAGIC: 2,  # b"hello" and b"NOPE"
@@ -127,37 +124,73 @@ def test_udp_drops_and_counts_every_bad_datagram(udp: tuple[UdpLink, socket.sock
     }
 
 
-@pytest.mark.parametrize("sender", ["foreign", "device"])
-def test_udp_receive_returns_after_a_bounded_number_of_junk_datagrams(
-    udp: tuple[UdpLink, socket.socket], sender: str
-) -> None:
-    """A flood of junk queued before a good sample: one receive reads at most
-    MAX_DATAGRAMS_PER_RECEIVE datagrams and returns None long before its timeout (the caller
-    can send its frames in between); the sample comes with a later call, every junk datagram
-    counted. Junk from the device's own address is bounded the same way."""
+def test_a_strangers_datagrams_never_reach_the_link(udp: tuple[UdpLink, socket.socket]) -> None:
+    """Valid samples from another sender, to the link's port: the kernel discards them (the
+    socket is connected to the device), so they take no room in its buffer and no time of the
+    driver; the device's own sample sent after them is the next one received."""
     link, device = udp
     stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    junk_count = MAX_DATAGRAMS_PER_RECEIVE + 36  # fits the default socket buffer
+    discarded_before = udp_no_ports()
     try:
-        for k in range(junk_count):
-            if sender == "foreign":
-                stranger.sendto(sample(k + 1), link.local_address)  # valid, wrong sender
-            else:
-                device.send(b"junk")
-        for sequence in (1000, 1001, 1002):  # loopback: queued when send returns
-            device.send(sample(sequence))
-        timeout = 5.0
-        started = time.monotonic()
-        assert link.receive(timeout=timeout) is None
-        assert time.monotonic() - started < timeout / 2  # returned for the bound, not the time
-        assert link.drops.total == MAX_DATAGRAMS_PER_RECEIVE
-        got = received_until(link, 1002)
-        assert got
-        assert got[-1].sequence == 1002
-        reason = DropReason.FOREIGN_SOURCE if sender == "foreign" else DropReason.MAGIC
-        assert link.drops.by_reason[reason] == junk_count
+        for k in range(1000):  # far more than the socket's buffer holds
+            stranger.sendto(sample(k + 1), link.local_address)
     finally:
         stranger.close()
+    for k in CONFIRMING:
+        device.send(sample(5000 + k))
+    assert sequences(link, 1) == [5003]
+    assert link.drops.total == 2  # the device's first two, confirming its session
+    assert udp_no_ports() - discarded_before >= 1000
+
+
+def test_udp_receive_returns_after_a_bounded_number_of_junk_datagrams(
+    udp: tuple[UdpLink, socket.socket],
+) -> None:
+    """A flood of junk from the device's own address queued before a good sample: one
+    receive reads at most MAX_DATAGRAMS_PER_RECEIVE datagrams and returns None long before
+    its timeout (the caller can send its frames in between); the sample comes with a later
+    call, every junk datagram counted."""
+    link, device = udp
+    junk_count = MAX_DATAGRAMS_PER_RECEIVE + 36  # fits the default socket buffer
+    for _ in range(junk_count):
+        device.send(b"junk")
+    for sequence in (1000, 1001, 1002):  # loopback: queued when send returns
+        device.send(sample(sequence))
+    timeout = 5.0
+    started = time.monotonic()
+    assert link.receive(timeout=timeout) is None
+    assert time.monotonic() - started < timeout / 2  # returned for the bound, not the time
+    assert link.drops.total == MAX_DATAGRAMS_PER_RECEIVE
+    got = received_until(link, 1002)
+    assert got
+    assert got[-1].sequence == 1002
+    assert link.drops.by_reason[DropReason.MAGIC] == junk_count
+
+
+def test_a_device_not_listening_is_counted_not_a_broken_link() -> None:
+    """Frames to a port nobody holds (a device rebooting): the ICMP "port unreachable" that
+    comes back is counted as device_unreachable, by send and by receive, never raised; once
+    the device listens again, the next frame reaches it."""
+    placeholder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    placeholder.bind((LOOPBACK, 0))
+    address = placeholder.getsockname()
+    placeholder.close()  # the port is free: nobody listens there
+    link = UdpLink((LOOPBACK, 0), address)
+    try:
+        for k in range(5):
+            link.send(Command(0, k + 1, 0))
+            assert link.receive(timeout=0.01) is None
+        assert link.drops.by_reason[DropReason.DEVICE_UNREACHABLE] >= 5
+        device = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            device.bind(address)
+            device.settimeout(2.0)
+            link.send(Command(0, 6, 0))
+            assert decode_command(device.recv(64)).sequence == 6
+        finally:
+            device.close()
+    finally:
+        link.close()
 
 
 def test_a_closed_link_says_so() -> None:

@@ -92,6 +92,27 @@ def test_watchdog_drops_to_zero_after_command_timeout() -> None:
             assert layer.faults(now) & Fault.COMMAND_TIMEOUT
 
 
+def test_the_command_timeout_runs_from_the_sample_a_command_answers() -> None:
+    """A command arriving at 10 ms that answers a sample taken at 7 ms holds the output until
+    57 ms, not 60: the timeout counts from the measurement (a killed controller's last command,
+    however late the middleware delivers it, runs out within command_timeout of the kill)."""
+    layer = running()
+    layer.sample(1e-4, 0.010)
+    layer.command(2000.0, 0.010, sample_age=0.003)
+    assert layer.next_deadline(0.010) == pytest.approx(0.057)
+    layer.sample(1e-4, 0.040)
+    assert not layer.faults(0.057 - 1e-9) & Fault.COMMAND_TIMEOUT
+    assert layer.faults(0.057 + 1e-9) & Fault.COMMAND_TIMEOUT
+    assert layer.output(0.058) == 0.0
+
+
+def test_a_command_with_a_non_finite_sample_age_is_never_fresh() -> None:
+    layer = running()
+    layer.command(2000.0, 0.010, sample_age=math.nan)
+    assert layer.faults(0.010) & Fault.COMMAND_TIMEOUT
+    assert layer.output(0.010) == 0.0
+
+
 def test_link_without_samples_drops_to_zero_and_recovers_with_them() -> None:
     layer = running()
     drive(layer, [2000.0] * 10)

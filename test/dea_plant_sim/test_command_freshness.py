@@ -69,6 +69,16 @@ def test_the_watchdog_expires_after_its_timeout_and_counts_each_expiry_once():
     assert not dog.expired(62 * MS)
 
 
+def test_the_watchdog_runs_out_timeout_after_the_sample_the_command_answered():
+    """Fed with the answered sample's stamp (5 ms), not the arrival (9 ms): it runs out at 55 ms."""
+    dog = CommandWatchdog(timeout_ns=50 * MS)
+    assert dog.runs_out_ns is None
+    dog.feed(5 * MS)
+    assert dog.runs_out_ns == 55 * MS
+    assert not dog.expired(55 * MS)
+    assert dog.expired(55 * MS + 1)
+
+
 @pytest.mark.parametrize(
     ("max_age", "period", "timeout", "words"),
     [

@@ -180,9 +180,10 @@ def drop_counts(diagnostics: dict[str, str]) -> dict[str, int]:
 def test_hostile_datagrams_are_dropped_counted_and_survived(
     tmp_path: Path, report: list[str]
 ) -> None:
-    """Malformed, truncated, wrong-checksum, wrong-version, replayed, earlier-boot, session-0,
-    far-future-session and foreign datagrams, then 2000 random ones and 2000 with a valid CRC
-    and extreme fields: each dropped and counted by reason; samples keep flowing."""
+    """Malformed, truncated, wrong-checksum, wrong-version, replayed, earlier-boot, session-0
+    and far-future-session datagrams, then 2000 random ones and 2000 with a valid CRC and
+    extreme fields: each dropped and counted by reason; samples keep flowing. A stranger's
+    valid frames never reach the driver (the kernel discards them)."""
     device = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     device.bind(("127.0.0.1", 0))
     device.settimeout(10.0)
@@ -198,6 +199,7 @@ def test_hostile_datagrams_are_dropped_counted_and_survived(
         # discovered (its /diagnostics reach this node), or its first samples go unheard
         assert run.side.seen.wait(lambda s: bool(s.diagnostics), START), run.logs()
         sent: dict[str, int] = {"unconfirmed_session": UNCONFIRMED}
+        from_stranger = 0
         sequence = 0
         for k in range(300):
             sequence += 1
@@ -206,8 +208,9 @@ def test_hostile_datagrams_are_dropped_counted_and_survived(
                 for reason, bad in hostile_frames(sequence).items():
                     device.sendto(bad, driver_address)
                     sent[reason] = sent.get(reason, 0) + 1
+                # discarded by the kernel (the driver's socket is connected to the device)
                 stranger.sendto(frame(sequence + 1000), driver_address)
-                sent["foreign_source"] = sent.get("foreign_source", 0) + 1
+                from_stranger += 1
             time.sleep(SAMPLE_PERIOD)  # a device's pace, not a wait for an event
         rng = random.Random(4)
         for k in range(2000):
@@ -244,6 +247,8 @@ def test_hostile_datagrams_are_dropped_counted_and_survived(
         counts = drop_counts(latest)
         for reason, n in sent.items():
             assert counts[reason] >= n, (reason, counts)
+        assert from_stranger > 0
+        assert counts.get("foreign_source", 0) == 0, counts  # none of the stranger's came in
         report.append(
             f"hardware_driver over UDP, {expected_total} datagrams (hostile, random, "
             f"{FORGED} valid-CRC forged, genuine): {lost} lost in the kernel's buffer, "

@@ -84,7 +84,7 @@ def test_kill_9_reaches_zero_volts_at_the_device(
         + ", ".join(f"{d * 1e3:.1f}" for d in result.delays)
         + " ms"
     )
-    assert result.failed == 0
+    assert result.failed == 0, "\n".join(result.failures)
     assert len(result.delays) == 3
     assert max(result.delays) <= result.bound + 0.02, result.delays
 

@@ -164,7 +164,7 @@ class HardwareDriver:
         self._code = scaling.zero_code  # the DAC code of the last frame sent
         self._sent_at = -math.inf  # when it was sent, s
         self._retired_drops: dict[DropReason, int] = {}  # of links replaced since
-        self._sent_since_sample = False  # a frame went out since the last sample arrived
+        self._answered_since_sample = False  # a command's frame went out since the last sample
 
     @property
     def enabled(self) -> bool:
@@ -202,8 +202,11 @@ class HardwareDriver:
                 self._lose_link()
                 return 0.0
 
-    def command(self, voltage: float) -> float | None:
+    def command(self, voltage: float, sample_age: float = 0.0) -> float | None:
         """A voltage command from the controller, V, through the safety layer: sent at once.
+
+        ``sample_age``: s since the sample it answers was taken (the command timeout runs from
+        that sample).
 
         Unless a frame already went out since the last sample: then it is coalesced (the
         safety layer's target until a newer command, sent with the next frame). Returns the
@@ -217,12 +220,14 @@ class HardwareDriver:
                 self.counts.commands_ignored += 1
                 return None
             now = self._clock()
-            self.safety.command(voltage, now)
+            self.safety.command(voltage, now, sample_age)
             # a frame per sample is what the device's loop can use; more is a flood: held back
             # unless a fault drops the output to 0 V (a NaN) or a period passed (as a keepalive)
-            sent = self._send_output(now, keepalive=self._sent_since_sample)
+            sent = self._send_output(now, keepalive=self._answered_since_sample)
             if sent is None:
                 self.counts.commands_coalesced += 1
+            else:
+                self._answered_since_sample = True
             return sent
 
     def snapshot(self) -> DriverSnapshot:
@@ -308,11 +313,14 @@ class HardwareDriver:
         holds 0 V (``LINK_DOWN``) until :meth:`link_restored`.
         """
         with self._lock:
-            # a watchdog that runs out before the next sample is due is acted on at once
+            # a watchdog that runs out before the next sample is due is acted on at once, and
+            # so is the keepalive a sample period after the last frame
             now = self._clock()
-            due = self.safety.next_deadline(now) - now
+            due = min(
+                self.safety.next_deadline(now) + _PAST_DEADLINE, self._sent_at + self.sample_period
+            )
         try:
-            sample = self.link.receive(min(self.sample_period, max(0.0, due + _PAST_DEADLINE)))
+            sample = self.link.receive(min(self.sample_period, max(0.0, due - now)))
         except LinkError:
             with self._lock:
                 self._lose_link()
@@ -325,10 +333,10 @@ class HardwareDriver:
                 reading = self.reading(sample.adc_code, sample.time_ns, rail_flag=sample.adc_rail)
                 self.counts.samples += 1
                 self.safety.sample(reading.position, now, at_rail=reading.at_rail)
-            # a keepalive due now belongs to the sample period that just ended without a frame
+            # a keepalive, if a sample period passed since the last frame (a late controller)
             sent = self._send_output(now, keepalive=True)
             if sample is not None:
-                self._sent_since_sample = False  # the answer to this sample may go at once
+                self._answered_since_sample = False  # the answer to this sample may go at once
             return Exchange(now, reading, sent, self.safety.faults(now))
 
     def drops(self) -> dict[DropReason, int]:
@@ -392,12 +400,14 @@ class HardwareDriver:
     def _send_output(self, now: float, *, keepalive: bool = False) -> float | None:
         """Send the safety layer's output (the caller holds the lock); the voltage sent.
 
-        With ``keepalive`` (the I/O thread, once per sample period) a frame goes out only if
-        a fault dropped the output to 0 V (never held back) or none went out for a
-        sample period: the controller's commands are sent as they come, one per sample, so the
-        device gets one frame per sample either way, and one per period when the controller is
-        silent. A slew in progress waits for the next command or keepalive: a frame of its own
-        at a sample would take that sample's answer's place.
+        With ``keepalive`` (the I/O thread, which wakes for it a sample period after the last
+        frame) a frame goes out only if a fault dropped the output to 0 V (never held back) or
+        none went out for a sample period: the controller's commands are sent as they come,
+        one per sample, so the device gets a frame at least every sample period either way,
+        a keepalive filling in where an answer is late or missing. A keepalive does not hold
+        back the next answer (only an answer to the same sample does). A slew in progress
+        waits for the next command or keepalive: a frame of its own at a sample would take that
+        sample's answer's place.
         """
         voltage = self.safety.output(now) if self._enabled else 0.0
         fault_dropped = (
@@ -412,7 +422,6 @@ class HardwareDriver:
         except LinkError:
             self._lose_link()
             raise
-        self._sent_since_sample = True
         return sent
 
     def _send(self, now: float, voltage: float, *, enabled: bool) -> float:

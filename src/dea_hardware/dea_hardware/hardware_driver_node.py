@@ -575,8 +575,9 @@ class HardwareDriverNode(LifecycleNode):
     @_guarded("the voltage command callback")
     def _on_command(self, msg: VoltageCommand) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
+        now_ns = self.get_clock().now().nanoseconds
         with self._gate_lock:
-            verdict = self._gate.check(stamp, self.get_clock().now().nanoseconds)
+            verdict = self._gate.check(stamp, now_ns)
         if verdict is not CommandVerdict.FRESH:
             return  # counted by the gate; it never reaches the watchdog
         with self._timing_lock:
@@ -585,7 +586,8 @@ class HardwareDriverNode(LifecycleNode):
         if driver is None:
             return
         try:
-            sent = driver.command(msg.voltage)
+            # the stamp is the instant the device took the sample (a fresh one is in the past)
+            sent = driver.command(msg.voltage, (now_ns - stamp) * 1e-9)
         except LinkError as error:
             self._link_lost(error)  # the I/O thread reopens it
             return

@@ -30,8 +30,9 @@ from dea_hardware.wire import (
 Address = tuple[str, int]
 WRITE_TIMEOUT = 0.05  # s, for one frame to the serial port
 # Datagrams one UdpLink.receive reads at most: far more than a device sends in a sample
-# period, and few enough (a few us each) that a flood delays the caller's next frame by well
-# under one sample period at 1 kHz.
+# period, and few enough (a few us each) that a flood from the device's own address (the
+# kernel discards everyone else's) delays the caller's next frame by well under one sample
+# period at 1 kHz.
 MAX_DATAGRAMS_PER_RECEIVE = 64
 
 
@@ -65,11 +66,22 @@ class DeviceLink(Protocol):
 
 
 class UdpLink:
-    """Datagrams to and from a device at a fixed address; anything from elsewhere is dropped."""
+    """Datagrams to and from a device at a fixed address; anything from elsewhere is dropped.
+
+    The socket is connected to the device: the kernel then delivers only the device's
+    datagrams to it and discards everyone else's before they take a byte of its buffer or a
+    moment of the driver's time (a junk flood from another sender at 100,000 datagrams/s
+    otherwise filled the buffer, and the device's samples were lost behind the junk). What
+    still comes from elsewhere (queued between bind and connect) is dropped as
+    ``FOREIGN_SOURCE``. A connected socket also hears the ICMP "port unreachable" of a device
+    that is not listening (rebooting): that is not a broken link (UDP has none; the sample
+    timeout says when the device is gone), so it is counted (``DEVICE_UNREACHABLE``) and the
+    link carries on.
+    """
 
     def __init__(self, local: Address, device: Address) -> None:
         """Bind ``local`` (port 0: any free port) and talk only to ``device``."""
-        self.device = device
+        self._device = device
         self._receiver = SampleReceiver()
         try:
             self._socket: socket.socket | None = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -77,7 +89,18 @@ class UdpLink:
         except OSError as error:
             msg = f"cannot bind UDP {local[0]}:{local[1]}: {error}"
             raise LinkError(msg) from error
+        try:
+            self._socket.connect(device)
+        except OSError as error:
+            self._socket.close()
+            msg = f"cannot address the device at UDP {device[0]}:{device[1]}: {error}"
+            raise LinkError(msg) from error
         self._socket.setblocking(False)
+
+    @property
+    def device(self) -> Address:
+        """The device's address (the socket's peer: fixed for the link's life)."""
+        return self._device
 
     @property
     def local_address(self) -> Address:
@@ -98,8 +121,18 @@ class UdpLink:
 
     def send(self, command: Command) -> None:
         """One datagram to the device."""
+        sock = self._open()
+        frame = encode_command(command)
         try:
-            self._open().sendto(encode_command(command), self.device)
+            try:
+                sock.send(frame)
+            except ConnectionRefusedError:
+                # an earlier frame's "port unreachable", reported (and cleared) by this call
+                # before it sent anything: this frame is still to go
+                self.drops.add(DropReason.DEVICE_UNREACHABLE)
+                sock.send(frame)
+        except ConnectionRefusedError:  # still not listening: lost, as a frame on any wire
+            self.drops.add(DropReason.DEVICE_UNREACHABLE)
         except OSError as error:
             msg = f"UDP send to {self.device[0]}:{self.device[1]} failed: {error}"
             raise LinkError(msg) from error
@@ -123,7 +156,10 @@ class UdpLink:
                 data, source = sock.recvfrom(4 * FRAME_SIZE)
             except BlockingIOError:
                 continue
-            except OSError as error:  # e.g. ICMP port unreachable reported on Linux
+            except ConnectionRefusedError:
+                self.drops.add(DropReason.DEVICE_UNREACHABLE)  # sent while it was not listening
+                continue
+            except OSError as error:
                 msg = f"UDP receive failed: {error}"
                 raise LinkError(msg) from error
             if (str(source[0]), int(source[1])) != self.device:

@@ -17,8 +17,12 @@ What it guarantees, for any sequence of inputs:
 Faults (:class:`Fault`), and what clears them:
 
 - ``NON_FINITE_COMMAND``: NaN or +-inf commanded; cleared by the next finite command.
-- ``COMMAND_TIMEOUT``: no valid command for ``command_timeout`` (the controller died or the
-  network dropped it); cleared by the next valid command.
+- ``COMMAND_TIMEOUT``: no valid command answering a sample of the last ``command_timeout``
+  (the controller died or the network dropped it); cleared by the next valid command. The
+  timeout counts from the sample a command answers, not from the command's arrival: a
+  controller killed at t answered a sample taken before t, so its last command runs out
+  before t + ``command_timeout`` whatever the middleware's delay, and no output rests on a
+  measurement older than that.
 - ``SAMPLE_TIMEOUT``: no valid sensor sample for ``sample_timeout`` (the device link stopped);
   cleared by the next valid sample.
 - ``SENSOR_FAULT``: a sample that is not finite, outside [``sensor_min``, ``sensor_max``], or at
@@ -78,7 +82,8 @@ class SafetyConfig:
         metadata={"doc": "V/s; the fastest the output follows the command, up or down"},
     )
     command_timeout: float = field(
-        default=0.05, metadata={"doc": "s without a valid command, then 0 V"}
+        default=0.05,
+        metadata={"doc": "s after the sample the last valid command answered, then 0 V"},
     )
     sample_timeout: float = field(
         default=0.05, metadata={"doc": "s without a valid sensor sample, then 0 V"}
@@ -195,8 +200,12 @@ class SafetyLayer:
             self.counts.faults_raised[name] = self.counts.faults_raised.get(name, 0) + 1
         self._faults |= fault
 
-    def command(self, voltage: float, now: float) -> None:
-        """A voltage command from the controller, V; non-finite ones raise a fault."""
+    def command(self, voltage: float, now: float, sample_age: float = 0.0) -> None:
+        """A voltage command from the controller, V; non-finite ones raise a fault.
+
+        ``sample_age`` (s, >= 0): how long before ``now`` the sample it answers was taken; the
+        command timeout runs from that instant.
+        """
         if not math.isfinite(voltage):
             self.counts.non_finite_commands += 1
             self._raise(Fault.NON_FINITE_COMMAND)
@@ -206,7 +215,8 @@ class SafetyLayer:
             self.counts.clipped_commands += 1
         self._faults &= ~Fault.NON_FINITE_COMMAND
         self._target = clipped
-        self._command_time = now
+        # a NaN age must not make a command fresh for ever: max() keeps the earlier instant
+        self._command_time = now - max(sample_age, 0.0) if math.isfinite(sample_age) else None
 
     def sample(self, position: float, now: float, *, at_rail: bool = False) -> None:
         """A displacement sample, m; a bad one (or one ``at_rail``) latches ``SENSOR_FAULT``."""

@@ -77,6 +77,9 @@ class DropReason(enum.Enum):
     UNCONFIRMED_SESSION = "unconfirmed_session"  # a newer session, not yet seen often enough
     WRONG_SESSION = "wrong_session"  # session 0, or (device) peer_session not its own
     ABOVE_CEILING = "above_ceiling"  # device: a DAC code above its own ceiling
+    # UDP host: an ICMP "port unreachable" came back for a frame sent (the device was not
+    # listening, e.g. rebooting); received in place of a frame, and counted like one
+    DEVICE_UNREACHABLE = "device_unreachable"
 
 
 class FrameError(ValueError):

@@ -203,3 +203,17 @@ def udp_kernel_drops(port: int) -> int:
             return int(fields[-1])
     msg = f"no UDP socket on port {port}"
     raise LookupError(msg)
+
+
+def udp_no_ports() -> int:
+    """UDP datagrams the kernel discarded for want of a socket to take them, machine-wide.
+
+    Linux's ``/proc/net/snmp`` (``Udp: NoPorts``): where junk to a connected socket from a
+    sender other than its peer goes. Other traffic adds to it too: a difference over a flood
+    is at least what the flood lost there.
+    """
+    rows = [
+        line.split() for line in Path("/proc/net/snmp").read_text(encoding="ascii").splitlines()
+    ]
+    names, values = [fields for fields in rows if fields[0] == "Udp:"][:2]
+    return int(values[names.index("NoPorts")])

@@ -9,7 +9,10 @@ applied only if its stamp is one of the samples this plant published within the 
 command watchdog.
 
 :class:`CommandWatchdog` is the other half of the rule the hardware driver and the simulated
-plant share: no accepted command for ``timeout``, and the output is 0 V.
+plant share: no accepted command answering a sample of the last ``timeout``, and the output is
+0 V. It is fed with the stamp of the sample a command answers, not the command's arrival: a
+controller that dies at t answered a sample taken before t, so the output falls before
+t + ``timeout`` however late its last command was delivered.
 
 Times are integers in ns, on one clock (the clock the samples are stamped with).
 """
@@ -136,17 +139,22 @@ class CommandGate:
 
 @dataclass
 class CommandWatchdog:
-    """No accepted command for ``timeout_ns``: the output must be 0 V."""
+    """No accepted command answering a sample of the last ``timeout_ns``: 0 V."""
 
     timeout_ns: int
     _last_ns: int | None = None
     expirations: int = 0  # times the output fell to 0 V for want of a command
     _expired: bool = True
 
-    def feed(self, now_ns: int) -> None:
-        """An accepted command arrived at ``now_ns``."""
-        self._last_ns = now_ns
+    def feed(self, sample_ns: int) -> None:
+        """An accepted command answering the sample stamped ``sample_ns`` arrived."""
+        self._last_ns = sample_ns if self._last_ns is None else max(self._last_ns, sample_ns)
         self._expired = False
+
+    @property
+    def runs_out_ns(self) -> int | None:
+        """When the command in force runs out (None: there never was one)."""
+        return None if self._last_ns is None else self._last_ns + self.timeout_ns
 
     def expired(self, now_ns: int) -> bool:
         """Whether the output must be 0 V at ``now_ns`` (also before any command)."""

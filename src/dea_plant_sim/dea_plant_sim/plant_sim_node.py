@@ -208,7 +208,6 @@ class PlantSimNode(Node):
         self._safe_voltage = max(0.0, self._plant.min_voltage)
         self._gate = CommandGate(round(command_max_age * 1e9))
         self._watchdog = CommandWatchdog(round(command_timeout * 1e9))
-        self._fresh_ns = 0  # when the newest fresh command arrived
         self.stale_commands = 0  # lockstep: answers to no pending sample (duplicates, late)
         self.resends = 0  # lockstep samples sent again for want of an answer
         self.non_finite_commands = 0  # applied as the amplifier's lowest voltage
@@ -361,7 +360,8 @@ class PlantSimNode(Node):
             # The output falls at the instant the timeout ran out, not when this is called: a
             # tick can come late (a busy machine, a publish that blocked), and a rig's device
             # watchdog runs on a timer of its own.
-            fall_ns = max(self._plant_time_ns, self._fresh_ns + self._watchdog.timeout_ns)
+            runs_out = self._watchdog.runs_out_ns or 0  # 0: never fed
+            fall_ns = max(self._plant_time_ns, runs_out)
             self._apply(self._safe_voltage, min(fall_ns, now_ns))
 
     def _apply(self, voltage: float, now_ns: int) -> None:
@@ -405,8 +405,8 @@ class PlantSimNode(Node):
         if self._gate.check(stamp_ns, now_ns) is not CommandVerdict.FRESH:
             return  # counted by the gate; a dropped command neither acts nor feeds the watchdog
         self._enforce_watchdog(now_ns)  # the timeout may have run out since the last tick
-        self._watchdog.feed(now_ns)
-        self._fresh_ns = now_ns
+        # the timeout runs from the sample the command answers, as on the rig (SafetyLayer)
+        self._watchdog.feed(stamp_ns)
         self._apply(voltage, now_ns)
 
 
