@@ -712,7 +712,12 @@ class RebootResult:
 
     backend: str
     resume: list[float] = field(default_factory=list)  # s, new device ready -> loop applying
-    failed: int = 0
+    failures: list[str] = field(default_factory=list)  # why each trial that did not resume
+
+    @property
+    def failed(self) -> int:
+        """Reboots after which the loop did not apply a voltage again within 10 s."""
+        return len(self.failures)
 
 
 def reboot_trials(workdir: Path, backend: str, trials: int) -> RebootResult:
@@ -758,7 +763,10 @@ def reboot_trials(workdir: Path, backend: str, trials: int) -> RebootResult:
                     first = next(t for t, v in side.applied if t > device.ready_ns and v > 0)
                 result.resume.append((first - device.ready_ns) * 1e-9)
             else:
-                result.failed += 1
+                result.failures.append(
+                    f"no voltage applied within 10 s of the device's ready line; driver:\n"
+                    f"{b.nodes[DRIVER].output()[-1500:]}\ndevice:\n" + "\n".join(device.lines[-10:])
+                )
     return result
 
 
@@ -773,6 +781,11 @@ def _distribution(values: list[float]) -> str:
         f"min {a.min():.1f} ms, median {np.median(a):.1f} ms, p99 {np.percentile(a, 99):.1f} ms,"
         f" max {a.max():.1f} ms"
     )
+
+
+def _print_failures(failures: list[str]) -> None:
+    for k, why in enumerate(failures, start=1):
+        print(f"  failed trial {k}: {why}", file=sys.stderr, flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -790,6 +803,9 @@ def main(argv: list[str] | None = None) -> int:
         type=int,
         default=0,
         help="1-99: the kill trials' driver, controller and device under SCHED_FIFO (as on a rig)",
+    )
+    parser.add_argument(
+        "--reboot-over", nargs="+", default=["udp", "serial"], choices=["udp", "serial"]
     )
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="reliability_") as tmp:
@@ -825,8 +841,9 @@ def main(argv: list[str] | None = None) -> int:
                     f"{_distribution(k.delays)}",
                     flush=True,
                 )
+                _print_failures(k.failures)
         if "reboot" in args.only:
-            for backend in ("udp", "serial"):
+            for backend in args.reboot_over:
                 r = reboot_trials(workdir, backend, args.reboots)
                 print(
                     f"device reboot over {backend}: {len(r.resume)} of "
@@ -834,6 +851,7 @@ def main(argv: list[str] | None = None) -> int:
                     f"{_distribution(r.resume)}",
                     flush=True,
                 )
+                _print_failures(r.failures)
     return 0
 
 

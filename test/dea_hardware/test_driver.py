@@ -323,6 +323,21 @@ def test_device_clock_starts_afresh_when_the_device_restarts() -> None:
     assert after == 10_001_000_000
 
 
+def test_device_clock_starts_afresh_for_a_new_boot_session_whose_clock_is_not_yet_back() -> None:
+    """A device that ran 0.6 s reboots; the new one's first sample read says 0.65 s of its
+    own clock (its clock has not gone back past the old one's): a new session, so its
+    samples are stamped when taken (an offset kept from the old boot stamped them 0.7 s in the
+    past, held at the last stamp, and every command answering them was stale)."""
+    clock = DeviceClock()
+    old_start, new_start = 10_000_000_000, 10_700_000_000  # on the host's clock
+    for k in range(600):
+        clock.stamp(k * 1_000_000, old_start + k * 1_000_000, session=1)
+    stamps = [
+        clock.stamp(d, new_start + d, session=2) for d in range(650_000_000, 660_000_000, 1_000_000)
+    ]
+    assert stamps == list(range(new_start + 650_000_000, new_start + 660_000_000, 1_000_000))
+
+
 @pytest.mark.parametrize("voltage", [0.0, 1e-3, 1234.5678, 3999.99, 4000.0, math.pi * 1000])
 def test_the_applied_voltage_is_the_dac_codes_and_never_above_the_command(voltage: float) -> None:
     assert RIG.dac_voltage(RIG.dac_code(voltage)) <= voltage

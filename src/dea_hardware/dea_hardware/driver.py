@@ -53,8 +53,11 @@ class DeviceClock:
     and the scheduler's jitter (arrivals 0.1 ms apart for samples taken 1 ms apart made PBSMC
     chatter). The offset host - device is the smallest (arrival - device time) seen over the
     last one to two ``window`` s: the least-delayed samples tell the clocks' offset best, and
-    the window follows a drift between the two clocks. Stamps never go backwards; a device
-    clock that does (the device restarted) starts the estimate afresh.
+    the window follows a drift between the two clocks. Stamps never go backwards. A device
+    that restarted (a new boot session, or a clock that went back) starts the estimate afresh:
+    its clock has a new origin, and an offset kept from before would stamp its samples in the
+    past (held at the last stamp, they made every command stale for seconds after a reboot
+    whose clock had not yet gone back past the old one's).
     """
 
     def __init__(self, window_ns: int = 2_000_000_000) -> None:
@@ -64,11 +67,17 @@ class DeviceClock:
         self._current = self._previous = 0  # the minima of this and the previous window
         self._last = -1
         self._last_device = -1
+        self._session = NO_SESSION
 
-    def stamp(self, device_ns: int, arrival_ns: int) -> int:
-        """The host time (ns) at which the device took the sample it stamped ``device_ns``."""
+    def stamp(self, device_ns: int, arrival_ns: int, session: int = NO_SESSION) -> int:
+        """The host time (ns) at which the device took the sample it stamped ``device_ns``.
+
+        ``session``: the device's boot session the sample came from.
+        """
         offset = arrival_ns - device_ns
-        if self._window_start is None or device_ns < self._last_device:
+        restarted = session != self._session or device_ns < self._last_device
+        self._session = session
+        if self._window_start is None or restarted:
             self._window_start, self._current, self._previous = arrival_ns, offset, offset
         elif arrival_ns - self._window_start >= self._window_ns:
             self._window_start, self._previous, self._current = arrival_ns, self._current, offset
@@ -88,6 +97,7 @@ class Reading:
     adc_code: int
     device_time_ns: int
     at_rail: bool
+    session: int = NO_SESSION  # the device's boot session
 
 
 @dataclass(frozen=True)
@@ -291,13 +301,14 @@ class HardwareDriver:
         with self._lock:
             return self.safety.faults(self._clock())
 
-    def reading(self, adc_code: int, device_time_ns: int, *, rail_flag: bool) -> Reading:
-        """An ADC code in SI; at a rail if the device says so or the code is the ADC's end."""
+    def reading(self, sample: Sample) -> Reading:
+        """A sample in SI; at a rail if the device says so or the code is the ADC's end."""
         return Reading(
-            position=self.scaling.position(adc_code),
-            adc_code=adc_code,
-            device_time_ns=device_time_ns,
-            at_rail=rail_flag or self.scaling.at_rail(adc_code),
+            position=self.scaling.position(sample.adc_code),
+            adc_code=sample.adc_code,
+            device_time_ns=sample.time_ns,
+            at_rail=sample.adc_rail or self.scaling.at_rail(sample.adc_code),
+            session=sample.session,
         )
 
     @property
@@ -330,7 +341,7 @@ class HardwareDriver:
             now = self._clock()
             if sample is not None:
                 self._follow_session(sample)
-                reading = self.reading(sample.adc_code, sample.time_ns, rail_flag=sample.adc_rail)
+                reading = self.reading(sample)
                 self.counts.samples += 1
                 self.safety.sample(reading.position, now, at_rail=reading.at_rail)
             # a keepalive, if a sample period passed since the last frame (a late controller)

@@ -525,7 +525,7 @@ class HardwareDriverNode(LifecycleNode):
         if reading is not None and self._publishing():
             # stamped with the instant the device took it, on the ROS clock
             arrival_ns = self.get_clock().now().nanoseconds
-            now_ns = self._device_clock.stamp(reading.device_time_ns, arrival_ns)
+            now_ns = self._device_clock.stamp(reading.device_time_ns, arrival_ns, reading.session)
             if self._first_sample_ns is None:
                 self._first_sample_ns = now_ns
             if self._duration_ns is not None and now_ns - self._first_sample_ns > self._duration_ns:
