@@ -604,8 +604,15 @@ class KillResult:
     victim: str
     delays: list[float] = field(default_factory=list)  # s, kill -> 0 V at the device
     failures: list[str] = field(default_factory=list)  # why each failed trial failed
-    skipped: int = 0  # trials not made: the device was at 0 V when the kill was due
+    skipped: int = 0  # trials that measured nothing (made again): the reasons below
+    skip_reasons: dict[str, int] = field(default_factory=dict)
+    causes: dict[str, int] = field(default_factory=dict)  # how the 0 V came: command, watchdog
     bound: float = SAFETY.command_timeout + SAMPLE_PERIOD
+
+    def skip(self, reason: str) -> None:
+        """A trial that measured nothing, for ``reason``: it is made again."""
+        self.skipped += 1
+        self.skip_reasons[reason] = self.skip_reasons.get(reason, 0) + 1
 
     @property
     def failed(self) -> int:
@@ -666,44 +673,74 @@ def kill_trials(workdir: Path, victim: str, trials: int, priority: int = 0) -> K
                 )
                 node.stop()
                 continue
-            # killed while the device drives a voltage (PBSMC may ask for 0 V now and then)
-            if not side.wait(device.output_is_on, 5.0):
+            # killed while the device drives a voltage well above 0 V (PBSMC asks for 0 V near
+            # the sine's trough, and a kill there would measure its own 0 V, not the timeout)
+            if not side.wait(functools.partial(_driving, device, side), 5.0):
                 node.stop()  # nothing to discharge: this trial would measure nothing
-                result.skipped += 1
+                result.skip(OUTPUT_OFF_AT_KILL)
                 continue
             t_kill = time.monotonic_ns()
             node.kill()
-            zero_came = functools.partial(_zero_at_device, device, victim, t_kill)
-            side.wait(lambda: zero_came() is not None, 2.0)  # noqa: B023 (called at once)
-            delay = zero_came()
-            if delay is None:
+            verdict = functools.partial(_kill_verdict, device, victim, t_kill)
+            side.wait(lambda: verdict() is not None, 2.0)  # noqa: B023 (called at once)
+            outcome = verdict()
+            if isinstance(outcome, tuple):
+                delay, cause = outcome
+                result.delays.append(delay)
+                result.causes[cause] = result.causes.get(cause, 0) + 1
+            elif outcome is not None:
+                result.skip(outcome)
+            else:
                 events = [(round((t - t_kill) * 1e-6, 1), how) for t, how in device.output_events()]
                 result.failures.append(
-                    f"no 0 V by the {_ZERO_CAUSE[victim]} within 2 s of the kill; the device's "
-                    f"output events (ms from the kill): {events[-8:]}"
+                    f"no 0 V within 2 s of the kill; the device's output events (ms from the "
+                    f"kill): {events[-8:]}"
                 )
-            else:
-                result.delays.append(delay)
             node.stop()
     return result
 
 
-# how the device's output falls when each dies: the controller's death reaches the device as
-# the driver's 0 V command; the driver's, as the device's own watchdog
-_ZERO_CAUSE = {DRIVER: "watchdog", "pbsmc_controller": "command"}
+def _driving(device: Device, side: Side) -> bool:
+    """The device's output on, and the driver's newest applied voltage above 1 kV."""
+    with side.changed:
+        newest = side.applied[-1][1] if side.applied else 0.0
+    return newest > 1000.0 and device.output_is_on()
 
 
-def _zero_at_device(device: Device, victim: str, t_kill: int) -> float | None:
-    """S from ``t_kill`` until the device drove 0 V for good (None: it did not), on its word.
+# the soonest a command timeout started by the kill can run out: the last command a live
+# controller got accepted answered a sample at most command_max_age + one sample before the kill
+_SOONEST_TIMEOUT = SAFETY.command_timeout - SAFETY.command_max_age - SAMPLE_PERIOD
+OUTPUT_OFF_AT_KILL = "the output was at 0 V when the kill came"
+ZERO_BEFORE_TIMEOUT = (
+    "the output reached 0 V by a command before a timeout started by the kill could run out "
+    "(the controller's last command asked 0 V, as PBSMC does near the sine's trough)"
+)
+ZERO_FROM_DEAD_DRIVER = "the output reached 0 V by a frame the driver sent before it died"
 
-    For good: the first 0 V after the kill that no "on" follows (the controller may itself
-    have asked for 0 V a moment before it died). The controller's death reaches the device as
-    the driver's 0 V command; the driver's, as the device's own watchdog.
+
+def _kill_verdict(device: Device, victim: str, t_kill: int) -> tuple[float, str] | str | None:
+    """What one kill at ``t_kill`` measured, on the device's word.
+
+    (delay s, cause) until the device drove 0 V for good, whichever way (the controller's death
+    reaches the device as the driver's 0 V command, the driver's as the device's own watchdog;
+    a driver stalled for a watchdog's length leaves it to the device's watchdog too); the reason
+    the trial measured nothing; or None (no 0 V yet).
     """
+    before = [how for t, how in device.output_events() if t <= t_kill]
+    if not before or before[-1] != "on":
+        return OUTPUT_OFF_AT_KILL
     events = [(t, how) for t, how in device.output_events() if t > t_kill]
     last_on = max((t for t, how in events if how == "on"), default=t_kill)
-    zero = [t for t, how in events if t > last_on and how == _ZERO_CAUSE[victim]]
-    return (zero[0] - t_kill) * 1e-9 if zero else None
+    zeros = [(t, how) for t, how in events if t > last_on]
+    if not zeros:
+        return None
+    t, how = zeros[0]
+    delay = (t - t_kill) * 1e-9
+    if victim == DRIVER and how == "command":
+        return ZERO_FROM_DEAD_DRIVER  # a dead driver sends nothing: that frame left before
+    if victim != DRIVER and how == "command" and delay < _SOONEST_TIMEOUT:
+        return ZERO_BEFORE_TIMEOUT
+    return delay, how
 
 
 @dataclass
@@ -841,6 +878,10 @@ def main(argv: list[str] | None = None) -> int:
                     f"{_distribution(k.delays)}",
                     flush=True,
                 )
+                causes = ", ".join(f"{n} by the {c}" for c, n in sorted(k.causes.items()))
+                print(f"  0 V at the device: {causes or 'never'}", flush=True)
+                for reason, count in k.skip_reasons.items():
+                    print(f"  {count} trial(s) made again: {reason}", flush=True)
                 _print_failures(k.failures)
         if "reboot" in args.only:
             for backend in args.reboot_over:
