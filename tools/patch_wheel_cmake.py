@@ -1,26 +1,33 @@
 """Point the ROS wheels' exported CMake files at this interpreter.
 
 The ros-jazzy-* wheels are built in a manylinux container and their exported CMake files name
-that container's Python (``/opt/python/cp311-cp311/...``). CMake then refuses to configure any
-package that uses rosidl's Python generator ("includes non-existent path"). This rewrites those
-two prefixes, in ``<venv>/share/**/*.cmake``, to this interpreter's include directory and to
-numpy's. Idempotent: a file already rewritten has nothing left to match.
+that container's Python (``/opt/python/cp311-cp311/...``, ``cp312-cp312``, ... for each CPython
+the wheels are built for). CMake then refuses to configure any package that uses rosidl's Python
+generator ("includes non-existent path"). This rewrites those two paths, in
+``<venv>/share/**/*.cmake``, to this interpreter's include directory and to numpy's, whichever
+build's paths a file names. Idempotent: a file already rewritten has nothing left to match.
 """
 
 from __future__ import annotations
 
+import re
 import sys
 import sysconfig
 from pathlib import Path
 
 import numpy as np
 
-BUILD_PYTHON_INCLUDE = "/opt/python/cp311-cp311/include/python3.11"
-BUILD_NUMPY_INCLUDE = "/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include"
+# the manylinux image's interpreters: /opt/python/cp312-cp312/ (and cp313t-cp313t/, free-threaded)
+_BUILD_ROOT = r"/opt/python/cp3\d+t?-cp3\d+t?"
+BUILD_NUMPY_INCLUDE = re.compile(
+    _BUILD_ROOT + r"/lib/python3\.\d+t?/site-packages/numpy/_core/include"
+)
+BUILD_PYTHON_INCLUDE = re.compile(_BUILD_ROOT + r"/include/python3\.\d+t?")
 
 
 def main() -> int:
     """Rewrite the build machine's paths under ``sys.prefix/share``; print how many files."""
+    # numpy's first: its path starts with the build's prefix too
     replacements = {
         BUILD_NUMPY_INCLUDE: np.get_include(),
         BUILD_PYTHON_INCLUDE: sysconfig.get_paths()["include"],
@@ -34,7 +41,8 @@ def main() -> int:
         text = path.read_text(encoding="utf-8")
         new_text = text
         for old, new in replacements.items():
-            new_text = new_text.replace(old, new)
+            # a replacement template: only a backslash means anything in it
+            new_text = old.sub(new.replace("\\", "\\\\"), new_text)
         if new_text != text:
             path.write_text(new_text, encoding="utf-8")
             changed += 1

@@ -21,20 +21,38 @@ if [ ${#missing[@]} -gt 0 ]; then
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq cmake build-essential
 fi
 
-# 2. The wheels are CPython 3.11 builds: find a 3.11.
-python=${PYTHON:-}
-if [ -z "$python" ]; then
-  for candidate in python3.11 python3; do
-    if command -v "$candidate" >/dev/null 2>&1 &&
-      "$candidate" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))'; then
-      python=$candidate
-      break
-    fi
-  done
+# 2. The interpreter: PYTHON= if given; else the one .venv already has; else the newest supported
+#    CPython found (the ros-jazzy-* wheels are built for each of tools/find_python.sh's versions).
+supported=$(tools/find_python.sh --supported)
+venv_version=""
+[ -x "$venv/bin/python" ] && venv_version=$(tools/find_python.sh --check "$venv/bin/python" || true)
+if [ -n "${PYTHON:-}" ]; then
+  python=$PYTHON
+  version=$(tools/find_python.sh --check "$python") || {
+    echo "[setup] error: PYTHON=$python is not CPython ${supported// /, } (it is:" \
+      "$("$python" --version 2>&1 || echo 'not an interpreter that runs')); the ros-jazzy-*" \
+      "wheels are built for those versions only" >&2
+    exit 1
+  }
+elif [ -n "$venv_version" ]; then
+  python="$venv/bin/python"
+  version=$venv_version
+else
+  read -r version python < <(tools/find_python.sh || true) || true
+  if [ -z "${python:-}" ]; then
+    echo "[setup] error: no CPython ${supported// /, } found (as python3.X or python3 on PATH," \
+      "or under pyenv); install one, or set PYTHON=/path/to/python3.X" >&2
+    exit 1
+  fi
 fi
-if [ -z "$python" ]; then
-  echo "[setup] error: the ros-jazzy-* wheels need CPython 3.11; none found (set PYTHON=...)" >&2
-  exit 1
+say "CPython $("$python" -c 'import platform; print(platform.python_version())') ($python)"
+# A venv, and the colcon trees built with it, belong to one interpreter: another starts afresh.
+if [ -n "$venv_version" ] && [ "$venv_version" != "$version" ]; then
+  say "replacing .venv (CPython $venv_version) and build/, install/, log/ for CPython $version"
+  rm -rf "$venv" "$repo/build" "$repo/install" "$repo/log"
+elif [ -e "$venv" ] && [ -z "$venv_version" ]; then
+  say "replacing .venv: its interpreter no longer runs"
+  rm -rf "$venv" "$repo/build" "$repo/install" "$repo/log"
 fi
 "$python" -c 'import sysconfig, os, sys; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")))' || {
   say "installing python3-dev (Python.h is missing)"
@@ -43,7 +61,7 @@ fi
 
 # 3. The virtual environment, and the pinned packages (re-installed when the lock changes).
 if [ ! -x "$venv/bin/python" ]; then
-  say "creating $venv with $("$python" --version)"
+  say "creating $venv"
   "$python" -m venv "$venv"
 fi
 stamp="$venv/.lock-installed"

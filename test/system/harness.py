@@ -37,9 +37,25 @@ _domains = itertools.count(0)
 DEEP = QoSProfile(depth=5000)  # a listener must not lose samples while the loop runs
 
 
+def _domain_range() -> range:
+    """The ROS_DOMAIN_IDs this session may use: 1..100, or ``DEA_TEST_DOMAINS`` ("51-100"), so
+    that two test sessions at once (CI's other interpreters) never share a domain."""
+    text = os.environ.get("DEA_TEST_DOMAINS", "1-100")
+    first, _, last = text.partition("-")
+    try:
+        domains = range(int(first), int(last) + 1)
+    except ValueError:
+        domains = range(0)
+    if not domains or domains.start < 0 or domains.stop > 102:
+        msg = f"DEA_TEST_DOMAINS must be 'first-last' within 0-101, got {text!r}"
+        raise ValueError(msg)
+    return domains
+
+
 def new_domain_id() -> int:
-    """A ROS_DOMAIN_ID no other run of this test session uses (1..100)."""
-    return 1 + (os.getpid() * 7 + next(_domains)) % 100
+    """A ROS_DOMAIN_ID no other run of this test session uses (in :func:`_domain_range`)."""
+    domains = _domain_range()
+    return domains[(os.getpid() * 7 + next(_domains)) % len(domains)]
 
 
 def stamp_ns(msg: Any) -> int:

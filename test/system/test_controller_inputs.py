@@ -13,6 +13,8 @@ from dea_interfaces.msg import ControllerState, Displacement, Reference
 
 from .harness import env_for, new_domain_id, ros_side, stamp_ns
 
+pytestmark = pytest.mark.lockstep  # runs on the simulated clock only
+
 PERIOD_NS = 1_000_000
 WARM_UP = 100  # stamps before the samples under test, for making sure the controller hears us
 GOOD = 1.0e-4  # m

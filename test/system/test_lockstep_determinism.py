@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from dea_controller.closed_loop import simulate
 from dea_controller.controllers import PbsmcController
@@ -14,6 +15,8 @@ from dea_plant_sim.plant import DeaPlant
 from dea_plant_sim.sensor import LaserSensor
 
 from .harness import run_loop
+
+pytestmark = pytest.mark.lockstep  # runs on the simulated clock only
 
 NOISE = {"sensor_noise_std": 2e-7, "sensor_seed": 7}  # so that identical means something
 SECONDS = 1.5

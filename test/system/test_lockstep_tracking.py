@@ -19,6 +19,8 @@ from dea_controller.sweep_plan import PAPER_TABLE_3, SINE_FREQUENCIES
 
 from .harness import run_loop
 
+pytestmark = pytest.mark.lockstep  # runs on the simulated clock only
+
 FREQUENCIES = SINE_FREQUENCIES
 PAPER = PAPER_TABLE_3  # (e_m, e_rms) in %
 MEASURED: dict[str, dict[float, TrackingErrors]] = {"none": {}, "pid": {}, "pbsmc": {}}

@@ -5,9 +5,13 @@ from __future__ import annotations
 import itertools
 from pathlib import Path
 
+import pytest
+
 from dea_controller.processes import NodeProcess, find_share
 
 from .harness import env_for, new_domain_id, ros_side, stamp_ns
+
+pytestmark = pytest.mark.lockstep  # runs on the simulated clock only
 
 
 def test_lockstep_yaml_runs_the_loop_in_sim_time(tmp_path: Path) -> None:

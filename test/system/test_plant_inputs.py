@@ -7,11 +7,15 @@ import json
 import math
 from pathlib import Path
 
+import pytest
+
 from dea_controller.processes import NodeProcess
 from dea_controller.ros_io import DISPLACEMENT_TOPIC, VOLTAGE_COMMAND_TOPIC, set_stamp
 from dea_interfaces.msg import VoltageCommand
 
 from .harness import env_for, new_domain_id, ros_side
+
+pytestmark = pytest.mark.lockstep  # runs on the simulated clock only
 
 COMMANDS = [2000.0, math.nan, math.inf, -math.inf, 1e9, -500.0, 3000.0] * 10
 

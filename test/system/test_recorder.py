@@ -30,6 +30,8 @@ from dea_controller.sweep_plan import RunSpec
 
 from .harness import env_for, new_domain_id
 
+pytestmark = pytest.mark.lockstep  # runs on the simulated clock only
+
 
 def counts_by_reader(bag: Path) -> tuple[dict[str, int], dict[str, int]]:
     """Messages per topic as rosbags and as mcap (decoding with the bag's schemas) count them."""
