@@ -2,7 +2,8 @@
 # The CPython interpreters this project supports (those the ros-jazzy-* wheels are built for),
 # found on this machine: as python3.X or python3 on PATH, or installed under pyenv.
 #
-#   tools/find_python.sh            the newest one found: "<X.Y> <path>"
+#   tools/find_python.sh            the one to use: python3 if it is a supported CPython (the
+#                                   platform's own), else the newest found: "<X.Y> <path>"
 #   tools/find_python.sh --all      one line "<X.Y> <path>" per supported version found
 #   tools/find_python.sh 3.12       that version's interpreter, or exit 1
 #   tools/find_python.sh --check P  "<X.Y>" if interpreter P is a supported CPython, else exit 1
@@ -53,13 +54,20 @@ case "${1:-}" in
     done
     exit 1
     ;;
-  --all | "")
+  "")
+    if v=$("$0" --check python3 2>/dev/null); then
+      echo "$v $(python3 -c 'import sys; print(sys.executable)')"
+      exit 0
+    fi
+    all=$("$0" --all) || exit 1
+    echo "${all%%$'\n'*}"
+    ;;
+  --all)
     found=1
     for v in "${SUPPORTED[@]}"; do
       if path=$(find_version "$v"); then
         echo "$v $path"
         found=0
-        [ -z "${1:-}" ] && exit 0
       fi
     done
     exit "$found"

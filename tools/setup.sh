@@ -21,8 +21,9 @@ if [ ${#missing[@]} -gt 0 ]; then
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq cmake build-essential
 fi
 
-# 2. The interpreter: PYTHON= if given; else the one .venv already has; else the newest supported
-#    CPython found (the ros-jazzy-* wheels are built for each of tools/find_python.sh's versions).
+# 2. The interpreter: PYTHON= if given; else the one .venv already has; else python3 if it is a
+#    supported CPython, else the newest supported one found (the ros-jazzy-* wheels are built for
+#    each of tools/find_python.sh's versions).
 supported=$(tools/find_python.sh --supported)
 venv_version=""
 [ -x "$venv/bin/python" ] && venv_version=$(tools/find_python.sh --check "$venv/bin/python" || true)
