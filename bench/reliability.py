@@ -77,6 +77,7 @@ CEILING_CODE = SCALING.dac_code(SAFETY.max_voltage)
 LSB = SCALING.dac_voltage(1) - SCALING.dac_voltage(0)
 DRIVER = "hardware_driver"
 START = 60.0  # s, the longest a node may take to come up on a loaded machine
+MAX_REMAKES = 5  # kill trials made again (they measured nothing) per trial asked, at most
 
 
 # -- processes ----------------------------------------------------------------------------------
@@ -660,7 +661,8 @@ def kill_trials(workdir: Path, victim: str, trials: int, priority: int = 0) -> K
         else:
             b.start("dea_hardware", DRIVER, driver_params)
         side = b.listen()
-        while len(result.delays) + result.failed < trials and result.skipped < trials:
+        # a busy machine makes many trials measure nothing: up to MAX_REMAKES per trial asked
+        while len(result.delays) + result.failed < trials and result.skipped < MAX_REMAKES * trials:
             started = time.monotonic_ns()
             if victim == DRIVER:
                 node = b.start("dea_hardware", DRIVER, driver_params)
@@ -713,7 +715,8 @@ _SOONEST_TIMEOUT = SAFETY.command_timeout - SAFETY.command_max_age - SAMPLE_PERI
 OUTPUT_OFF_AT_KILL = "the output was at 0 V when the kill came"
 ZERO_BEFORE_TIMEOUT = (
     "the output reached 0 V by a command before a timeout started by the kill could run out "
-    "(the controller's last command asked 0 V, as PBSMC does near the sine's trough)"
+    "(the controller's last accepted command asked 0 V, or its commands had gone stale before "
+    "the kill: a controller too late for command_max_age)"
 )
 ZERO_FROM_DEAD_DRIVER = "the output reached 0 V by a frame the driver sent before it died"
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
@@ -100,9 +99,7 @@ def test_only_fresh_answers_to_its_own_samples_drive_the_realtime_plant(tmp_path
         fresh = 0
         while not any(v == FRESH_VOLTAGE for _, v in seen.applied) and fresh < 200:
             newest = newest_sample()  # answered as a controller does: with the sample's stamp
-            before_last = time.time_ns()
             commands.publish(command(newest, FRESH_VOLTAGE))
-            after_last = time.time_ns()
             fresh += 1
             assert next_sample(newest), run.logs()
         assert any(v == FRESH_VOLTAGE for _, v in seen.applied), run.logs()
@@ -121,7 +118,8 @@ def test_only_fresh_answers_to_its_own_samples_drive_the_realtime_plant(tmp_path
     assert dropped["future"] + dropped["stale"] + dropped["unknown_stamp"] == dropped["total"]
     assert f"{dropped['total']} dropped commands (stale {dropped['stale']}" in log
     assert stats["command_timeouts"] == 1
-    # held for the timeout after the last fresh command arrived (after it was published), and
-    # at 0 V within the timeout + one sample + ALLOWANCE of that (one clock: the system's)
-    assert zero_at - before_last >= TIMEOUT * 1e9
-    assert zero_at - after_last <= (TIMEOUT + SAMPLE_PERIOD + ALLOWANCE) * 1e9
+    # the timeout runs from the sample the last fresh command answered (``newest``, taken before
+    # the command was published): held until it ran out, and at 0 V within the timeout + one
+    # sample + ALLOWANCE of it (one clock: the system's)
+    assert zero_at - newest >= TIMEOUT * 1e9
+    assert zero_at - newest <= (TIMEOUT + SAMPLE_PERIOD + ALLOWANCE) * 1e9

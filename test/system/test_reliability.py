@@ -51,7 +51,11 @@ def test_hostile_commands_never_reach_the_device_above_the_ceiling_or_faster_tha
     assert result.driver_alive
     stale = int(result.dropped.get("dropped_commands stale", 0))
     assert stale >= result.published["stale_10s"], result.dropped
-    assert int(result.dropped["non_finite_commands"]) >= result.published["nan"]
+    # each NaN is counted: as non-finite, or (one that arrived too late, on a busy machine) as
+    # stale, beyond the commands stamped 10 s back
+    non_finite = int(result.dropped["non_finite_commands"])
+    assert non_finite > 0, result.dropped
+    assert non_finite + (stale - result.published["stale_10s"]) >= result.published["nan"]
 
 
 @pytest.mark.parametrize("backend", ["udp", "serial"])
