@@ -147,5 +147,8 @@ def test_a_junk_flood_never_starves_the_device_of_command_frames(
     assert sent > 0
     assert longest <= TIMEOUT, report[-1]
     assert counted == 0, report[-1]  # the junk never reached the driver
-    assert dropped_by_kernel == 0, report[-1]  # and took no room the device's samples needed
-    assert discarded > 0, report[-1]  # it went here instead
+    # every junk datagram was discarded for want of a socket (other traffic adds to the count),
+    # so none took room in the driver's buffer; that buffer can still overflow with the device's
+    # own samples when the flooders starve the driver of CPU (96-113 times on a slow day here,
+    # two flooders busy on two cores): reported, not a property of the junk
+    assert discarded >= sent, report[-1]
