@@ -54,7 +54,9 @@ def test_a_coarse_step_stays_close_on_a_long_record() -> None:
 
 def test_the_search_recovers_a_known_model_from_table_1() -> None:
     """Three parameters, 12-30 % off Table 1, searched within a decade of it: each within 2 %."""
-    fit = identify(RECORDS, free=FREE, seed=1, popsize=6, maxiter=25, budget=240.0)
+    # the generations, not the wall clock, end this search (a time budget stopped it short when
+    # CI ran two interpreters side by side on a slow day); the budget has a test of its own
+    fit = identify(RECORDS, free=FREE, seed=1, popsize=6, maxiter=25, budget=3600.0)
     for name in FREE:
         assert getattr(fit.params, name) == pytest.approx(getattr(TRUTH, name), rel=0.02), name
     for name in set(DeaModelParams.field_names()) - set(FREE):  # the fixed ones untouched
