@@ -48,11 +48,9 @@ else
 fi
 say "CPython $("$python" -c 'import platform; print(platform.python_version())') ($python)"
 # A venv, and the colcon trees built with it, belong to one interpreter: another starts afresh.
-if [ -n "$venv_version" ] && [ "$venv_version" != "$version" ]; then
-  say "replacing .venv (CPython $venv_version) and build/, install/, log/ for CPython $version"
-  rm -rf "$venv" "$repo/build" "$repo/install" "$repo/log"
-elif [ -e "$venv" ] && [ -z "$venv_version" ]; then
-  say "replacing .venv: its interpreter no longer runs"
+if [ -e "$venv" ] && [ "$venv_version" != "$version" ]; then
+  say "replacing .venv (CPython ${venv_version:-that no longer runs}) and build/, install/, log/" \
+    "for CPython $version"
   rm -rf "$venv" "$repo/build" "$repo/install" "$repo/log"
 fi
 "$python" -c 'import sysconfig, os, sys; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")))' || {
