@@ -103,6 +103,10 @@ def sweep_run(out: Path, plant: str, *args: str) -> tuple[dict[str, Any], dict[s
     stats = json.loads(stats_file.read_text())
     assert stats["mode"] == ("realtime" if plant == "sim" else plant)
     assert 0 < stats["answered"] <= stats["samples"], stats
+    plant_node = "plant_sim" if plant == "sim" else DRIVER
+    for node in ("reference_generator", "pbsmc_controller", plant_node):  # the loop's nodes
+        log = (out / "logs" / f"{Path(run['bag']).name}_{node}.log").read_text()
+        assert "SCHED_FIFO priority 50" in log, (node, log)
     return run, stats, done.stdout + done.stderr
 
 

@@ -35,6 +35,7 @@ REPO = Path(__file__).resolve().parents[2]
         ("dea_plant_sim", "plant_sim", {"clock_period": "inf"}, "clock_period must be"),
         ("dea_controller", "reference_generator", {"duration": "inf"}, "duration must be"),
         ("dea_controller", "pid_controller", {"realtime_priority": -1}, "0 (off) or 1-99"),
+        ("dea_controller", "reference_generator", {"realtime_priority": 100}, "0 (off) or 1-99"),
         ("dea_plant_sim", "plant_sim", {"duration": -1.0}, "duration must be >= 0"),
         ("dea_controller", "recorder", {"chunk_period": 0.0}, "chunk_period must be positive"),
         ("dea_controller", "recorder", {"niceness": 25}, "niceness must be 0-19"),

@@ -22,6 +22,8 @@ from rclpy.node import Node
 
 from dea_controller.reference import WAVEFORMS, Trajectory, make_trajectory
 from dea_controller.ros_io import (
+    REALTIME_PRIORITY_DESCRIPTION,
+    REALTIME_PRIORITY_PARAMETER,
     REFERENCE_HISTORY_DEPTH,
     REFERENCE_QOS,
     REFERENCE_TOPIC,
@@ -48,9 +50,15 @@ _ROWS: tuple[tuple[str, ParameterValue, str], ...] = (
     ),
     ("lookahead", 0.5, "s; how far ahead of the node's clock samples are published"),
 )
-PARAMETERS: tuple[ParameterSpec, ...] = tuple(
-    ParameterSpec(name, default, description, read_only=True)
-    for name, default, description in _ROWS
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    *(
+        ParameterSpec(name, default, description, read_only=True)
+        for name, default, description in _ROWS
+    ),
+    # The generator is part of a wall-clock loop: under a SCHED_FIFO plant and controller on a
+    # busy machine it was starved for over a second at a time, longer than its lookahead, and
+    # the controller held a stale reference for 600 of 3800 samples.
+    ParameterSpec(REALTIME_PRIORITY_PARAMETER, 0, REALTIME_PRIORITY_DESCRIPTION, read_only=True),
 )
 _TICK = 0.05  # s of wall-clock time: how often the published horizon is extended
 

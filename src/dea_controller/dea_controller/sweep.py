@@ -77,7 +77,7 @@ class SweepOptions:
     start_timeout: float = 30.0  # s for a node to come up
     stall_timeout: float = 15.0  # s without a new message on a loop topic = stopped publishing
     reference_lead: float = 1.0  # s of reference published past the run's end (lockstep)
-    realtime_priority: int = 0  # SCHED_FIFO priority of the plant and the controller (0 = off)
+    realtime_priority: int = 0  # SCHED_FIFO priority of the loop's nodes (0 = off)
 
 
 def domain_for(base: int, index: int) -> int:
@@ -213,6 +213,8 @@ class Run:
                 "niceness": 0 if sim else 10,
             },
         )
+        # the generator, the controller and the plant are the loop: under SCHED_FIFO, all three
+        priority = {"realtime_priority": self.options.realtime_priority}
         self._start(
             "dea_controller",
             "reference_generator",
@@ -221,9 +223,9 @@ class Run:
                 "waveform": spec.waveform,
                 **shape,
                 "duration": spec.duration + self.options.reference_lead if sim else 0.0,
+                **priority,
             },
         )
-        priority = {"realtime_priority": self.options.realtime_priority}
         self._start("dea_controller", controller, {"use_sim_time": sim, **priority})
         self._wait(monitor, "no status from the recorder", lambda s: s.reports > 0, "recorder")
         self._wait(
@@ -459,7 +461,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--realtime-priority",
         type=int,
         default=0,
-        help="1-99: SCHED_FIFO for the plant and the controller (for --realtime); 0 = off",
+        help=(
+            "1-99: SCHED_FIFO for the reference generator, the controller and the plant (for "
+            "--realtime); 0 = off"
+        ),
     )
     parser.add_argument(
         "--params-file", type=Path, help="ROS parameter YAML file given to every node"
