@@ -110,6 +110,11 @@ def sweep_run(out: Path, plant: str, *args: str) -> tuple[dict[str, Any], dict[s
     return run, stats, done.stdout + done.stderr
 
 
+def within_the_paper(run: dict[str, Any]) -> bool:
+    """e_m and e_rms both at or below the paper's PBSMC at 1 Hz (Table 3)."""
+    return bool(run["e_m"] <= PAPER_PBSMC_1HZ[0] and run["e_rms"] <= PAPER_PBSMC_1HZ[1])
+
+
 @pytest.mark.parametrize("backend", ["udp", "serial"])
 def test_swap_for_plant_sim_tracks_within_the_papers_pbsmc_errors(
     tmp_path: Path, backend: str, report: list[str]
@@ -118,16 +123,19 @@ def test_swap_for_plant_sim_tracks_within_the_papers_pbsmc_errors(
     with hardware_driver and the emulator in the plant's place, in realtime at 1 Hz.
 
     Every attempt must close the loop through the driver (commands answered, applied voltages
-    within 0-4000 V, the driver's parameters in the bag). The paper's errors are asserted on
-    the attempts whose loop kept time: at least ``ON_TIME_SHARE`` of the commands back within
-    one sample period, by the driver's own statistics of that run. The discrete law assumes one
-    sample of delay; on a machine too slow or too busy for a 1 kHz loop of five processes
-    (today's 2-core VM at half speed: 0.2-7 % on time, commands 1.6-2.8 ms late, e_m 12-109 %)
-    the tracking says nothing about the driver, and the test skips with the figures measured
-    rather than assert a speed (``make bench`` measures the loop's timing). The best of up to
-    ``ATTEMPTS`` on-time runs must track: the emulated device, although under SCHED_FIFO,
-    misses up to 10 % of its sample ticks in bursts of 5-28 ms now and then (a device samples on
-    a hardware timer), and in 3 of 26 runs e_m exceeded 4.81 %.
+    within 0-4000 V, the driver's parameters in the bag), and one of up to ``ATTEMPTS`` must
+    track within the paper's errors: the emulated device, although under SCHED_FIFO, misses up
+    to 10 % of its sample ticks in bursts of 5-28 ms now and then (a device samples on a
+    hardware timer), and in 3 of 26 runs e_m exceeded 4.81 %.
+
+    An attempt that does not track fails the test only if its loop kept time: at least
+    ``ON_TIME_SHARE`` of the commands back within one sample period, by the driver's own
+    statistics of that run. The discrete law assumes one sample of delay; on a machine too slow
+    or too busy for a 1 kHz loop of five processes (this 2-core VM at half speed: 0.2-20 % on
+    time, commands 1.5-2.8 ms late, e_m 2-112 %) a run that rings says nothing about the driver.
+    With no attempt on time, the same loop with plant_sim in the driver's place tells the
+    machine (skip, with the figures; ``make bench`` measures the loop's timing) from the driver
+    (fail).
     """
     on_time = []
     late = []
@@ -158,9 +166,9 @@ def test_swap_for_plant_sim_tracks_within_the_papers_pbsmc_errors(
             assert node_parameters(contents)[DRIVER]["backend"] == backend
         elif kept_time:  # a loop on time gives its metrics; a late one may lose its bag's tail
             pytest.fail(f"attempt {attempt} kept time but has no metrics:\n{output}")
+        if run["error"] is None and within_the_paper(run):
+            return  # tracked, on time or not
         (on_time if kept_time else late).append((run, stats, output))
-        if kept_time and run["e_m"] <= PAPER_PBSMC_1HZ[0] and run["e_rms"] <= PAPER_PBSMC_1HZ[1]:
-            break
     if not on_time:
         # Is it the machine or the driver? The same loop with plant_sim in the driver's place,
         # now: if that keeps time and the driver's attempts were not even half as often on
@@ -182,8 +190,7 @@ def test_swap_for_plant_sim_tracks_within_the_papers_pbsmc_errors(
             "not assessed"
         )
     run, _, output = min(on_time, key=lambda a: a[0]["e_m"])
-    assert run["e_m"] <= PAPER_PBSMC_1HZ[0], output
-    assert run["e_rms"] <= PAPER_PBSMC_1HZ[1], output
+    assert within_the_paper(run), output
 
 
 # -- hostile input -------------------------------------------------------------------------------
