@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import subprocess
 import threading
 import time
 from collections.abc import Callable, Iterator, Mapping
@@ -20,7 +21,7 @@ from typing import Any
 import numpy as np
 from rclpy.qos import QoSProfile
 
-from dea_controller.processes import NodeProcess
+from dea_controller.processes import NodeProcess, find_executable
 from dea_controller.ros_io import (
     CONTROLLER_STATE_TOPIC,
     DISPLACEMENT_TOPIC,
@@ -188,6 +189,19 @@ class LoopRun:
             np.array([displacement[s] for s in stamps]),
             np.array([reference[s] for s in stamps]),
         )
+
+
+def sweep_cli(*args: str, domain_base: int | None = None) -> subprocess.CompletedProcess[str]:
+    """``ros2 run dea_controller sweep`` with ``args`` (on a fresh domain base unless given),
+    its output captured."""
+    base = new_domain_id() if domain_base is None else domain_base
+    return subprocess.run(
+        [str(find_executable("dea_controller", "sweep")), *args, "--domain-base", str(base)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
 
 
 def env_for(domain_id: int) -> dict[str, str]:

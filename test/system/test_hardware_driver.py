@@ -28,7 +28,7 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from dea_controller.bag_reader import node_parameters, read_bag
-from dea_controller.processes import NodeProcess, find_executable
+from dea_controller.processes import NodeProcess
 from dea_controller.ros_io import APPLIED_VOLTAGE_TOPIC
 from dea_hardware.fuzz import extreme_frames
 from dea_hardware.scaling import RigScaling
@@ -45,7 +45,7 @@ from .hardware_harness import (
     start_loop,
     zero_after,
 )
-from .harness import env_for, new_domain_id
+from .harness import env_for, new_domain_id, sweep_cli
 
 ALLOWANCE = 0.05  # s: DDS delivery and scheduling, beyond the driver's own bound
 SAMPLE_PERIOD = 1e-3  # s, the emulator's and the driver's default
@@ -83,17 +83,9 @@ def swap_run(workdir: Path, backend: str) -> tuple[dict[str, Any], dict[str, Any
 def sweep_run(out: Path, plant: str, *args: str) -> tuple[dict[str, Any], dict[str, Any], str]:
     """One realtime ``sweep`` run of PBSMC at 1 Hz on ``plant``, SCHED_FIFO 50 for the loop:
     (run summary, the plant's loop statistics, sweep output)."""
-    done = subprocess.run(
-        [
-            str(find_executable("dea_controller", "sweep")),
-            *("--realtime", "--plant", plant, "--controllers", "pbsmc", "--frequencies", "1"),
-            *("--output", str(out), "--realtime-priority", "50"),
-            *("--domain-base", str(new_domain_id()), *args),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
+    done = sweep_cli(
+        *("--realtime", "--plant", plant, "--controllers", "pbsmc", "--frequencies", "1"),
+        *("--output", str(out), "--realtime-priority", "50", *args),
     )
     summary = json.loads((out / "summary.json").read_text())
     assert summary["plant"] == plant

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import subprocess
 import sys
 from pathlib import Path
 
@@ -13,12 +12,11 @@ import pytest
 
 from dea_controller.bag_cli import metrics_main
 from dea_controller.bag_reader import node_parameters, read_bag
-from dea_controller.processes import find_executable
 from dea_controller.run_monitor import RunMonitor
 from dea_controller.sweep import Run, RunFailedError, SweepOptions, domain_for, run_sweep
 from dea_controller.sweep_plan import RunSpec
 
-from .harness import new_domain_id
+from .harness import new_domain_id, sweep_cli
 
 
 def processes_on_domains(domains: set[int]) -> list[int]:
@@ -52,16 +50,10 @@ def test_short_sweep_from_the_command_line(
     )
     out = tmp_path / "sweep"
     domain = new_domain_id()
-    done = subprocess.run(
-        [
-            str(find_executable("dea_controller", "sweep")),
-            *("--controllers", "none", "pbsmc", "--frequencies", "4", "--output", str(out)),
-            *("--params-file", str(params), "--domain-base", str(domain)),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
+    done = sweep_cli(
+        *("--controllers", "none", "pbsmc", "--frequencies", "4", "--output", str(out)),
+        *("--params-file", str(params)),
+        domain_base=domain,
     )
     assert done.returncode == 0, done.stdout + done.stderr
     assert "| PBSMC (ours) |" in done.stdout
