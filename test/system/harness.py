@@ -88,6 +88,21 @@ class Listener:
             self.check()
         return self.done.wait(timeout)
 
+    def seen(self) -> int:
+        """Messages received so far, on every topic."""
+        with self.lock:
+            return sum(map(len, (self.displacement, self.reference, self.command, self.state)))
+
+    def wait_while_progressing(self, condition: Callable[[Listener], bool], stall: float) -> bool:
+        """Block until ``condition(listener)`` holds; give up only once ``stall`` s pass without
+        a message (a starved machine slows a lockstep loop, it does not stop it)."""
+        seen = -1
+        while not self.wait(condition, stall):
+            if self.seen() == seen:
+                return False
+            seen = self.seen()
+        return True
+
 
 ALL_TOPICS = (DISPLACEMENT_TOPIC, REFERENCE_TOPIC, VOLTAGE_COMMAND_TOPIC, CONTROLLER_STATE_TOPIC)
 
@@ -218,15 +233,15 @@ def run_loop(
     plant_params: Mapping[str, object] | None = None,
     reference_params: Mapping[str, object] | None = None,
     controller_params: Mapping[str, object] | None = None,
-    wall_timeout: float | None = None,
+    stall_timeout: float = 60.0,
     listen_to: tuple[str, ...] = ALL_TOPICS,
 ) -> LoopRun:
-    """plant_sim + reference_generator (sine) + a controller until ``sim_seconds`` of samples."""
+    """plant_sim + reference_generator (sine) + a controller until ``sim_seconds`` of samples,
+    or until ``stall_timeout`` s pass without a message on the topics listened to."""
     domain = new_domain_id()
     env = env_for(domain)
     sim = mode == "lockstep"
     stats = workdir / f"{controller}_{frequency}_{mode}_stats.json"
-    timeout = wall_timeout if wall_timeout is not None else 60.0 + 4.0 * sim_seconds
     end_ns = round(sim_seconds * 1e9)
     with ros_side(domain, listen_to) as side:
 
@@ -261,12 +276,13 @@ def run_loop(
         nodes.append(start("dea_plant_sim", "plant_sim", {**plant, **(plant_params or {})}))
         try:
             if sim:
-                finished = side.listener.wait(
-                    lambda lis: bool(lis.state) and stamp_ns(lis.state[-1]) >= end_ns, timeout
+                finished = side.listener.wait_while_progressing(
+                    lambda lis: bool(lis.state) and stamp_ns(lis.state[-1]) >= end_ns,
+                    stall_timeout,
                 )
             else:
-                finished = side.listener.wait(
-                    lambda lis: len(lis.state) >= sim_seconds * 1000.0, timeout
+                finished = side.listener.wait_while_progressing(
+                    lambda lis: len(lis.state) >= sim_seconds * 1000.0, stall_timeout
                 )
         finally:
             for node in reversed(nodes):  # the plant first: no samples sent into a dying loop

@@ -29,7 +29,7 @@ def test_lockstep_yaml_runs_the_loop_in_sim_time(tmp_path: Path) -> None:
             )
         ]
         try:
-            reached = side.listener.wait(
+            reached = side.listener.wait_while_progressing(
                 lambda lis: bool(lis.state) and stamp_ns(lis.state[-1]) >= 500_000_000, 60.0
             )
         finally:
