@@ -96,11 +96,12 @@ class Listener:
     def wait_while_progressing(self, condition: Callable[[Listener], bool], stall: float) -> bool:
         """Block until ``condition(listener)`` holds; give up only once ``stall`` s pass without
         a message (a starved machine slows a lockstep loop, it does not stop it)."""
-        seen = -1
+        before = -1
         while not self.wait(condition, stall):
-            if self.seen() == seen:
+            count = self.seen()
+            if count == before:
                 return False
-            seen = self.seen()
+            before = count
         return True
 
 
