@@ -15,6 +15,7 @@ import socket
 import struct
 import threading
 from dataclasses import dataclass
+from pathlib import Path
 
 SO_ATTACH_FILTER = 26  # <asm-generic/socket.h>; not exported by the socket module
 SO_TIMESTAMPNS = 35
@@ -125,3 +126,17 @@ class KernelTap:
         self._stop.set()
         self._thread.join(timeout=5.0)
         self._socket.close()
+
+
+def backlog_drops() -> tuple[int, int]:
+    """The kernel's receive backlog, summed over the CPUs: (datagrams dropped because it was
+    full, times its processing ran out of budget with work left), from /proc/net/softnet_stat.
+
+    Loopback delivers every datagram through this backlog, the flood's and the loop's alike;
+    work left over goes to ksoftirqd, a normal-priority thread.
+    """
+    dropped = squeezed = 0
+    for line in Path("/proc/net/softnet_stat").read_text().splitlines():
+        fields = [int(f, 16) for f in line.split()]
+        dropped, squeezed = dropped + fields[1], squeezed + fields[2]
+    return dropped, squeezed

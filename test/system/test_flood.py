@@ -19,6 +19,7 @@ bounded number of datagrams is proven in test/dea_hardware/test_links.py.
 from __future__ import annotations
 
 import itertools
+import socket
 import subprocess
 import sys
 import time
@@ -31,33 +32,34 @@ from dea_hardware.wire import FrameError, decode_command
 from dea_hardware.wire_tap import udp_kernel_drops, udp_no_ports
 
 from .hardware_harness import DRIVER, Seen, emulator, hardware_run, start_loop
-from .kernel_tap import KernelTap, Tapped
+from .junk_flood import LENGTHS, Flood
+from .kernel_tap import KernelTap, Tapped, backlog_drops
 
 START = 30.0  # s for a loop to come up on a busy machine
 TIMEOUT = 0.05  # s: command_timeout, and the emulator's watchdog (defaults)
 FLOOD_SECONDS = 3.0
-FLOODERS = 2  # processes: one Python sender alone falls short of 100,000 datagrams/s here
+FLOODERS = 2  # processes, each sending batches with sendmmsg
+FLOODER_NICE = -20
+FLOOD_TARGET = 100_000  # datagrams/s: the rate the device contract is held to
 FLOOD_MAX = 3_000_000  # datagrams, each
 PERIOD = 1e-3  # s: the emulator's sample period (its default)
-# Junk of several lengths (none a valid frame but by a 2^-32 CRC chance), sent in a loop until
-# the given wall-clock end; prints the count sent and the flood's start and end (time_ns()).
-FLOODER = """
-import os, socket, sys, time
-port, limit, end = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
-junk = [os.urandom(n) for n in (0, 1, 7, 24, 31, 32, 33, 64, 100, 512)] * 4
-s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-destination = ("127.0.0.1", port)
-sent = 0
-start = time.time_ns()
-while sent < limit and time.time_ns() < end:
-    for datagram in junk:
+FLOODER = Path(__file__).with_name("junk_flood.py")  # a script: one process each
+
+
+def test_the_flooder_sends_the_datagrams_it_counts() -> None:
+    """One sendmmsg batch arrives at a receiver as that many datagrams of the junk's lengths:
+    the flood's count is what the kernel was given, not what the loop meant to send."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as receiver:
+        receiver.bind(("127.0.0.1", 0))
+        receiver.settimeout(10.0)
+        flood = Flood(receiver.getsockname()[1], batch=2 * len(LENGTHS))
         try:
-            s.sendto(datagram, destination)
-            sent += 1
-        except OSError:
-            pass  # e.g. ENOBUFS: the flood goes on
-print(sent, start, time.time_ns(), flush=True)
-"""
+            sent = flood.send(100)
+        finally:
+            flood.close()
+        received = [len(receiver.recv(1024)) for _ in range(sent)]
+    assert sent == 2 * len(LENGTHS)
+    assert received == [*LENGTHS, *LENGTHS]
 
 
 def loop_running(seen: Seen) -> bool:
@@ -100,11 +102,15 @@ def test_a_junk_flood_never_starves_the_device_of_command_frames(
             sources = Counter(d.source_port for d in command_frames(tap.snapshot()))
             assert len(sources) == 1, sources  # one driver: its port is where junk goes
             (driver_port,) = sources
-            discarded_before = udp_no_ports()
+            discarded_before, backlog_before = udp_no_ports(), backlog_drops()
             end = time.time_ns() + round((FLOOD_SECONDS + 0.5) * 1e9)  # after all have started
             flooders = [
                 subprocess.Popen(
-                    [sys.executable, "-c", FLOODER, *map(str, (driver_port, FLOOD_MAX, end))],
+                    [
+                        sys.executable,
+                        str(FLOODER),
+                        *map(str, (driver_port, FLOOD_MAX, end, FLOODER_NICE)),
+                    ],
                     stdout=subprocess.PIPE,
                     text=True,
                 )
@@ -117,6 +123,7 @@ def test_a_junk_flood_never_starves_the_device_of_command_frames(
             # the span all of them were sending
             flood_start, flood_end = max(int(r[1]) for r in reports), end
             discarded = udp_no_ports() - discarded_before
+            backlog = [after - b for after, b in zip(backlog_drops(), backlog_before, strict=True)]
             # the loop goes on: the driver takes samples again (its own count, in /diagnostics)
             samples = int(seen.latest_diagnostics()["samples"])
             assert seen.wait(lambda s: int(s.diagnostics[-1]["samples"]) > samples + 500, 10.0), (
@@ -131,18 +138,28 @@ def test_a_junk_flood_never_starves_the_device_of_command_frames(
         counted = int(seen.latest_diagnostics().get("dropped foreign_source", "0"))
         assert run.nodes[DRIVER].returncode is None, run.logs()
     window = (flood_end - flood_start) * 1e-9
-    arrivals = [f.arrival_ns for f in frames if flood_start <= f.arrival_ns <= flood_end]
+    during = [f for f in frames if flood_start <= f.arrival_ns <= flood_end]
+    arrivals = [f.arrival_ns for f in during]
     edges = [flood_start, *arrivals, flood_end]
     gaps = sorted((b - a, a) for a, b in itertools.pairwise(edges))
     longest, longest_from = gaps[-1][0] * 1e-9, (gaps[-1][1] - flood_start) * 1e-9
+    # a sample period without a frame shows as a gap of more than two periods between frames
+    skipped = sum(1 for gap, _ in gaps if gap * 1e-9 > 2 * PERIOD)
+    # the same frames by the driver's own send stamps (its monotonic clock): a gap here is the
+    # driver's, one only at the device is the kernel's delivery
+    stamps = sorted(decode_command(f.payload).time_ns for f in during)
+    longest_sent = max((b - a for a, b in itertools.pairwise(stamps)), default=0) * 1e-9
     report.append(
-        f"junk flood at the driver's UDP port from {FLOODERS} processes: {sent} datagrams "
-        f"({rate:,.0f}/s); over the {window:.2f} s all sent, the device got {len(arrivals)} "
-        f"command frames ({len(arrivals) * PERIOD / window:.3f} per sample period), longest "
-        f"gap {longest * 1e3:.1f} ms at {longest_from:.3f} s (watchdog {TIMEOUT * 1e3:g} ms), "
-        f"median {gaps[len(gaps) // 2][0] * 1e-6:.2f} ms; the driver read {counted} of the junk, "
-        f"its socket's buffer overflowed {dropped_by_kernel} times, the kernel discarded "
-        f"{discarded} datagrams for want of a socket"
+        f"junk flood at the driver's UDP port from {FLOODERS} processes at nice {FLOODER_NICE}: "
+        f"{sent} datagrams ({rate:,.0f}/s, target {FLOOD_TARGET:,}/s); over the {window:.2f} s "
+        f"all sent, the device got {len(arrivals)} command frames "
+        f"({len(arrivals) * PERIOD / window:.3f} per sample period), longest gap "
+        f"{longest * 1e3:.1f} ms at {longest_from:.3f} s (watchdog {TIMEOUT * 1e3:g} ms; "
+        f"{longest_sent * 1e3:.1f} ms by the driver's send stamps), median "
+        f"{gaps[len(gaps) // 2][0] * 1e-6:.2f} ms, {skipped} gaps over two periods; the driver "
+        f"read {counted} of the junk, its socket's buffer overflowed {dropped_by_kernel} times, "
+        f"the kernel discarded {discarded} datagrams for want of a socket, its receive backlog "
+        f"dropped {backlog[0]} and ran out of budget {backlog[1]} times"
     )
     assert sent > 0
     assert longest <= TIMEOUT, report[-1]

@@ -58,6 +58,7 @@ from dea_hardware.driver import (
     Exchange,
     HardwareDriver,
 )
+from dea_hardware.gil_free_publisher import GilFreePublisher
 from dea_hardware.links import LinkError
 from dea_hardware.outbox import Outbox
 from dea_hardware.safety import Fault, SafetyLayer
@@ -249,12 +250,19 @@ class HardwareDriverNode(LifecycleNode):
         self._error_guard = self.create_guard_condition(self._on_error_scheduled)
         self._refuse_invalid_transitions()
 
-        self._displacement_pub = self.create_publisher(Displacement, DISPLACEMENT_TOPIC, LOOP_QOS)
-        self._applied_pub = self.create_publisher(VoltageCommand, APPLIED_VOLTAGE_TOPIC, LOOP_QOS)
-        # the I/O thread never publishes itself: a DDS write can block it (see outbox.py)
+        # the I/O thread never publishes itself: a DDS write can block it (see outbox.py), and
+        # nothing here writes holding the GIL, which would stop the I/O thread as surely
+        self._displacement_out = GilFreePublisher(
+            self.create_publisher(Displacement, DISPLACEMENT_TOPIC, LOOP_QOS)
+        )
+        self._applied_out = GilFreePublisher(
+            self.create_publisher(VoltageCommand, APPLIED_VOLTAGE_TOPIC, LOOP_QOS)
+        )
         self._outbox = Outbox(name="publisher")
         self._applied_published = 0  # written by the outbox's thread only
-        self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self._diagnostics_out = GilFreePublisher(
+            self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        )
         self._command_sub = self.create_subscription(
             VoltageCommand, VOLTAGE_COMMAND_TOPIC, self._on_command, LATEST_QOS
         )
@@ -539,7 +547,7 @@ class HardwareDriverNode(LifecycleNode):
                 msg.position = reading.position
                 with self._gate_lock:  # before it is out: its answer may come at once
                     self._gate.published(now_ns)
-                self._outbox.put(functools.partial(self._displacement_pub.publish, msg))
+                self._outbox.put(functools.partial(self._displacement_out.publish, msg))
                 with self._timing_lock:
                     self._timing.sent(now_ns, time.monotonic())
         if exchange.applied_voltage is not None:
@@ -550,10 +558,8 @@ class HardwareDriverNode(LifecycleNode):
         if self._state != "active" or self.finished:
             return False
         if self._wait_for_subscribers:
-            if (
-                self._displacement_pub.get_subscription_count() < self._wait_for_subscribers
-                or self._command_sub.get_publisher_count() < 1
-            ):
+            readers = self._displacement_out.publisher.get_subscription_count()
+            if readers < self._wait_for_subscribers or self._command_sub.get_publisher_count() < 1:
                 return False
             self._wait_for_subscribers = 0  # started: never stop for a subscriber leaving
         return True
@@ -567,7 +573,7 @@ class HardwareDriverNode(LifecycleNode):
 
     def _send_applied(self, msg: VoltageCommand) -> None:
         """On the outbox's thread: publish, and count it (for the stats file)."""
-        self._applied_pub.publish(msg)
+        self._applied_out.publish(msg)
         self._applied_published += 1
 
     # -- the controller's side ----------------------------------------------------------------
@@ -723,7 +729,7 @@ class HardwareDriverNode(LifecycleNode):
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
         array.status = [status]
-        self._diagnostics_pub.publish(array)
+        self._diagnostics_out.publish(array)
 
 
 def main(args: list[str] | None = None) -> int:
