@@ -35,11 +35,14 @@ from dea_controller.ros_io import (
     REALTIME_PRIORITY_PARAMETER,
     REFERENCE_QOS,
     REFERENCE_TOPIC,
+    STATS_FILE_DESCRIPTION,
+    STATS_FILE_PARAMETER,
     VOLTAGE_COMMAND_TOPIC,
     ParameterSpec,
     ParameterValue,
     declare_parameters,
     stamp_to_ns,
+    write_stats_file,
 )
 from dea_controller.voltage_map import DEFAULT_ACTUATION_GAIN, VoltageMap
 from dea_interfaces.msg import ControllerState, Displacement, Reference, VoltageCommand
@@ -81,6 +84,7 @@ COMMON_PARAMETERS = (
     ),
     ParameterSpec("max_dt", 0.1, "s; a longer gap between samples restarts the control law"),
     ParameterSpec(REALTIME_PRIORITY_PARAMETER, 0, REALTIME_PRIORITY_DESCRIPTION, read_only=True),
+    ParameterSpec(STATS_FILE_PARAMETER, "", STATS_FILE_DESCRIPTION, read_only=True),
 )
 
 
@@ -183,14 +187,27 @@ class ControllerNode(Node):
     def _in_range(self, value: float, low: str, high: str) -> bool:
         return math.isfinite(value) and self._limits[low] <= value <= self._limits[high]
 
+    def stats(self) -> dict[str, int]:
+        """What the run published and rejected (the ``stats_file``'s content)."""
+        return {
+            "voltage_commands": self._commands_published,
+            "states": self._states_published,
+            "rejected_inputs": self._rejected,
+            "refused_by_law": self._law_log.total,
+            "stale_samples": self._stale_samples,
+            "out_of_order_references": self._buffer.out_of_order,
+        }
+
     def destroy_node(self) -> None:
-        """Log what the run rejected, then tear down."""
+        """Log (and write, with ``stats_file``) what the run did, then tear down."""
+        stats = self.stats()
         self.get_logger().info(
-            f"{self._law.kind} controller done: {self._rejected} rejected inputs, "
-            f"{self._law_log.total} refused by the law, {self._stale_samples} stale samples, "
-            f"{self._buffer.out_of_order} out-of-order references; published "
-            f"{self._commands_published} voltage commands, {self._states_published} states"
+            f"{self._law.kind} controller done: {stats['rejected_inputs']} rejected inputs, "
+            f"{stats['refused_by_law']} refused by the law, {stats['stale_samples']} stale "
+            f"samples, {stats['out_of_order_references']} out-of-order references; published "
+            f"{stats['voltage_commands']} voltage commands, {stats['states']} states"
         )
+        write_stats_file(self, str(self.get_parameter(STATS_FILE_PARAMETER).value), stats)
         super().destroy_node()
 
     # -- the loop ---------------------------------------------------------------------------

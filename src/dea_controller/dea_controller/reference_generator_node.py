@@ -27,11 +27,14 @@ from dea_controller.ros_io import (
     REFERENCE_HISTORY_DEPTH,
     REFERENCE_QOS,
     REFERENCE_TOPIC,
+    STATS_FILE_DESCRIPTION,
+    STATS_FILE_PARAMETER,
     ParameterSpec,
     ParameterValue,
     declare_parameters,
     run_node,
     set_stamp,
+    write_stats_file,
 )
 from dea_interfaces.msg import Reference
 
@@ -59,6 +62,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     # busy machine it was starved for over a second at a time, longer than its lookahead, and
     # the controller held a stale reference for 600 of 3800 samples.
     ParameterSpec(REALTIME_PRIORITY_PARAMETER, 0, REALTIME_PRIORITY_DESCRIPTION, read_only=True),
+    ParameterSpec(STATS_FILE_PARAMETER, "", STATS_FILE_DESCRIPTION, read_only=True),
 )
 _TICK = 0.05  # s of wall-clock time: how often the published horizon is extended
 
@@ -144,8 +148,13 @@ class ReferenceGeneratorNode(Node):
             self.get_logger().info("trajectory complete; exiting")
 
     def destroy_node(self) -> None:
-        """Log how many samples were published, then tear down."""
+        """Log (and write, with ``stats_file``) how many samples were published; tear down."""
         self.get_logger().info(f"reference_generator done: published {self._next_index} samples")
+        write_stats_file(
+            self,
+            str(self.get_parameter(STATS_FILE_PARAMETER).value),
+            {"samples": self._next_index},
+        )
         super().destroy_node()
 
 

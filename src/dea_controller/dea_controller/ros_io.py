@@ -15,6 +15,8 @@ from dea_plant_sim.ros_io import (
     LOOP_QOS,
     REALTIME_PRIORITY_DESCRIPTION,
     REALTIME_PRIORITY_PARAMETER,
+    STATS_FILE_DESCRIPTION,
+    STATS_FILE_PARAMETER,
     VOLTAGE_COMMAND_TOPIC,
     NodeStartError,
     ParameterSpec,
@@ -23,6 +25,7 @@ from dea_plant_sim.ros_io import (
     run_node,
     set_stamp,
     stamp_to_ns,
+    write_stats_file,
 )
 
 __all__ = [
@@ -36,6 +39,8 @@ __all__ = [
     "REFERENCE_HISTORY_DEPTH",
     "REFERENCE_QOS",
     "REFERENCE_TOPIC",
+    "STATS_FILE_DESCRIPTION",
+    "STATS_FILE_PARAMETER",
     "VOLTAGE_COMMAND_TOPIC",
     "NodeStartError",
     "ParameterSpec",
@@ -44,6 +49,7 @@ __all__ = [
     "run_node",
     "set_stamp",
     "stamp_to_ns",
+    "write_stats_file",
 ]
 
 REFERENCE_TOPIC = "dea/reference"

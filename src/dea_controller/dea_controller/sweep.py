@@ -19,14 +19,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 from dea_controller.bag_metrics import (
     APPLIED_VOLTAGE,
@@ -113,9 +112,13 @@ def _tail(node: NodeProcess, lines: int = 6) -> str:
     return " | ".join(text[-lines:]) if text else "(no output)"
 
 
-def _count(pattern: str, text: str) -> int | None:
-    match = re.search(pattern, text)
-    return int(match.group(1)) if match else None
+def _stats(path: Path) -> dict[str, Any]:
+    """A node's stats file, or nothing if it wrote none (it did not get to exit cleanly)."""
+    try:
+        stats = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return stats if isinstance(stats, dict) else {}
 
 
 def _newer_than(reports: int) -> Callable[[RecorderStatus], bool]:
@@ -147,6 +150,11 @@ class Run:
         self.plant = PLANT_EXECUTABLES[options.plant]
         self.nodes: dict[str, NodeProcess] = {}
         self.stats_file = logs / f"{spec.name}_plant_stats.json"
+        # what the generator and the controller published, written by them at exit
+        self.node_stats = {
+            node: logs / f"{spec.name}_{node}_stats.json"
+            for node in ("reference_generator", CONTROLLER_EXECUTABLES[spec.controller])
+        }
 
     def _start(self, package: str, executable: str, parameters: dict[str, object]) -> None:
         env = {
@@ -223,10 +231,15 @@ class Run:
                 "waveform": spec.waveform,
                 **shape,
                 "duration": spec.duration + self.options.reference_lead if sim else 0.0,
+                "stats_file": str(self.node_stats["reference_generator"]),
                 **priority,
             },
         )
-        self._start("dea_controller", controller, {"use_sim_time": sim, **priority})
+        self._start(
+            "dea_controller",
+            controller,
+            {"use_sim_time": sim, "stats_file": str(self.node_stats[controller]), **priority},
+        )
         self._wait(monitor, "no status from the recorder", lambda s: s.reports > 0, "recorder")
         self._wait(
             monitor,
@@ -327,28 +340,18 @@ class Run:
             node.stop()
 
     def published(self) -> dict[str, int]:
-        """Messages the nodes say they published, per topic (from their stats and logs)."""
+        """Messages the nodes say they published, per topic (from the stats files they write)."""
         counts: dict[str, int] = {}
-        if self.stats_file.is_file():
-            stats = json.loads(self.stats_file.read_text(encoding="utf-8"))
+        if stats := _stats(self.stats_file):
             counts[DISPLACEMENT] = int(stats["samples"]) + int(stats["resent_samples"])
             if applied := int(stats.get("applied_voltages", 0)):  # none in lockstep
                 counts[APPLIED_VOLTAGE] = applied
-        controller = self.nodes.get(CONTROLLER_EXECUTABLES[self.spec.controller])
-        if controller is not None:
-            log = controller.output()
-            for topic, pattern in (
-                (VOLTAGE_COMMAND, r"published (\d+) voltage commands"),
-                (CONTROLLER_STATE, r"voltage commands, (\d+) states"),
-            ):
-                if (n := _count(pattern, log)) is not None:
-                    counts[topic] = n
-        generator = self.nodes.get("reference_generator")
-        if (
-            generator is not None
-            and (n := _count(r"published (\d+) samples", generator.output())) is not None
-        ):
-            counts[REFERENCE] = n
+        controller = CONTROLLER_EXECUTABLES[self.spec.controller]
+        if stats := _stats(self.node_stats[controller]):
+            counts[VOLTAGE_COMMAND] = int(stats["voltage_commands"])
+            counts[CONTROLLER_STATE] = int(stats["states"])
+        if stats := _stats(self.node_stats["reference_generator"]):
+            counts[REFERENCE] = int(stats["samples"])
         return counts
 
 

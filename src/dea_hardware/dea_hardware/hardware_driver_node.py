@@ -78,6 +78,8 @@ from dea_plant_sim.ros_io import (
     LOOP_QOS,
     REALTIME_PRIORITY_DESCRIPTION,
     REALTIME_PRIORITY_PARAMETER,
+    STATS_FILE_DESCRIPTION,
+    STATS_FILE_PARAMETER,
     VOLTAGE_COMMAND_TOPIC,
     NodeStartError,
     ParameterSpec,
@@ -133,9 +135,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "dea/voltage_command a publisher (as plant_sim)",
         read_only=True,
     ),
-    ParameterSpec(
-        "stats_file", "", "path; at exit, the loop's timing statistics as JSON", read_only=True
-    ),
+    ParameterSpec(STATS_FILE_PARAMETER, "", STATS_FILE_DESCRIPTION, read_only=True),
     ParameterSpec(REALTIME_PRIORITY_PARAMETER, 0, REALTIME_PRIORITY_DESCRIPTION, read_only=True),
 )
 
@@ -222,7 +222,7 @@ class HardwareDriverNode(LifecycleNode):
         except ValueError as error:
             raise ValueError(f"safety.{error}") from None
         self._frame_id = str(value["frame_id"])
-        self._stats_file = str(value["stats_file"])
+        self._stats_file = str(value[STATS_FILE_PARAMETER])
         # Shared by the threads without a lock: single references (a bool, a str, the driver),
         # each written by one thread only (finished: the I/O thread; _state and _driver: the
         # executor) and read whole by the other; everything else they share has its lock.

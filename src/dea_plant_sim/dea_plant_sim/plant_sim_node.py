@@ -51,6 +51,8 @@ from dea_plant_sim.ros_io import (
     LOOP_QOS,
     REALTIME_PRIORITY_DESCRIPTION,
     REALTIME_PRIORITY_PARAMETER,
+    STATS_FILE_DESCRIPTION,
+    STATS_FILE_PARAMETER,
     VOLTAGE_COMMAND_TOPIC,
     ParameterSpec,
     ParameterValue,
@@ -111,7 +113,7 @@ _ROWS: tuple[tuple[str, ParameterValue, str], ...] = (
         "s; realtime: no fresh command for this long and the output falls to 0 V (the "
         "hardware driver's command watchdog)",
     ),
-    ("stats_file", "", "path; at exit, write the loop's timing statistics there as JSON"),
+    (STATS_FILE_PARAMETER, "", STATS_FILE_DESCRIPTION),
     (
         "duration",
         0.0,
@@ -213,7 +215,7 @@ class PlantSimNode(Node):
         self.non_finite_commands = 0  # applied as the amplifier's lowest voltage
         self.applied_voltages = 0  # published on dea/applied_voltage (realtime)
         self._timing = LoopTiming(self._period_ns * 1e-9)
-        self._stats_file = str(value["stats_file"])
+        self._stats_file = str(value[STATS_FILE_PARAMETER])
         self._displacement_pub = self.create_publisher(Displacement, DISPLACEMENT_TOPIC, LOOP_QOS)
         self._command_sub = self.create_subscription(
             VoltageCommand, VOLTAGE_COMMAND_TOPIC, self._on_command, LATEST_QOS

@@ -47,6 +47,8 @@ REALTIME_PRIORITY_DESCRIPTION = (
     "1-99: run the node's threads under SCHED_FIFO at this priority (needs "
     "CAP_SYS_NICE or an rtprio limit); 0 = leave the scheduler alone"
 )
+STATS_FILE_PARAMETER = "stats_file"
+STATS_FILE_DESCRIPTION = "path; at exit, the node's counts and statistics as JSON (empty: none)"
 
 
 ParameterValue = float | int | bool | str
