@@ -60,32 +60,39 @@ def node_on_a_domain_of_its_own() -> Iterator[tuple[Node, int]]:
         rclpy.shutdown(context=context)
 
 
-def ticks_during(call: Callable[[], None]) -> tuple[int, float]:
-    """How often a second thread ticked (every 1 ms) while ``call`` ran, and how long it ran."""
-    ticks = 0
-    stop = threading.Event()
-    started = threading.Event()
+class Ticker:
+    """A second thread that counts its own ticks (every 1 ms) until stopped."""
 
-    def tick() -> None:
-        nonlocal ticks
-        started.set()
-        while not stop.is_set():
+    def __init__(self) -> None:
+        self.ticks = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
             time.sleep(0.001)
-            ticks += 1
+            self.ticks += 1
 
-    ticker = threading.Thread(target=tick)
-    ticker.start()
-    assert started.wait(10.0)
-    before = ticks
-    begin = time.monotonic()
-    try:
-        call()
-    finally:
-        took = time.monotonic() - begin
-        during = ticks - before
-        stop.set()
-        ticker.join(10.0)
-    return during, took
+    def __enter__(self) -> Ticker:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self._stop.set()
+        self._thread.join(10.0)
+
+
+def first_failed_write(publish: Callable[[], None], ticker: Ticker) -> tuple[int, float]:
+    """Write until a write fails (a history full of unacknowledged samples: it waits out
+    max_blocking_time, then gives up); the ticks the other thread made during that write, and
+    how long it took. At most three histories' worth of writes."""
+    for _ in range(3 * HISTORY):
+        before, begin = ticker.ticks, time.monotonic()
+        try:
+            publish()
+        except Exception:
+            return ticker.ticks - before, time.monotonic() - begin
+    raise AssertionError(f"no write failed in {3 * HISTORY}: nothing blocked")
 
 
 def test_messages_arrive_as_published() -> None:
@@ -145,20 +152,15 @@ def test_a_blocked_write_leaves_the_other_threads_running(report: list[str]) -> 
                 time.sleep(0.01)
             for reader in readers:
                 os.kill(reader.pid, signal.SIGSTOP)
-            for _ in range(HISTORY):  # fill both writers' histories: nothing acknowledges
+            with Ticker() as ticker:
+                free_ticks, free_took = first_failed_write(
+                    lambda: ours.publish(Displacement()), ticker
+                )
+                held_ticks, held_took = first_failed_write(
+                    lambda: theirs.publish(Displacement()), ticker
+                )
+            with pytest.raises(PublishError, match=TOPIC):  # the reason, with rcl's words
                 ours.publish(Displacement())
-                theirs.publish(Displacement())
-
-            def blocked_gil_free_write() -> None:
-                with pytest.raises(PublishError, match=TOPIC):
-                    ours.publish(Displacement())
-
-            def blocked_rclpy_write() -> None:
-                with pytest.raises(Exception, match="Failed to publish"):
-                    theirs.publish(Displacement())
-
-            free_ticks, free_took = ticks_during(blocked_gil_free_write)
-            held_ticks, held_took = ticks_during(blocked_rclpy_write)
         finally:
             for reader in readers:
                 reader.kill()

@@ -121,6 +121,30 @@ def _stats(path: Path) -> dict[str, Any]:
     return stats if isinstance(stats, dict) else {}
 
 
+def _wait_until_recorded(
+    monitor: RunMonitor, published: dict[str, int], stall: float = 5.0
+) -> bool:
+    """Wait until the recorder holds every message published.
+
+    False if its counts stopped growing for ``stall`` s first: a recorder that is only slow (a
+    loaded machine) is waited for, one that has stopped is not.
+    """
+
+    def recorded(status: RecorderStatus) -> bool:
+        return all(status.messages.get(t, 0) >= n for t, n in published.items())
+
+    while not recorded(monitor.status):
+        held = sum(monitor.status.messages.values())
+
+        def moved(status: RecorderStatus, held: int = held) -> bool:
+            return recorded(status) or sum(status.messages.values()) > held
+
+        progressed = monitor.wait_for_status(moved, timeout=stall)
+        if progressed is None:
+            return False
+    return True
+
+
 def _newer_than(reports: int) -> Callable[[RecorderStatus], bool]:
     return lambda status: status.reports > reports
 
@@ -279,10 +303,7 @@ class Run:
             node.interrupt()
         for node in [self.nodes[executable], *rest]:
             node.stop()
-        published = self.published()
-        monitor.wait_for_status(
-            lambda s: all(s.messages.get(t, 0) >= n for t, n in published.items()), timeout=5.0
-        )
+        _wait_until_recorded(monitor, self.published())
         status = self.nodes["recorder"].stop(timeout=15.0)
         if status != 0:
             msg = f"recorder exited with status {status}: {_tail(self.nodes['recorder'])}"
