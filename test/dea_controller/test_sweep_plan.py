@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
+from dea_controller.paper import PAPER_TABLE_3
 from dea_controller.sweep_plan import (
-    PAPER_TABLE_3,
     RunResult,
     RunSpec,
     default_duration,

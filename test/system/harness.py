@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from rclpy.qos import QoSProfile
 
+from dea_controller.paper import CONTROLLER_EXECUTABLES
 from dea_controller.processes import NodeProcess, find_executable
 from dea_controller.ros_io import (
     CONTROLLER_STATE_TOPIC,
@@ -31,7 +32,6 @@ from dea_controller.ros_io import (
     stamp_to_ns,
 )
 from dea_controller.run_monitor import BackgroundNode
-from dea_controller.sweep_plan import CONTROLLER_EXECUTABLES
 from dea_interfaces.msg import ControllerState, Displacement, Reference, VoltageCommand
 
 _domains = itertools.count(0)

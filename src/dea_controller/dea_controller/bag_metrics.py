@@ -26,6 +26,7 @@ from scipy.interpolate import CubicHermiteSpline
 
 from dea_controller.bag_reader import BagContents, BagError, node_parameters, read_bag
 from dea_controller.metrics import TrackingErrors, tracking_errors, whole_periods
+from dea_controller.paper import CONTROLLER_OF_EXECUTABLE
 
 DISPLACEMENT = "/dea/displacement"
 REFERENCE = "/dea/reference"
@@ -33,11 +34,6 @@ CONTROLLER_STATE = "/dea/controller_state"
 VOLTAGE_COMMAND = "/dea/voltage_command"
 APPLIED_VOLTAGE = "/dea/applied_voltage"
 STAMP_FIELDS = ("header.stamp.sec", "header.stamp.nanosec")
-CONTROLLER_NODES = {
-    "pbsmc_controller": "pbsmc",
-    "pid_controller": "pid",
-    "open_loop_controller": "none",
-}
 
 
 @dataclass(frozen=True)
@@ -108,7 +104,7 @@ def _controller(contents: BagContents) -> str:
     if contents.custom_data.get("controller"):
         return contents.custom_data["controller"]
     nodes = node_parameters(contents)
-    found = [kind for node, kind in CONTROLLER_NODES.items() if node in nodes]
+    found = [name for node, name in CONTROLLER_OF_EXECUTABLE.items() if node in nodes]
     return found[0] if len(found) == 1 else "unknown"
 
 

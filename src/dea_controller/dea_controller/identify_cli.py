@@ -27,6 +27,7 @@ from dea_controller.bag_metrics import run_series
 from dea_controller.bag_reader import BagError
 from dea_controller.bag_writer import parameters_file
 from dea_controller.metrics import tracking_errors
+from dea_controller.paper import OPEN_LOOP
 from dea_plant_sim.identification import PARAMETERS, Fit, OpenLoopRecord, identify, predict
 from dea_plant_sim.model import DeaModelParams
 
@@ -36,7 +37,7 @@ EXACT = 10**9  # steps per period: one simulation step per sample
 def record_of(bag: Path) -> OpenLoopRecord | None:
     """The bag's open-loop run as a record from rest, or None if it is not an open-loop run."""
     series = run_series(bag, skip=0, with_voltage=True)  # the whole run, from rest
-    if series.controller != "none":
+    if series.controller != OPEN_LOOP:
         return None
     assert series.voltage is not None
     voltage = series.voltage.copy()

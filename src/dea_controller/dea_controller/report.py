@@ -36,11 +36,11 @@ from dea_controller.bag_cli import expand_bags
 from dea_controller.bag_metrics import RunSeries, run_series
 from dea_controller.bag_reader import BagError
 from dea_controller.metrics import tracking_errors
-from dea_controller.sweep_plan import PAPER_TABLE_3
+from dea_controller.paper import CONTROLLER_LABELS, CONTROLLERS, OPEN_LOOP, paper_errors
 
-CONTROLLER_ORDER = ("none", "pid", "pbsmc", "unknown")
-LABELS = {"none": "open loop", "pid": "PID", "pbsmc": "PBSMC", "unknown": "unknown"}
-COLOURS = {"none": "tab:gray", "pid": "tab:blue", "pbsmc": "tab:red", "unknown": "tab:green"}
+CONTROLLER_ORDER = (*CONTROLLERS, "unknown")
+LABELS = {**CONTROLLER_LABELS, "unknown": "unknown"}
+COLOURS = {OPEN_LOOP: "tab:gray", "pid": "tab:blue", "pbsmc": "tab:red", "unknown": "tab:green"}
 MM, UM, KV = 1e3, 1e6, 1e-3  # SI -> axis units
 
 
@@ -189,9 +189,7 @@ def _markdown_table(runs: Sequence[ReportRun]) -> str:
     ]
     for run in sorted(runs, key=lambda r: (r.series.waveform, *_order(r))):
         s = run.series
-        paper = PAPER_TABLE_3.get(s.controller, {}).get(round(s.frequency, 6))
-        if s.waveform != "sine":
-            paper = None
+        paper = paper_errors(s.controller, s.waveform, s.frequency)
         cited = f"{paper[0]:.2f} / {paper[1]:.2f}" if paper else ""
         lines.append(
             f"| {run.name} | {LABELS.get(s.controller, s.controller)} | {s.waveform} | "
@@ -215,7 +213,7 @@ def write_report(bags: Sequence[Path], output: Path, title: str = "Report") -> P
     open_loop = [
         r
         for r in sines
-        if r.series.controller == "none"
+        if r.series.controller == OPEN_LOOP
         and r.series.voltage is not None
         and np.any(np.isfinite(r.series.voltage))
     ]

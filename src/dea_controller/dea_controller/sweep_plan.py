@@ -15,27 +15,15 @@ from dataclasses import dataclass
 from typing import Any
 
 from dea_controller.bag_metrics import CONTROLLER_STATE, DISPLACEMENT, REFERENCE, VOLTAGE_COMMAND
+from dea_controller.paper import (
+    CONTROLLER_LABELS,
+    CONTROLLERS,
+    paper_errors,
+)
 
-CONTROLLERS = ("none", "pid", "pbsmc")
-CONTROLLER_EXECUTABLES = {
-    "none": "open_loop_controller",
-    "pid": "pid_controller",
-    "pbsmc": "pbsmc_controller",
-}
-CONTROLLER_NAMES = {"none": "None (open loop)", "pid": "PID", "pbsmc": "PBSMC"}
 SINE_FREQUENCIES = (0.1, 0.5, 1.0, 4.0)  # Hz, Table 3
 TRIANGLE_PERIODS = (12.0, 1.2)  # s, Fig. 10
 WAVEFORMS = ("sine", "triangle")
-
-# Table 3 of the paper: (e_m, e_rms) in %, per controller and sine frequency (Hz)
-PAPER_TABLE_3: dict[str, dict[float, tuple[float, float]]] = {
-    "none": {0.1: (36.26, 22.73), 0.5: (37.21, 23.11), 1.0: (34.30, 19.81), 4.0: (45.87, 24.46)},
-    "pid": {0.1: (4.25, 0.62), 0.5: (5.76, 1.75), 1.0: (7.12, 3.43), 4.0: (15.95, 10.50)},
-    "pbsmc": {0.1: (3.55, 0.56), 0.5: (4.26, 0.86), 1.0: (4.81, 1.24), 4.0: (8.72, 3.88)},
-}
-# Section 4, Fig. 10: PBSMC on triangles (periods 12 s and 1.2 s), e_m and e_rms in % (the paper
-# gives one pair for both)
-PAPER_TRIANGLE_PBSMC = (6.08, 1.59)
 
 
 @dataclass(frozen=True)
@@ -59,11 +47,7 @@ class RunSpec:
 
     def paper(self) -> tuple[float, float] | None:
         """The paper's (e_m, e_rms) for this run, if it reports them."""
-        if self.waveform == "sine":
-            return PAPER_TABLE_3.get(self.controller, {}).get(round(self.frequency, 6))
-        if self.controller == "pbsmc":
-            return PAPER_TRIANGLE_PBSMC
-        return None
+        return paper_errors(self.controller, self.waveform, self.frequency)
 
 
 def default_duration(period: float) -> float:
@@ -194,14 +178,14 @@ def summary_markdown(results: Iterable[RunResult], title: str) -> str:
     ]
     for controller in controllers:
         ours = [_cell(by_key.get((controller, f))) for f in frequencies]
-        lines.append(f"| {CONTROLLER_NAMES[controller]} (ours) | " + " | ".join(ours) + " |")
+        lines.append(f"| {CONTROLLER_LABELS[controller]} (ours) | " + " | ".join(ours) + " |")
         paper = []
         for f in frequencies:
             result = by_key.get((controller, f))
             figures = result.spec.paper() if result else None
             paper.append(f"{figures[0]:.2f} / {figures[1]:.2f}" if figures else "—")
         if any(p != "—" for p in paper):
-            lines.append(f"| {CONTROLLER_NAMES[controller]} (paper) | " + " | ".join(paper) + " |")
+            lines.append(f"| {CONTROLLER_LABELS[controller]} (paper) | " + " | ".join(paper) + " |")
     incomplete = [r for r in results if not r.error and recorded(r).startswith("the bag differs")]
     if incomplete:
         lines += ["", "Bags that differ from what was published:", ""]
@@ -221,15 +205,12 @@ def summary_json(results: Iterable[RunResult], info: Mapping[str, Any]) -> dict[
 def pbsmc_verdict(results: Sequence[RunResult]) -> str | None:
     """Whether PBSMC is at or below the paper's PBSMC row at every sine frequency run."""
     rows = [r for r in results if r.spec.controller == "pbsmc" and r.spec.waveform == "sine"]
-    rows = [r for r in rows if round(r.spec.frequency, 6) in PAPER_TABLE_3["pbsmc"]]
-    if not rows:
+    papers = [(r, paper) for r in rows if (paper := r.spec.paper()) is not None]
+    if not papers:
         return None
     ok = all(
-        r.e_m is not None
-        and r.e_rms is not None
-        and r.e_m <= PAPER_TABLE_3["pbsmc"][round(r.spec.frequency, 6)][0]
-        and r.e_rms <= PAPER_TABLE_3["pbsmc"][round(r.spec.frequency, 6)][1]
-        for r in rows
+        r.e_m is not None and r.e_rms is not None and r.e_m <= e_m and r.e_rms <= e_rms
+        for r, (e_m, e_rms) in papers
     )
     verdict = "at or below" if ok else "NOT at or below"
     return f"PBSMC is {verdict} the paper's PBSMC row at every frequency run."

@@ -32,8 +32,8 @@ from dea_controller.controllers.base import Controller
 from dea_controller.controllers.pbsmc import DEFAULT_PBSMC_GAINS
 from dea_controller.controllers.pid import DEFAULT_PID_GAINS, OutputLimits
 from dea_controller.metrics import TrackingErrors, tracking_errors, whole_periods
+from dea_controller.paper import PAPER_TABLE_3
 from dea_controller.reference import SineTrajectory
-from dea_controller.sweep_plan import PAPER_TABLE_3
 from dea_controller.voltage_map import VoltageMap
 
 AMPLITUDE, OFFSET = 1.0e-4, 1.5e-4  # m: the reference generator's defaults
