@@ -23,7 +23,7 @@ from dea_controller.bag_metrics import DISPLACEMENT
 from dea_controller.bag_reader import BagNotClosedError, check_bag, node_parameters, read_bag
 from dea_controller.bag_writer import RESERVE_FILE
 from dea_controller.processes import NodeProcess
-from dea_controller.recorder_node import DIAGNOSTICS_TOPIC, MESSAGES_KEY, STATUS_NAME
+from dea_controller.recorder_status import DIAGNOSTICS_TOPIC, MESSAGES_KEY, STATUS_NAME
 from dea_controller.run_monitor import BackgroundNode, RunMonitor
 from dea_controller.sweep import Run, RunFailedError, SweepOptions, run_sweep
 from dea_controller.sweep_plan import RunSpec

@@ -52,6 +52,14 @@ from rosbags.interfaces import (
 )
 
 from dea_controller.bag_writer import BagWriteError, BagWriter, typestore_for
+from dea_controller.recorder_status import (
+    DIAGNOSTICS_TOPIC,
+    LAST_STAMP_KEY,
+    LOST_KEY,
+    MESSAGES_KEY,
+    PUBLISHERS_KEY,
+    STATUS_NAME,
+)
 from dea_controller.ros_io import (
     APPLIED_VOLTAGE_TOPIC,
     CONTROLLER_STATE_TOPIC,
@@ -85,12 +93,6 @@ KNOWN_TYPES = {
     # from their first command on, before a discovery round would have found it
     APPLIED_VOLTAGE_TOPIC: "dea_interfaces/msg/VoltageCommand",
 }
-DIAGNOSTICS_TOPIC = "/diagnostics"
-STATUS_NAME = "recorder"
-MESSAGES_KEY = "messages "  # + topic: messages written
-LAST_STAMP_KEY = "last_stamp_ns "  # + topic: header stamp of the newest message, ns
-PUBLISHERS_KEY = "publishers "  # + topic: publishers matched with the recorder's subscription
-LOST_KEY = "lost "  # + topic: received but not in the bag (a write error left no room for them)
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(

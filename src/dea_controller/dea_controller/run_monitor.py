@@ -10,7 +10,6 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -18,23 +17,12 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from dea_controller.recorder_node import (
+from dea_controller.recorder_status import (
     DIAGNOSTICS_TOPIC,
-    LAST_STAMP_KEY,
-    MESSAGES_KEY,
-    PUBLISHERS_KEY,
     STATUS_NAME,
+    RecorderStatus,
+    parse_status,
 )
-
-
-@dataclass
-class RecorderStatus:
-    """The newest status of the recorder: messages written and newest stamp, per topic."""
-
-    messages: dict[str, int] = field(default_factory=dict)
-    last_stamp_ns: dict[str, int] = field(default_factory=dict)
-    publishers: dict[str, int] = field(default_factory=dict)  # matched with the recorder
-    reports: int = 0  # statuses received so far
 
 
 class BackgroundNode:
@@ -80,22 +68,9 @@ class RunMonitor(BackgroundNode):
         for status in msg.status:
             if status.name != STATUS_NAME:
                 continue
-            fields: dict[str, dict[str, int]] = {
-                MESSAGES_KEY: {},
-                LAST_STAMP_KEY: {},
-                PUBLISHERS_KEY: {},
-            }
-            for pair in status.values:
-                for prefix, values in fields.items():
-                    if pair.key.startswith(prefix):
-                        values[pair.key.removeprefix(prefix)] = int(pair.value)
+            pairs = [(pair.key, pair.value) for pair in status.values]
             with self._changed:
-                self.status = RecorderStatus(
-                    messages=fields[MESSAGES_KEY],
-                    last_stamp_ns=fields[LAST_STAMP_KEY],
-                    publishers=fields[PUBLISHERS_KEY],
-                    reports=self.status.reports + 1,
-                )
+                self.status = parse_status(pairs, self.status.reports + 1)
                 self._changed.notify_all()
 
     def wait_for_status(

@@ -36,12 +36,12 @@ from dea_controller.bag_metrics import (
     bag_metrics,
 )
 from dea_controller.bag_reader import BagError
+from dea_controller.paper import CONTROLLER_EXECUTABLES, CONTROLLERS
 from dea_controller.processes import ExecutableNotFoundError, NodeProcess
+from dea_controller.recorder_status import RecorderStatus
 from dea_controller.report import write_report
-from dea_controller.run_monitor import RecorderStatus, RunMonitor
+from dea_controller.run_monitor import RunMonitor
 from dea_controller.sweep_plan import (
-    CONTROLLER_EXECUTABLES,
-    CONTROLLERS,
     WAVEFORMS,
     RunResult,
     RunSpec,
