@@ -59,7 +59,7 @@ from dea_hardware.fuzz import extreme_frames
 from dea_hardware.safety import SafetyConfig
 from dea_hardware.scaling import RigScaling
 from dea_hardware.wire import FRAME_SIZE, FrameError, decode_command, decode_sample
-from dea_hardware.wire_tap import Direction, PtyTap, UdpTap
+from dea_hardware.wire_tap import Direction, PtyTap, UdpTap, udp_kernel_drops
 from dea_interfaces.msg import Displacement, VoltageCommand
 from dea_plant_sim.ros_io import (
     APPLIED_VOLTAGE_TOPIC,
@@ -524,6 +524,9 @@ class FuzzResult:
     still_working: bool = False  # samples (or commands) still flowing afterwards
     dropped_before: dict[str, int] = field(default_factory=dict)
     dropped_after: dict[str, int] = field(default_factory=dict)
+    # frames the kernel dropped from the driver's full UDP socket buffer, before the driver
+    # could read (and count) them: a burst read late on a busy machine
+    kernel_dropped: int = 0
 
     @property
     def dropped(self) -> dict[str, int]:
@@ -540,6 +543,28 @@ def _driver_drops(side: Side) -> dict[str, int]:
             for k, v in side.diagnostics.items()
             if k.startswith("dropped ") and not k.startswith("dropped_commands")
         }
+
+
+def _new_report(side: Side, seen: int) -> bool:
+    return side.diagnostics_seen > seen
+
+
+def _settled_driver_drops(side: Side, reports: int = 3, timeout: float = 30.0) -> dict[str, int]:
+    """The driver's drops once ``reports`` new /diagnostics reports in a row agree.
+
+    A loaded machine delays the driver's reading of a burst and its reports: a fixed wait
+    once read the counts before the last few hundred frames had been taken.
+    """
+    drops, same = _driver_drops(side), 0
+    deadline = time.monotonic() + timeout
+    while same < reports and time.monotonic() < deadline:
+        if not side.wait(
+            functools.partial(_new_report, side, side.diagnostics_seen), deadline - time.monotonic()
+        ):
+            break
+        now = _driver_drops(side)
+        drops, same = now, same + 1 if now == drops else 0
+    return drops
 
 
 def fuzz(workdir: Path, target: str, backend: str, count: int, seed: int = 2) -> FuzzResult:
@@ -568,6 +593,8 @@ def fuzz(workdir: Path, target: str, backend: str, count: int, seed: int = 2) ->
                 msg = f"no loop: {b.nodes[DRIVER].output()[-2000:]}"
                 raise RuntimeError(msg)
             result.dropped_before = _driver_drops(side)
+            driver_port = tap.host[1] if isinstance(tap, UdpTap) and tap.host else None
+            kernel_before = udp_kernel_drops(driver_port) if driver_port else 0
             templates = [f for _, f in tap.record.since(direction, 0)[-200:]]
             sessions = _sessions(tap)
             for frame in fuzz_frames(templates, count, rng, sessions):
@@ -580,8 +607,9 @@ def fuzz(workdir: Path, target: str, backend: str, count: int, seed: int = 2) ->
                     tap.inject(direction, rng.randbytes(rng.randrange(1, 200)), raw=True)
             samples = side.samples
             result.still_working = side.wait(lambda: side.samples > samples + 500, 10.0)
-            side.wait(lambda: False, 0.3)
-            result.dropped_after = _driver_drops(side)
+            result.dropped_after = _settled_driver_drops(side)
+            if driver_port and target == "driver":
+                result.kernel_dropped = udp_kernel_drops(driver_port) - kernel_before
             result.alive = b.nodes[DRIVER].returncode is None and all(
                 d.process.poll() is None for d in b.devices
             )

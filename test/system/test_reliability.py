@@ -68,12 +68,15 @@ def test_fuzzed_frames_crash_neither_end_and_are_dropped_and_counted(
     result = reliability.fuzz(tmp_path, target, backend, 1000)
     report.append(
         f"fuzz {target}/{backend}: {result.injected} frames, dropped {result.dropped} "
-        f"(total {sum(result.dropped.values())})"
+        f"(total {sum(result.dropped.values())}), {result.kernel_dropped} lost in the kernel's "
+        "buffer before the driver read them"
     )
     assert result.alive
     assert result.still_working
-    # every frame that is not a genuine next frame is dropped: most of them
-    assert sum(result.dropped.values()) >= 0.9 * result.injected, result.dropped
+    # every frame that is not a genuine next frame is dropped (most of them): counted by
+    # reason, or by the kernel when the driver's socket buffer was full
+    counted = sum(result.dropped.values()) + result.kernel_dropped
+    assert counted >= 0.9 * result.injected, (result.dropped, result.kernel_dropped)
 
 
 @pytest.mark.parametrize("victim", ["pbsmc_controller", "hardware_driver"])
