@@ -12,7 +12,7 @@ help:
 	@echo "             with the newest CPython 3.11-3.13 found, or .venv's (make setup PYTHON=python3.12)"
 	@echo "make test    setup if needed, then lint, type checks and the whole test suite"
 	@echo "make lint    ruff and mypy only"
-	@echo "make quick   the unit tests and the system tests on the simulated clock (no timing)"
+	@echo "make quick   the unit tests and the system tests on the simulated clock (nothing timed)"
 	@echo "make bench   the benchmarks (loop speed and timing, bag metrics, delay robustness, the rig's reliability)"
 	@echo "make lock    re-pin requirements/lock.txt from requirements/requirements.in"
 	@echo "make clean   remove build/, install/, log/ (keeps .venv)"
@@ -38,7 +38,7 @@ system: setup
 	@source env.sh && python -m pytest -m system
 
 quick: setup
-	@source env.sh && python -m pytest -m "not system or lockstep"
+	@source env.sh && python -m pytest -m "(not system or lockstep) and not wallclock"
 
 bench: setup
 	@source env.sh && python bench/loop_bench.py && python bench/bag_metrics_bench.py && python bench/delay_robustness.py && python bench/reliability.py

@@ -54,12 +54,18 @@ def emulator(*args: str) -> Iterator[tuple[subprocess.Popen[str], str]]:
         process.wait(timeout=10)
 
 
-def exit_report(process: subprocess.Popen[str]) -> tuple[str, dict[str, int]]:
-    """SIGTERM; the emulator's last line and its drops by reason."""
+def exit_output(process: subprocess.Popen[str]) -> list[str]:
+    """SIGTERM; the lines the emulator printed after its address, the last its report."""
     process.terminate()
     out, _ = process.communicate(timeout=10)
-    line = out.strip().splitlines()[-1]
-    assert line.startswith("device_emulator done"), out
+    lines = out.strip().splitlines()
+    assert lines[-1].startswith("device_emulator done"), out
+    return lines
+
+
+def exit_report(process: subprocess.Popen[str]) -> tuple[str, dict[str, int]]:
+    """SIGTERM; the emulator's last line and its drops by reason."""
+    line = exit_output(process)[-1]
     listed = line.split("dropped: ")[1].split(";")[0]
     drops = {}
     if listed != "none":
@@ -98,8 +104,9 @@ class Host:
         self.last: Sample | None = None
 
     def sample(self) -> Sample:
-        sample = self.link.receive(timeout=1.0)
-        assert sample is not None, "the emulator stopped sampling"
+        # a stall, not a rate: the emulator may run at nice 19 beside busy loops
+        sample = self.link.receive(timeout=10.0)
+        assert sample is not None, "the emulator stopped sampling (none for 10 s)"
         self.device_session, self.last = sample.session, sample
         return sample
 
@@ -295,20 +302,28 @@ def test_emulator_refuses_commands_meant_for_another_boot() -> None:
 
 
 def test_emulator_drives_zero_volts_when_commands_stop() -> None:
-    """Its watchdog: 2 kV while commanded; the output-enabled flag falls once commands stop."""
-    with emulator("serial", "--watchdog", "0.05") as (_, path):
+    """Its watchdog: once the host's commands stop, the output falls by the watchdog, not
+    before ``--watchdog`` s after the last command was sent (one machine clock for both), and
+    the samples then say so. Waits on the samples, not on a time: a busy machine only delays."""
+    watchdog = 0.05
+    with emulator("serial", "--watchdog", str(watchdog)) as (process, path):
         link = SerialLink(path)
         try:
             host = Host(link)
-            drive(host, 2000.0, 0.2)
-            flags = []
-            end = time.monotonic() + 0.3
-            while time.monotonic() < end:
-                flags.append(host.sample().output_enabled)
+            host.answer_until(RIG.dac_code(2000.0))
+            host.answer(20, RIG.dac_code(2000.0))
+            host.sample()
+            last = host.command(RIG.dac_code(2000.0))  # stamped as it was sent
+            off = next((s for _ in range(5000) if not (s := host.sample()).output_enabled), None)
         finally:
             link.close()
-    assert flags[0]
-    assert not flags[-1]
+        lines = exit_output(process)
+    assert off is not None, "the output stayed on for 5000 samples without a command"
+    offs = [line.split() for line in lines if line.startswith("output 0 V at ")]
+    assert offs, lines
+    off_ns, cause = int(offs[-1][4]), offs[-1][-1]
+    assert cause == "watchdog"
+    assert off_ns - last.time_ns >= watchdog * 1e9  # the output stayed on until then
 
 
 def test_emulator_link_is_replaced_by_a_restarted_emulator(tmp_path: Path) -> None:
@@ -353,6 +368,7 @@ print(sent, flush=True)
 """
 
 
+@pytest.mark.wallclock  # the sample rate it asserts is a rate on the machine's clock
 def test_a_junk_flood_starves_neither_the_emulators_samples_nor_its_watchdog(
     capsys: pytest.CaptureFixture[str],
 ) -> None:

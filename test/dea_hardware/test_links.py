@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import os
 import socket
+import sys
+import threading
 import time
 import tty
 from collections.abc import Iterator
@@ -19,6 +21,7 @@ from hypothesis import strategies as st
 
 from dea_hardware.links import (
     MAX_DATAGRAMS_PER_RECEIVE,
+    WRITE_TIMEOUT,
     DeviceLink,
     LinkClosedError,
     LinkError,
@@ -261,6 +264,74 @@ def test_serial_commands_out_samples_in_over_a_pty(pty_pair: tuple[SerialLink, i
         DropReason.CHECKSUM: 1,
         DropReason.OUT_OF_ORDER: 1,
     }
+
+
+def test_a_serial_write_that_went_out_whole_is_never_a_timeout() -> None:
+    """A writer kept from running for longer than the write timeout right after each write
+    (here: another thread holds the GIL for 0.2 s once the write released it, as a preempted
+    process would be) still sends, as long as the port has room: no LinkError, every frame
+    whole. (pyserial's own write_timeout raised here: pyserial issue 281.)"""
+    spinning = threading.Event()
+    done = threading.Event()
+
+    def hold_the_gil() -> None:
+        spinning.set()
+        while not done.is_set():
+            pass
+
+    interval = sys.getswitchinterval()
+    with serial_pair() as (link, master):
+        spinner = threading.Thread(target=hold_the_gil)
+        sys.setswitchinterval(0.2)  # a thread holding the GIL keeps it 0.2 s
+        try:
+            spinner.start()
+            spinning.wait()
+            started = time.monotonic()
+            for sequence in (1, 2, 3):
+                link.send(Command(dac_code=1000 + sequence, sequence=sequence, time_ns=7))
+            took = time.monotonic() - started
+        finally:
+            done.set()
+            sys.setswitchinterval(interval)
+            spinner.join()
+        decoder = SlipDecoder()
+        frames: list[bytes] = []
+        while len(frames) < 3:
+            frames += decoder.feed(os.read(master, 256))
+    assert took > 3 * WRITE_TIMEOUT  # the writer was in fact held up past the timeout
+    assert [decode_command(frame).sequence for frame in frames] == [1, 2, 3]
+
+
+def test_a_serial_port_the_device_stops_reading_times_out_the_write(
+    pty_pair: tuple[SerialLink, int],
+) -> None:
+    """A device that reads nothing: once the port's buffer is full, send raises LinkError
+    within about WRITE_TIMEOUT, never blocks; the frames before went out whole."""
+    link, master = pty_pair
+    sent, error = 0, None
+    while error is None and sent < 100_000:  # a pty holds a few kB
+        try:
+            link.send(Command(dac_code=1, sequence=sent + 1, time_ns=7))
+            sent += 1
+        except LinkError as raised:
+            error = raised
+    assert error is not None
+    assert "timed out" in str(error)
+    assert sent > 10
+    os.set_blocking(master, False)
+    decoder = SlipDecoder()
+    frames: list[bytes] = []
+    while chunk := read_or_empty(master):
+        frames += decoder.feed(chunk)
+    assert [decode_command(frame).sequence for frame in frames[:sent]] == list(range(1, sent + 1))
+
+
+def read_or_empty(fd: int) -> bytes:
+    """What a non-blocking fd has, or b"" if nothing."""
+    try:
+        return os.read(fd, 65536)
+    except BlockingIOError:
+        return b""
 
 
 @settings(max_examples=40, deadline=None)

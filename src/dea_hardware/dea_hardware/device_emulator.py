@@ -228,7 +228,11 @@ def run(
             next_tick = tick + period
         if ready:
             adopted, driven = rig.receiver.hosts.adopted, rig.ever_driven
-            for frame in read():
+            frames = read()
+            # every frame read had come by now (not by the wake-up: a frame can come while
+            # this process writes the sample, and its watchdog runs from when it came)
+            now = time.monotonic()
+            for frame in frames:
                 rig.command(frame, now)
             # events a log (or a benchmark timing a reboot) can follow
             if rig.receiver.hosts.adopted != adopted:

@@ -8,6 +8,7 @@ it raises :class:`LinkError` (or a subclass) and counts every dropped frame by r
 
 from __future__ import annotations
 
+import os
 import select
 import socket
 import time
@@ -186,11 +187,9 @@ class SerialLink:
         self._decoder = SlipDecoder()
         self._frames: list[bytes] = []
         try:
-            # a device that stops reading must not block the driver (its 0 V included):
-            # a write that cannot complete within WRITE_TIMEOUT is a broken link
-            self._serial: serial.Serial | None = serial.Serial(
-                port, baudrate, timeout=0, write_timeout=WRITE_TIMEOUT
-            )
+            # reads and writes never block (pyserial opens the port O_NONBLOCK); send waits
+            # for room in the port's buffer itself (see there)
+            self._serial: serial.Serial | None = serial.Serial(port, baudrate, timeout=0)
         except (serial.SerialException, ValueError) as error:
             msg = f"cannot open serial port {port}: {error}"
             raise LinkError(msg) from error
@@ -207,12 +206,31 @@ class SerialLink:
         return self._serial
 
     def send(self, command: Command) -> None:
-        """One SLIP-framed command."""
-        try:
-            self._open().write(slip_encode(encode_command(command)))
-        except serial.SerialException as error:
-            msg = f"serial write failed: {error}"
-            raise LinkError(msg) from error
+        """One SLIP-framed command, written whole, or LinkError.
+
+        LinkError also if the port has had no room for it for ``WRITE_TIMEOUT`` s: a device
+        that stops reading must not block the driver, its 0 V included. Not pyserial's
+        ``write_timeout``: that raises after a write that went out whole when the clock passed
+        the timeout meanwhile (pyserial issue 281), so a writer preempted for 50 ms would call
+        a working link broken. Here only a port found full, at a poll made after the deadline,
+        times out.
+        """
+        fd = self._open().fileno()
+        data = memoryview(slip_encode(encode_command(command)))
+        deadline = time.monotonic() + WRITE_TIMEOUT
+        while data:
+            try:
+                data = data[os.write(fd, data) :]
+                continue
+            except BlockingIOError:
+                pass  # the port's buffer is full
+            except OSError as error:
+                msg = f"serial write failed: {error}"
+                raise LinkError(msg) from error
+            _, writable, _ = select.select([], [fd], [], max(0.0, deadline - time.monotonic()))
+            if not writable:
+                msg = f"serial write timed out: no room in the port for {WRITE_TIMEOUT} s"
+                raise LinkError(msg)
 
     def receive(self, timeout: float) -> Sample | None:
         """The next valid sample, or None after ``timeout`` s."""
