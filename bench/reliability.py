@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import bisect
+import collections
 import contextlib
 import functools
 import math
@@ -631,12 +632,27 @@ class KillResult:
     """Trials of kill -9 of one process, measured at the device."""
 
     victim: str
-    delays: list[float] = field(default_factory=list)  # s, kill -> 0 V at the device
+    # per trial measured: (s from the kill to 0 V at the device, how: command or watchdog)
+    measured: list[tuple[float, str]] = field(default_factory=list)
     failures: list[str] = field(default_factory=list)  # why each failed trial failed
     skipped: int = 0  # trials that measured nothing (made again): the reasons below
     skip_reasons: dict[str, int] = field(default_factory=dict)
-    causes: dict[str, int] = field(default_factory=dict)  # how the 0 V came: command, watchdog
     bound: float = SAFETY.command_timeout + SAMPLE_PERIOD
+
+    @property
+    def delays(self) -> list[float]:
+        """Each measured kill's time to 0 V at the device, s."""
+        return [delay for delay, _ in self.measured]
+
+    @property
+    def causes(self) -> dict[str, int]:
+        """Measured trials by how the 0 V came (command, watchdog)."""
+        return dict(collections.Counter(how for _, how in self.measured))
+
+    @property
+    def late(self) -> list[tuple[float, str]]:
+        """The measured trials past ``bound``, with how their 0 V came."""
+        return [(delay, how) for delay, how in self.measured if delay > self.bound]
 
     def skip(self, reason: str) -> None:
         """A trial that measured nothing, for ``reason``: it is made again."""
@@ -715,9 +731,7 @@ def kill_trials(workdir: Path, victim: str, trials: int, priority: int = 0) -> K
             side.wait(lambda: verdict() is not None, 2.0)  # noqa: B023 (called at once)
             outcome = verdict()
             if isinstance(outcome, tuple):
-                delay, cause = outcome
-                result.delays.append(delay)
-                result.causes[cause] = result.causes.get(cause, 0) + 1
+                result.measured.append(outcome)
             elif outcome is not None:
                 result.skip(outcome)
             else:
@@ -911,6 +925,8 @@ def main(argv: list[str] | None = None) -> int:
                 )
                 causes = ", ".join(f"{n} by the {c}" for c, n in sorted(k.causes.items()))
                 print(f"  0 V at the device: {causes or 'never'}", flush=True)
+                for delay, how in k.late:
+                    print(f"  past {k.bound * 1e3:g} ms: {delay * 1e3:.1f} ms, by the {how}")
                 for reason, count in k.skip_reasons.items():
                     print(f"  {count} trial(s) made again: {reason}", flush=True)
                 _print_failures(k.failures)

@@ -83,17 +83,21 @@ def test_fuzzed_frames_crash_neither_end_and_are_dropped_and_counted(
 def test_kill_9_reaches_zero_volts_at_the_device(
     tmp_path: Path, report: list[str], victim: str
 ) -> None:
-    """Three kill -9 trials: each time the device is at 0 V within command_timeout + one
-    sample + a scheduling allowance (the benchmark's 100 trials give the share within)."""
+    """Three kill -9 trials: each time the device goes to 0 V the way the victim's death
+    allows (a killed controller: by the driver's 0 V command once command_timeout runs out; a
+    killed driver: by the device's own watchdog), within command_timeout + one sample + a
+    scheduling allowance of 100 ms. The allowance is for a shared, loaded machine (one trial
+    in about a hundred took 73 ms beside a CPU hog); the share within command_timeout + one
+    sample is the benchmark's figure (bench/reliability.py --only kill, 100 trials)."""
     result = reliability.kill_trials(tmp_path, victim, 3)
     report.append(
         f"kill -9 {victim} x3: at the device after "
-        + ", ".join(f"{d * 1e3:.1f}" for d in result.delays)
-        + " ms"
+        + ", ".join(f"{delay * 1e3:.1f} ms by the {how}" for delay, how in result.measured)
     )
     assert result.failed == 0, "\n".join(result.failures)
     assert len(result.delays) == 3
-    assert max(result.delays) <= result.bound + 0.02, result.delays
+    assert set(result.causes) == {"command" if victim == "pbsmc_controller" else "watchdog"}
+    assert max(result.delays) <= result.bound + 0.1, result.measured
 
 
 @pytest.mark.parametrize("backend", ["udp", "serial"])
