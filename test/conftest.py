@@ -1,7 +1,6 @@
 """Shared test set-up: the workspace's packages come from install/ (``source env.sh``)."""
 
-import os
+from dea_plant_sim.blas_threads import limit_blas_threads
 
-# Small-matrix numerics are slower with OpenBLAS threads (see dea_plant_sim/__init__.py);
-# pytest may import numpy before the package gets the chance to say so.
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# the tests step the plant in this process, as a node would: with one BLAS thread
+limit_blas_threads()

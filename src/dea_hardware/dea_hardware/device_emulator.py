@@ -56,6 +56,7 @@ from dea_hardware.wire import (
     next_session,
     slip_encode,
 )
+from dea_plant_sim.blas_threads import limit_blas_threads
 from dea_plant_sim.plant import DeaPlant
 
 PAPER_MAX_VOLTAGE = 4000.0  # V; the paper stays below 4 kV, the DEA breaks down near 4.5 kV
@@ -409,6 +410,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "machine this process does not); 0 = leave the scheduler alone",
     )
     args = parser.parse_args(argv)
+    limit_blas_threads()  # it steps the plant every sample, as plant_sim does
     try:
         rig = Rig(watchdog=args.watchdog, session=args.session, dac_ceiling=args.dac_ceiling)
         if args.transport == "udp":

@@ -28,6 +28,8 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 
+from dea_plant_sim.blas_threads import limit_blas_threads
+
 DISPLACEMENT_TOPIC = "dea/displacement"
 VOLTAGE_COMMAND_TOPIC = "dea/voltage_command"
 # the hardware driver's record of what it sent after its safety layer (VoltageCommand)
@@ -158,6 +160,8 @@ _STOP_POLL = 0.1  # s: the longest a stop request waits for the executor to look
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     """Init rclpy, build the node, spin it until SIGINT/SIGTERM; return the exit status.
 
+    The process's BLAS runs one thread (:func:`~dea_plant_sim.blas_threads.limit_blas_threads`).
+
     A node that is done (a run of finite duration) sets its ``finished`` attribute; it is then
     stopped as on a signal (with ``acknowledge_on_exit``, once its publishers' last messages are
     acknowledged).
@@ -178,6 +182,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
         signum: signal.signal(signum, lambda _signum, _frame: stop.set())
         for signum in (signal.SIGINT, signal.SIGTERM)
     }
+    limit_blas_threads()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node: Node | None = None
     try:

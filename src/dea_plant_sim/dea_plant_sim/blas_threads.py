@@ -1,0 +1,28 @@
+"""One BLAS thread for a process that steps the plant in real time (ROS-free).
+
+The plant's matrices are 7 x 7 (8 x 8 in the integrator's matrix exponential). OpenBLAS's
+threads do not make products of that size faster, and on a busy machine a step waits for them:
+beside one CPU hog on this 2-core machine, a plant step's p99 was 4.2 ms with OpenBLAS's two
+threads and 0.085 ms with one, medians 0.06 ms both (``bench/blas_threads_bench.py``).
+Explicit, not an import side effect: the node runtime and the device emulator call it at start.
+"""
+
+from __future__ import annotations
+
+import os
+
+from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
+
+# a user who set one of these chose the number of threads: it is theirs
+USER_SETTINGS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
+
+
+def limit_blas_threads() -> bool:
+    """Limit the BLAS libraries loaded in this process to one thread; whether it did.
+
+    It does not if the user set OPENBLAS_NUM_THREADS or OMP_NUM_THREADS.
+    """
+    if any(name in os.environ for name in USER_SETTINGS):
+        return False
+    threadpool_limits(limits=1, user_api="blas")
+    return True
