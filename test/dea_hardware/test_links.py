@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import os
 import socket
-import sys
-import threading
 import time
 import tty
 from collections.abc import Iterator
@@ -266,39 +264,30 @@ def test_serial_commands_out_samples_in_over_a_pty(pty_pair: tuple[SerialLink, i
     }
 
 
-def test_a_serial_write_that_went_out_whole_is_never_a_timeout() -> None:
-    """A writer kept from running for longer than the write timeout right after each write
-    (here: another thread holds the GIL for 0.2 s once the write released it, as a preempted
-    process would be) still sends, as long as the port has room: no LinkError, every frame
-    whole. (pyserial's own write_timeout raised here: pyserial issue 281.)"""
-    spinning = threading.Event()
-    done = threading.Event()
+def test_a_serial_write_that_went_out_whole_is_never_a_timeout(
+    pty_pair: tuple[SerialLink, int], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A writer that runs again only 0.2 s after each write went out whole (a preempted
+    process; here every os.write is followed by a sleep) still sends, as long as the port has
+    room: no LinkError, every frame whole. (pyserial's own write_timeout raised here, pyserial
+    issue 281.)"""
+    link, master = pty_pair
+    write = os.write
 
-    def hold_the_gil() -> None:
-        spinning.set()
-        while not done.is_set():
-            pass
+    def preempted_write(fd: int, data: bytes) -> int:
+        written = write(fd, data)
+        time.sleep(0.2)  # the writer is not running: past WRITE_TIMEOUT before it looks
+        return written
 
-    interval = sys.getswitchinterval()
-    with serial_pair() as (link, master):
-        spinner = threading.Thread(target=hold_the_gil)
-        sys.setswitchinterval(0.2)  # a thread holding the GIL keeps it 0.2 s
-        try:
-            spinner.start()
-            spinning.wait()
-            started = time.monotonic()
-            for sequence in (1, 2, 3):
-                link.send(Command(dac_code=1000 + sequence, sequence=sequence, time_ns=7))
-            took = time.monotonic() - started
-        finally:
-            done.set()
-            sys.setswitchinterval(interval)
-            spinner.join()
-        decoder = SlipDecoder()
-        frames: list[bytes] = []
-        while len(frames) < 3:
-            frames += decoder.feed(os.read(master, 256))
-    assert took > 3 * WRITE_TIMEOUT  # the writer was in fact held up past the timeout
+    assert WRITE_TIMEOUT < 0.2
+    monkeypatch.setattr(os, "write", preempted_write)
+    for sequence in (1, 2, 3):
+        link.send(Command(dac_code=1000 + sequence, sequence=sequence, time_ns=7))
+    monkeypatch.undo()
+    decoder = SlipDecoder()
+    frames: list[bytes] = []
+    while len(frames) < 3:
+        frames += decoder.feed(os.read(master, 256))
     assert [decode_command(frame).sequence for frame in frames] == [1, 2, 3]
 
 
