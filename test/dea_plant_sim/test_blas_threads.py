@@ -64,3 +64,28 @@ def test_importing_the_packages_changes_no_environment_variable() -> None:
     """The nodes' packages have no import side effects (OPENBLAS_NUM_THREADS was one)."""
     packages = ("dea_plant_sim", "dea_controller", "dea_hardware", "dea_plant_sim.plant")
     assert report(clean_env(), *packages)["import_changed_env"] is False
+
+
+LIMIT_FIRST = """
+import json
+from dea_plant_sim.blas_threads import limit_blas_threads
+limit_blas_threads()
+import numpy, scipy.linalg
+from threadpoolctl import threadpool_info
+print(json.dumps(sorted({pool["num_threads"] for pool in threadpool_info()})))
+"""
+
+
+def test_the_limit_reaches_numpys_and_scipys_blas_even_when_called_before_they_are_imported() -> (
+    None
+):
+    """numpy and scipy each load an OpenBLAS of their own; a limit set before scipy.linalg was
+    imported once left scipy's at two threads (the test suite then spun for minutes)."""
+    out = subprocess.run(
+        [sys.executable, "-c", LIMIT_FIRST],
+        env=clean_env(),
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+    assert json.loads(out) == [1]

@@ -11,6 +11,11 @@ from __future__ import annotations
 
 import os
 
+# Loaded here, before the limit: numpy and scipy each bring an OpenBLAS of their own, and the
+# limit reaches only the libraries already loaded (a test process that imported numpy, limited,
+# then imported scipy.linalg ran scipy's with two threads spinning against each other).
+import numpy  # noqa: F401
+import scipy.linalg  # noqa: F401
 from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
 
 # a user who set one of these chose the number of threads: it is theirs
