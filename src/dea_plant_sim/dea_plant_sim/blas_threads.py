@@ -11,11 +11,6 @@ from __future__ import annotations
 
 import os
 
-# Loaded here, before the limit: numpy and scipy each bring an OpenBLAS of their own, and the
-# limit reaches only the libraries already loaded (a test process that imported numpy, limited,
-# then imported scipy.linalg ran scipy's with two threads spinning against each other).
-import numpy  # noqa: F401
-import scipy.linalg  # noqa: F401
 from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
 
 # a user who set one of these chose the number of threads: it is theirs
@@ -23,11 +18,17 @@ USER_SETTINGS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
 
 
 def limit_blas_threads() -> bool:
-    """Limit the BLAS libraries loaded in this process to one thread; whether it did.
+    """Limit this process's BLAS libraries, loaded or to come, to one thread; whether it did.
 
-    It does not if the user set OPENBLAS_NUM_THREADS or OMP_NUM_THREADS.
+    It does not if the user set OPENBLAS_NUM_THREADS or OMP_NUM_THREADS. It sets
+    OPENBLAS_NUM_THREADS=1 in this process's environment (the children it starts inherit it).
     """
     if any(name in os.environ for name in USER_SETTINGS):
         return False
+    # numpy and scipy each bring an OpenBLAS of their own. threadpoolctl reaches those already
+    # loaded; OpenBLAS reads the variable when it loads, so it covers those loaded later (a test
+    # process that limited, then imported scipy.linalg, ran scipy's with two threads spinning
+    # against each other) and this process's children, without importing scipy into every node
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
     threadpool_limits(limits=1, user_api="blas")
     return True
