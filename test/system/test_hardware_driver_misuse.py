@@ -427,8 +427,12 @@ def test_a_controller_answering_every_sample_ten_times_gets_one_frame_per_sample
     accepted = int(after["commands_accepted"]) - int(before["commands_accepted"])
     coalesced = int(after["commands_coalesced"]) - int(before["commands_coalesced"])
     assert max(applied) <= 4000.0
-    assert accepted > 1000  # the bursts did reach the driver fresh (the rest overwritten in
-    assert coalesced > 0  # its keep-last-1 queue: a burst's ten arrive within microseconds)
+    # The premise: bursts reached the driver fresh, and in some sample periods it took more
+    # than one of a burst (the rest are overwritten in its keep-last-1 queue: a burst's ten
+    # arrive within microseconds). How many it takes depends on the scheduler, not on the
+    # driver (a loaded machine answers fewer samples), so only that it happened is asserted.
+    assert accepted > 0, (samples, frames, accepted, coalesced)
+    assert coalesced > 0, (samples, frames, accepted, coalesced)
     # the commands that made a frame of their own: at most one per sample
     assert accepted - coalesced <= samples + 10, (samples, frames, accepted, coalesced)
     # and every frame: one per sample, plus a keepalive in a period no fresh command came
