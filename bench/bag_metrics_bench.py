@@ -1,9 +1,10 @@
 """Benchmark: e_m / e_rms from a bag of 1 million displacement samples (1 kHz for 1000 s).
 
 Writes a synthetic bag (a 1 Hz sine reference at 100 Hz, a displacement lagging it by 1 ms at
-1 kHz) with the project's bag writer, then times :func:`dea_controller.bag_metrics.bag_metrics`
-on it, and, as the baseline measured in the same run, rosbags' own reading of the same messages
-without decoding. Prints the figures; asserts nothing about time.
+1 kHz) with the project's bag writer, then times
+:func:`dea_controller.analysis.bag_metrics.bag_metrics` on it, and, as the baseline measured
+in the same run, rosbags' own reading of the same messages without decoding. Prints the
+figures; asserts nothing about time.
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ from pathlib import Path
 import numpy as np
 from rosbags.highlevel import AnyReader
 
-from dea_controller.bag_metrics import DISPLACEMENT, bag_metrics
-from dea_controller.bag_writer import write_loop_bag
+from dea_controller.analysis.bag_metrics import DISPLACEMENT, bag_metrics
+from dea_controller.recording.bag_writer import write_loop_bag
 
 
 def main() -> None:

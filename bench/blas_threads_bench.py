@@ -3,7 +3,7 @@
 Each variant runs in a process of its own (the thread pools are per process), without the
 user's OPENBLAS_NUM_THREADS or OMP_NUM_THREADS, one after the other in the same run: 1 kHz
 steps of the plant under 2 kV (eq. 15, Table 1), and prints the median and p99 time per step
-and their ratio. Why the node runtime calls ``dea_plant_sim.blas_threads.limit_blas_threads``.
+and their ratio. Why the node runtime calls ``dea_interfaces.blas_threads.limit_blas_threads``.
 
 Usage (after ``source env.sh``): ``python bench/blas_threads_bench.py [--steps 5000]``.
 A benchmark, not a test: it prints figures and never fails on them.
@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from dea_plant_sim.blas_threads import USER_SETTINGS, limit_blas_threads
+from dea_interfaces.blas_threads import USER_SETTINGS, limit_blas_threads
 from dea_plant_sim.plant import DeaPlant
 
 

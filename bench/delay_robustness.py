@@ -1,6 +1,6 @@
 """How much loop delay and how many missed samples the PBSMC gains survive (ROS-free).
 
-The lockstep loop (:mod:`dea_controller.closed_loop`) holds each command from the sample it
+The lockstep loop (:mod:`dea_controller.loop.closed_loop`) holds each command from the sample it
 answers; a wall-clock loop through DDS, and more so through a hardware driver and a device link,
 applies it some time later and now and then misses a sample. This runs the same law on the
 simulated plant (eq. 15, Table 1) with the command taking effect ``delay`` after its sample and
@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from dea_controller.controllers import PbsmcController, PbsmcGains
-from dea_controller.controllers.pbsmc import DEFAULT_PBSMC_GAINS
-from dea_controller.metrics import tracking_errors, whole_periods
-from dea_controller.reference import SineTrajectory
-from dea_controller.voltage_map import VoltageMap
+from dea_controller.analysis.metrics import tracking_errors, whole_periods
+from dea_controller.laws import PbsmcController, PbsmcGains
+from dea_controller.laws.pbsmc import DEFAULT_PBSMC_GAINS
+from dea_controller.loop.reference import SineTrajectory
+from dea_controller.loop.voltage_map import VoltageMap
 from dea_plant_sim.plant import DeaPlant
 
 AMPLITUDE, OFFSET = 1.0e-4, 1.5e-4  # m: the reference generator's defaults

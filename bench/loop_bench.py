@@ -26,7 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from dea_controller.processes import NodeProcess
+from dea_controller.experiments.processes import NodeProcess
 
 HERE = Path(__file__).resolve().parent
 

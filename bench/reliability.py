@@ -54,22 +54,22 @@ from pathlib import Path
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 
-from dea_controller.processes import NodeProcess, find_executable
-from dea_controller.run_monitor import BackgroundNode
+from dea_controller.experiments.processes import NodeProcess, find_executable
+from dea_controller.experiments.run_monitor import BackgroundNode
 from dea_hardware.fuzz import extreme_frames
 from dea_hardware.safety import SafetyConfig
 from dea_hardware.scaling import RigScaling
 from dea_hardware.wire import FRAME_SIZE, FrameError, decode_command, decode_sample
 from dea_hardware.wire_tap import Direction, PtyTap, UdpTap, udp_kernel_drops
-from dea_interfaces.msg import Displacement, VoltageCommand
-from dea_plant_sim.ros_io import (
+from dea_interfaces.contract import (
     APPLIED_VOLTAGE_TOPIC,
     DISPLACEMENT_TOPIC,
-    LOOP_QOS,
     VOLTAGE_COMMAND_TOPIC,
     set_stamp,
     stamp_to_ns,
 )
+from dea_interfaces.msg import Displacement, VoltageCommand
+from dea_interfaces.qos import LOOP_QOS
 
 SAMPLE_PERIOD = 1e-3  # s, the emulator's and the driver's default
 SAFETY = SafetyConfig()

@@ -3,22 +3,22 @@
 <package format="3">
   <name>dea_controller</name>
   <version>0.1.0</version>
-  <description>Reference generator and position controllers of a dielectric elastomer actuator: proxy-based sliding-mode control (PBSMC), PID and an open-loop baseline.</description>
+  <description>Closed-loop position control of a dielectric elastomer actuator. laws/: proxy-based sliding-mode control (PBSMC), PID and an open-loop baseline (ROS-free); loop/: references, the voltage map, the per-sample decision and the ROS-free closed loop; nodes/: the reference generator and the three controller nodes; recording/: the MCAP recorder, bag writer, reader and recovery; analysis/: eq. (17) from bags, the paper's figures and report, model identification; experiments/: the Table 3 sweep and gain tuning.</description>
   <maintainer email="maintainers@dea-control.org">DEA control maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>dea_interfaces</exec_depend>
-  <!-- the actuator's topics and the node runtime (ros_io), the plant model for the open-loop
-       baseline's static inverse and for the ROS-free closed loop -->
+  <!-- the plant model: the open-loop baseline's static inverse, the ROS-free closed loop,
+       identification -->
   <exec_depend>dea_plant_sim</exec_depend>
-  <!-- the sweep runs its hardware_driver in place of plant_sim with plant:=hardware -->
-  <exec_depend>dea_hardware</exec_depend>
+  <!-- not dea_hardware: the sweep on the rig (plant hardware) starts its hardware_driver if
+       installed and says so if not; the controllers themselves never need it -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- the report's figures -->
+  <!-- the report's figures (analysis/report.py only: the loop's nodes never import it) -->
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- the recorder's status -->
   <exec_depend>diagnostic_msgs</exec_depend>

@@ -3,7 +3,7 @@
 <package format="3">
   <name>dea_hardware</name>
   <version>0.1.0</version>
-  <description>The DEA rig's driver: voltage commands to the high-voltage amplifier, laser displacement samples back, behind a ROS-free safety layer.</description>
+  <description>The DEA rig's driver: voltage commands to the high-voltage amplifier, laser displacement samples back, behind a ROS-free safety layer; its device links (UDP, serial) and wire protocol, and a device emulator that speaks that protocol over real sockets and pseudo-terminals.</description>
   <maintainer email="maintainers@dea-control.org">DEA control maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -14,7 +14,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>dea_interfaces</exec_depend>
-  <!-- the node runtime and loop topics, and the plant model the device emulator runs -->
+  <!-- the plant model the device emulator runs -->
   <exec_depend>dea_plant_sim</exec_depend>
   <exec_depend>python3-serial</exec_depend>
 

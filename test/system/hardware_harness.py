@@ -20,9 +20,9 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSProfile
 
-from dea_controller.processes import NodeProcess, find_executable
-from dea_controller.ros_io import APPLIED_VOLTAGE_TOPIC, DISPLACEMENT_TOPIC, stamp_to_ns
-from dea_controller.run_monitor import BackgroundNode
+from dea_controller.experiments.processes import NodeProcess, find_executable
+from dea_controller.experiments.run_monitor import BackgroundNode
+from dea_interfaces.contract import APPLIED_VOLTAGE_TOPIC, DISPLACEMENT_TOPIC, stamp_to_ns
 from dea_interfaces.msg import Displacement, VoltageCommand
 
 from .harness import env_for, new_domain_id

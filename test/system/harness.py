@@ -21,18 +21,18 @@ from typing import Any
 import numpy as np
 from rclpy.qos import QoSProfile
 
-from dea_controller.paper import CONTROLLER_EXECUTABLES
-from dea_controller.processes import NodeProcess, find_executable
-from dea_controller.ros_io import (
+from dea_controller.experiments.processes import NodeProcess, find_executable
+from dea_controller.experiments.run_monitor import BackgroundNode
+from dea_controller.laws.catalogue import CONTROLLER_EXECUTABLES
+from dea_interfaces.contract import (
     CONTROLLER_STATE_TOPIC,
     DISPLACEMENT_TOPIC,
-    REFERENCE_QOS,
     REFERENCE_TOPIC,
     VOLTAGE_COMMAND_TOPIC,
     stamp_to_ns,
 )
-from dea_controller.run_monitor import BackgroundNode
 from dea_interfaces.msg import ControllerState, Displacement, Reference, VoltageCommand
+from dea_interfaces.qos import REFERENCE_QOS
 
 _domains = itertools.count(0)
 DEEP = QoSProfile(depth=5000)  # a listener must not lose samples while the loop runs

@@ -7,9 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from dea_controller.processes import NodeProcess
-from dea_controller.ros_io import DISPLACEMENT_TOPIC, REFERENCE_QOS, REFERENCE_TOPIC, set_stamp
+from dea_controller.experiments.processes import NodeProcess
+from dea_interfaces.contract import DISPLACEMENT_TOPIC, REFERENCE_TOPIC, set_stamp
 from dea_interfaces.msg import ControllerState, Displacement, Reference
+from dea_interfaces.qos import REFERENCE_QOS
 
 from .harness import env_for, new_domain_id, ros_side, stamp_ns
 

@@ -25,12 +25,12 @@ from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rosbags.highlevel import AnyReader
 
-from dea_controller.processes import NodeProcess, ros_arguments
-from dea_controller.ros_io import DISPLACEMENT_TOPIC, VOLTAGE_COMMAND_TOPIC, set_stamp
-from dea_controller.sweep import SweepOptions, run_sweep
-from dea_controller.sweep_plan import RunSpec
+from dea_controller.experiments.processes import NodeProcess, ros_arguments
+from dea_controller.experiments.sweep import SweepOptions, run_sweep
+from dea_controller.experiments.sweep_plan import RunSpec
+from dea_interfaces.contract import DISPLACEMENT_TOPIC, VOLTAGE_COMMAND_TOPIC, set_stamp
 from dea_interfaces.msg import Displacement, VoltageCommand
-from dea_plant_sim.ros_io import LATEST_QOS
+from dea_interfaces.qos import LATEST_QOS
 
 from .hardware_harness import DRIVER, HardwareRun, Seen, emulator, hardware_run
 from .harness import env_for, new_domain_id

@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dea_controller.closed_loop import simulate
-from dea_controller.controllers import PbsmcController
-from dea_controller.controllers.pbsmc import DEFAULT_PBSMC_GAINS
-from dea_controller.reference import SineTrajectory
+from dea_controller.laws import PbsmcController
+from dea_controller.laws.pbsmc import DEFAULT_PBSMC_GAINS
+from dea_controller.loop.closed_loop import simulate
+from dea_controller.loop.reference import SineTrajectory
 from dea_plant_sim.plant import DeaPlant
 from dea_plant_sim.sensor import LaserSensor
 

@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dea_controller.metrics import TrackingErrors, tracking_errors, whole_periods
-from dea_controller.paper import PAPER_TABLE_3
-from dea_controller.sweep_plan import SINE_FREQUENCIES
+from dea_controller.analysis.metrics import TrackingErrors, tracking_errors, whole_periods
+from dea_controller.analysis.paper import PAPER_TABLE_3
+from dea_controller.experiments.sweep_plan import SINE_FREQUENCIES
 
 from .harness import run_loop
 

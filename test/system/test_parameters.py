@@ -9,8 +9,8 @@ import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 
-from dea_controller.controllers.pbsmc import DEFAULT_PBSMC_GAINS
-from dea_controller.processes import NodeProcess, find_executable, ros_arguments
+from dea_controller.experiments.processes import NodeProcess, find_executable, ros_arguments
+from dea_controller.laws.pbsmc import DEFAULT_PBSMC_GAINS
 
 from .harness import env_for, new_domain_id, ros_side
 

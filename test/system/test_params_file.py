@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from dea_controller.processes import NodeProcess, find_share
+from dea_controller.experiments.processes import NodeProcess, find_share
 
 from .harness import env_for, new_domain_id, ros_side, stamp_ns
 

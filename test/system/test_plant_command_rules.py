@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from dea_controller.processes import find_executable, ros_arguments
-from dea_controller.ros_io import VOLTAGE_COMMAND_TOPIC, set_stamp
+from dea_controller.experiments.processes import find_executable, ros_arguments
+from dea_interfaces.contract import VOLTAGE_COMMAND_TOPIC, set_stamp
 from dea_interfaces.msg import VoltageCommand
 
 from .hardware_harness import hardware_run

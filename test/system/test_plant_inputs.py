@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from dea_controller.processes import NodeProcess
-from dea_controller.ros_io import DISPLACEMENT_TOPIC, VOLTAGE_COMMAND_TOPIC, set_stamp
+from dea_controller.experiments.processes import NodeProcess
+from dea_interfaces.contract import DISPLACEMENT_TOPIC, VOLTAGE_COMMAND_TOPIC, set_stamp
 from dea_interfaces.msg import VoltageCommand
 
 from .harness import env_for, new_domain_id, ros_side

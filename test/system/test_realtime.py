@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from dea_controller.metrics import tracking_errors, whole_periods
-from dea_controller.ros_io import CONTROLLER_STATE_TOPIC
+from dea_controller.analysis.metrics import tracking_errors, whole_periods
+from dea_interfaces.contract import CONTROLLER_STATE_TOPIC
 
 from .harness import run_loop
 

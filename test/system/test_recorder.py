@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import re
 import resource
 import signal
 import subprocess
@@ -18,15 +17,27 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from dea_controller.bag_cli import metrics_main, recover_main
-from dea_controller.bag_metrics import DISPLACEMENT
-from dea_controller.bag_reader import BagNotClosedError, check_bag, node_parameters, read_bag
-from dea_controller.bag_writer import RESERVE_FILE
-from dea_controller.processes import NodeProcess
-from dea_controller.recorder_status import DIAGNOSTICS_TOPIC, MESSAGES_KEY, STATUS_NAME
-from dea_controller.run_monitor import BackgroundNode, RunMonitor
-from dea_controller.sweep import Run, RunFailedError, SweepOptions, run_sweep
-from dea_controller.sweep_plan import RunSpec
+from dea_controller.analysis.bag_metrics import DISPLACEMENT
+from dea_controller.analysis.metrics_cli import metrics_main
+from dea_controller.experiments.processes import NodeProcess
+from dea_controller.experiments.run_monitor import BackgroundNode, RunMonitor
+from dea_controller.experiments.sweep import (
+    Run,
+    RunFailedError,
+    SweepOptions,
+    node_stats,
+    run_sweep,
+)
+from dea_controller.experiments.sweep_plan import RunSpec
+from dea_controller.recording.bag_reader import (
+    BagNotClosedError,
+    check_bag,
+    node_parameters,
+    read_bag,
+)
+from dea_controller.recording.bag_writer import RESERVE_FILE
+from dea_controller.recording.recorder_status import DIAGNOSTICS_TOPIC, MESSAGES_KEY, STATUS_NAME
+from dea_controller.recording.recover_cli import recover_main
 
 from .harness import env_for, new_domain_id
 
@@ -200,10 +211,11 @@ class DiagnosticsErrors(BackgroundNode):
         ]
 
 
-def closed_counts(log: str) -> dict[str, int]:
-    """Messages per topic in the bag, as the recorder's last log line says ("bag ... closed: ")."""
-    (line,) = re.findall(r"bag \S+ closed: (.*)", log)
-    return {topic: int(n) for topic, n in (item.rsplit(" ", 1) for item in line.split(", "))}
+def closed_counts(run: Run) -> dict[str, int]:
+    """Messages per topic in the closed bag, as the recorder's stats file says; none lost."""
+    stats = node_stats(run.node_stats["recorder"])
+    assert stats["lost"] == {}, stats
+    return {str(t): int(n) for t, n in stats["written"].items()}
 
 
 def fill(disk: Path) -> int:
@@ -249,7 +261,7 @@ def test_a_full_disk_stops_the_recorder_with_a_closed_bag_holding_every_message(
         log = run.nodes["recorder"].output()
         assert "No space left on device" in log
         assert "[FATAL]" in log
-        written = closed_counts(log)
+        written = closed_counts(run)
         (error,) = errors.statuses
         assert "No space left on device" in error.message
         assert {
@@ -303,7 +315,7 @@ def test_a_file_size_limit_stops_the_recorder_with_a_closed_bag_holding_every_me
     assert "File too large" in log
     assert "RLIMIT_FSIZE" in log
     assert "lost" not in log
-    written = closed_counts(log)
+    written = closed_counts(run)
     assert (bag / "metadata.yaml").is_file()
     assert not (bag / RESERVE_FILE).exists()
     size = next(bag.glob("*.mcap")).stat().st_size

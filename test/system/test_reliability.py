@@ -38,24 +38,32 @@ def test_hostile_commands_never_reach_the_device_above_the_ceiling_or_faster_tha
 ) -> None:
     """1000 hostile commands (NaN, inf, huge, denormal, 0-4 kV steps, bursts, stale and future
     stamps) into a running driver: every frame at the device is within the limits."""
-    result = reliability.hostile(tmp_path, 1000)
-    check = result.check
-    report.append(
-        f"hostile: {sum(result.published.values())} commands -> {check.frames} frames at the "
-        f"device, {check.above_ceiling} above the ceiling, {check.too_fast} too fast; "
-        f"{result.dropped}"
-    )
-    assert check.frames > 500
-    assert check.above_ceiling == 0
-    assert check.too_fast == 0
-    assert result.driver_alive
-    stale = int(result.dropped.get("dropped_commands stale", 0))
-    assert stale >= result.published["stale_10s"], result.dropped
-    # each NaN is counted: as non-finite, or (one that arrived too late, on a busy machine) as
-    # stale, beyond the commands stamped 10 s back
-    non_finite = int(result.dropped["non_finite_commands"])
-    assert non_finite > 0, result.dropped
-    assert non_finite + (stale - result.published["stale_10s"]) >= result.published["nan"]
+    # A NaN answers a fresh sample but may arrive after command_max_age on a loaded machine,
+    # and is then dropped as stale before it is looked at: the non-finite path is exercised
+    # only if some NaN arrives in time, so the experiment is repeated until one does.
+    for attempt in range(1, 4):
+        workdir = tmp_path / f"attempt{attempt}"
+        workdir.mkdir()
+        result = reliability.hostile(workdir, 1000)
+        check = result.check
+        report.append(
+            f"hostile (attempt {attempt}): {sum(result.published.values())} commands -> "
+            f"{check.frames} frames at the device, {check.above_ceiling} above the ceiling, "
+            f"{check.too_fast} too fast; {result.dropped}"
+        )
+        assert check.frames > 500
+        assert check.above_ceiling == 0
+        assert check.too_fast == 0
+        assert result.driver_alive
+        stale = int(result.dropped.get("dropped_commands stale", 0))
+        assert stale >= result.published["stale_10s"], result.dropped
+        # each NaN is counted: as non-finite, or (one that arrived too late) as stale, beyond
+        # the commands stamped 10 s back
+        non_finite = int(result.dropped["non_finite_commands"])
+        assert non_finite + (stale - result.published["stale_10s"]) >= result.published["nan"]
+        if non_finite > 0:
+            break
+    assert non_finite > 0, f"no NaN reached the driver in time in {attempt} attempts"
 
 
 @pytest.mark.parametrize("backend", ["udp", "serial"])

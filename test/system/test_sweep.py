@@ -10,11 +10,17 @@ from pathlib import Path
 
 import pytest
 
-from dea_controller.bag_cli import metrics_main
-from dea_controller.bag_reader import node_parameters, read_bag
-from dea_controller.run_monitor import RunMonitor
-from dea_controller.sweep import Run, RunFailedError, SweepOptions, domain_for, run_sweep
-from dea_controller.sweep_plan import RunSpec
+from dea_controller.analysis.metrics_cli import metrics_main
+from dea_controller.experiments.run_monitor import RunMonitor
+from dea_controller.experiments.sweep import (
+    Run,
+    RunFailedError,
+    SweepOptions,
+    domain_for,
+    run_sweep,
+)
+from dea_controller.experiments.sweep_plan import RunSpec
+from dea_controller.recording.bag_reader import node_parameters, read_bag
 
 from .harness import new_domain_id, sweep_cli
 

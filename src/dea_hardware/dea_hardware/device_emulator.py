@@ -56,10 +56,10 @@ from dea_hardware.wire import (
     next_session,
     slip_encode,
 )
-from dea_plant_sim.blas_threads import limit_blas_threads
+from dea_interfaces.blas_threads import limit_blas_threads
+from dea_interfaces.contract import DEFAULT_MAX_VOLTAGE
 from dea_plant_sim.plant import DeaPlant
 
-PAPER_MAX_VOLTAGE = 4000.0  # V; the paper stays below 4 kV, the DEA breaks down near 4.5 kV
 DEFAULT_HOST = "127.0.0.1:50001"  # the driver's default udp.local_address:udp.local_port
 # datagrams read per wake-up: a flood of junk must not keep the sample timer from firing
 MAX_READS_PER_WAKE = 64
@@ -67,7 +67,7 @@ MAX_READS_PER_WAKE = 64
 
 def default_dac_ceiling(scaling: RigScaling | None = None) -> int:
     """The DAC code of the paper's 4.0 kV under ``scaling`` (the paper's rig by default)."""
-    return (scaling or RigScaling()).dac_code(PAPER_MAX_VOLTAGE)
+    return (scaling or RigScaling()).dac_code(DEFAULT_MAX_VOLTAGE)
 
 
 class Rig:
@@ -359,8 +359,7 @@ def _session(text: str) -> int:
     return session
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point."""
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="device_emulator", description=__doc__.split("\n")[0])
     parser.add_argument("transport", metavar="link", choices=("udp", "serial"))
     parser.add_argument(
@@ -393,7 +392,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         type=_code,
         default=default_dac_ceiling(),
         help="the highest DAC code the device applies; a command above it is refused and the "
-        f"device drives 0 V (default {default_dac_ceiling()}: {PAPER_MAX_VOLTAGE:g} V under "
+        f"device drives 0 V (default {default_dac_ceiling()}: {DEFAULT_MAX_VOLTAGE:g} V under "
         "the paper's scaling)",
     )
     parser.add_argument(
@@ -409,7 +408,30 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="1-99: sample under SCHED_FIFO (a real device has a timer of its own; on a busy "
         "machine this process does not); 0 = leave the scheduler alone",
     )
-    args = parser.parse_args(argv)
+    return parser
+
+
+def _summary(rig: Rig) -> str:
+    """The line the emulator prints when it stops: what it did and dropped."""
+    drops = ", ".join(f"{r.value} {n}" for r, n in rig.drops.by_reason.items()) or "none"
+    last = rig.last_command
+    state = (
+        "none"
+        if last is None
+        else (
+            f"dac_code {last.dac_code}, output {'enabled' if last.output_enabled else 'disabled'}"
+        )
+    )
+    return (
+        f"device_emulator done: session {rig.session}, {rig.samples} samples, "
+        f"{rig.commands} commands, {rig.skipped} sample ticks skipped, "
+        f"dropped: {drops}; last command: {state}"
+    )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point."""
+    args = _parser().parse_args(argv)
     limit_blas_threads()  # it steps the plant every sample, as plant_sim does
     try:
         rig = Rig(watchdog=args.watchdog, session=args.session, dac_ceiling=args.dac_ceiling)
@@ -434,21 +456,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     status = serve(rig, args, lambda: stopping["now"])
     if status != 0:
         return status
-    drops = ", ".join(f"{r.value} {n}" for r, n in rig.drops.by_reason.items()) or "none"
-    last = rig.last_command
-    state = (
-        "none"
-        if last is None
-        else (
-            f"dac_code {last.dac_code}, output {'enabled' if last.output_enabled else 'disabled'}"
-        )
-    )
-    print(
-        f"device_emulator done: session {rig.session}, {rig.samples} samples, "
-        f"{rig.commands} commands, {rig.skipped} sample ticks skipped, "
-        f"dropped: {drops}; last command: {state}",
-        flush=True,
-    )
+    print(_summary(rig), flush=True)
     return 0
 
 

@@ -24,7 +24,7 @@ fatal.
 Only fresh commands act: a ``dea/voltage_command`` whose stamp is not one of the samples this
 node published within ``safety.command_max_age`` (a replayed bag, a stale or foreign publisher)
 is dropped, counted by reason in ``/diagnostics`` (``dropped_commands <reason>``), and never
-feeds the command watchdog (:mod:`dea_plant_sim.command_freshness`).
+feeds the command watchdog (:mod:`dea_interfaces.command_freshness`).
 
 No silent death: an exception anywhere in the node's own code (the I/O thread, a callback) is
 the latched fault ``INTERNAL_ERROR``: 0 V at once, then the lifecycle's ErrorProcessing path
@@ -63,35 +63,36 @@ from dea_hardware.links import LinkError
 from dea_hardware.outbox import Outbox
 from dea_hardware.safety import Fault, SafetyLayer
 from dea_hardware.settings import BACKENDS, DriverSettings, group_parameters
-from dea_interfaces.msg import Displacement, VoltageCommand
-from dea_plant_sim.command_freshness import (
+from dea_interfaces.actuator_run import RUN_PARAMETERS, RunWindow
+from dea_interfaces.command_freshness import (
     DROP_REASONS,
     CommandGate,
     CommandVerdict,
     validate_max_age,
 )
-from dea_plant_sim.loop_timing import LoopTiming
-from dea_plant_sim.ros_io import (
+from dea_interfaces.contract import (
     APPLIED_VOLTAGE_TOPIC,
     DISPLACEMENT_TOPIC,
-    LATEST_QOS,
-    LOOP_QOS,
-    REALTIME_PRIORITY_DESCRIPTION,
-    REALTIME_PRIORITY_PARAMETER,
-    STATS_FILE_DESCRIPTION,
-    STATS_FILE_PARAMETER,
+    EMERGENCY_STOP_TOPIC,
     VOLTAGE_COMMAND_TOPIC,
-    NodeStartError,
-    ParameterSpec,
-    declare_parameters,
-    run_node,
     set_stamp,
     stamp_to_ns,
+)
+from dea_interfaces.loop_timing import LoopTiming
+from dea_interfaces.msg import Displacement, VoltageCommand
+from dea_interfaces.node_runtime import (
+    REALTIME_PRIORITY_DESCRIPTION,
+    REALTIME_PRIORITY_PARAMETER,
+    STATS_FILE_PARAMETER,
+    NodeStartError,
+    declare_parameters,
+    run_node,
     write_stats_file,
 )
+from dea_interfaces.parameters import ParameterSpec
+from dea_interfaces.qos import LATEST_QOS, LOOP_QOS
 
 NODE_NAME = "hardware_driver"
-EMERGENCY_STOP_TOPIC = "dea/emergency_stop"
 DIAGNOSTICS_TOPIC = "/diagnostics"
 # faults that are the normal state of an idle loop (no controller yet), not an alarm
 _IDLE = Fault.COMMAND_TIMEOUT
@@ -122,20 +123,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("frame_id", "dea_laser", "frame_id of the displacement samples", read_only=True),
     ParameterSpec("status_period", 0.5, "s between /diagnostics reports", read_only=True),
     ParameterSpec("autostart", True, "configure and activate at start (false: wait for a manager)"),
-    ParameterSpec(
-        "duration",
-        0.0,
-        "s from the first sample published, then 0 V and exit (a finite run); 0 = until stopped",
-        read_only=True,
-    ),
-    ParameterSpec(
-        "wait_for_subscribers",
-        0,
-        "publish samples only once dea/displacement has this many subscribers and "
-        "dea/voltage_command a publisher (as plant_sim)",
-        read_only=True,
-    ),
-    ParameterSpec(STATS_FILE_PARAMETER, "", STATS_FILE_DESCRIPTION, read_only=True),
+    *RUN_PARAMETERS,
     ParameterSpec(REALTIME_PRIORITY_PARAMETER, 0, REALTIME_PRIORITY_DESCRIPTION, read_only=True),
 )
 
@@ -207,15 +195,7 @@ class HardwareDriverNode(LifecycleNode):
         self._period = 1.0 / _positive("sample_rate", float(value["sample_rate"]))
         self._reconnect_period = _positive("reconnect_period", float(value["reconnect_period"]))
         status_period = _positive("status_period", float(value["status_period"]))
-        duration = float(value["duration"])
-        if not (math.isfinite(duration) and duration >= 0.0):
-            msg = f"duration must be >= 0 (0 = until stopped), got {duration}"
-            raise ValueError(msg)
-        self._duration_ns = round(duration * 1e9) if duration > 0.0 else None
-        self._wait_for_subscribers = int(value["wait_for_subscribers"])
-        if self._wait_for_subscribers < 0:
-            msg = f"wait_for_subscribers must be >= 0, got {self._wait_for_subscribers}"
-            raise ValueError(msg)
+        self._run = RunWindow.from_parameters(value)
         limits = self.settings.safety
         try:
             validate_max_age(limits.command_max_age, self._period, limits.command_timeout)
@@ -228,7 +208,6 @@ class HardwareDriverNode(LifecycleNode):
         # executor) and read whole by the other; everything else they share has its lock.
         self.finished = False  # run_node stops the node once it is set
         self.acknowledge_on_exit = True  # a wall-clock loop: let the recorder have the end
-        self._first_sample_ns: int | None = None
         self._device_clock = DeviceClock()
         self._timing = LoopTiming(self._period)
         self._timing_lock = threading.Lock()
@@ -534,9 +513,7 @@ class HardwareDriverNode(LifecycleNode):
             # stamped with the instant the device took it, on the ROS clock
             arrival_ns = self.get_clock().now().nanoseconds
             now_ns = self._device_clock.stamp(reading.device_time_ns, arrival_ns, reading.session)
-            if self._first_sample_ns is None:
-                self._first_sample_ns = now_ns
-            if self._duration_ns is not None and now_ns - self._first_sample_ns > self._duration_ns:
+            if self._run.is_over(now_ns):
                 if not self.finished:
                     self.get_logger().info("duration reached; exiting")
                 self.finished = True
@@ -557,12 +534,10 @@ class HardwareDriverNode(LifecycleNode):
         """Active, and (with ``wait_for_subscribers``) the loop's other ends matched."""
         if self._state != "active" or self.finished:
             return False
-        if self._wait_for_subscribers:
-            readers = self._displacement_out.publisher.get_subscription_count()
-            if readers < self._wait_for_subscribers or self._command_sub.get_publisher_count() < 1:
-                return False
-            self._wait_for_subscribers = 0  # started: never stop for a subscriber leaving
-        return True
+        return self._run.may_start(
+            self._displacement_out.publisher.get_subscription_count(),
+            self._command_sub.get_publisher_count(),
+        )
 
     def _publish_applied(self, voltage: float) -> None:
         # stamped now, published by the outbox's thread (after the samples put before it)

@@ -46,6 +46,8 @@ import enum
 import math
 from dataclasses import dataclass, field
 
+from dea_interfaces.contract import DEFAULT_MAX_VOLTAGE
+
 
 class Fault(enum.Flag):
     """What keeps the output at 0 V."""
@@ -67,7 +69,9 @@ LATCHED = Fault.SENSOR_FAULT | Fault.EMERGENCY_STOP | Fault.INTERNAL_ERROR
 class SafetyConfig:
     """Limits of the safety layer; refused with the reason if inconsistent."""
 
-    max_voltage: float = field(default=4000.0, metadata={"doc": "V; the highest output"})
+    max_voltage: float = field(
+        default=DEFAULT_MAX_VOLTAGE, metadata={"doc": "V; the highest output"}
+    )
     absolute_max_voltage: float = field(
         default=4500.0,
         metadata={"doc": "V; the ceiling max_voltage cannot exceed (the DEA breaks down near it)"},
@@ -94,7 +98,7 @@ class SafetyConfig:
         # a scheduler's hiccup. A command whose stamp is not one of the driver's samples of
         # the last command_max_age is dropped (a replayed bag, a stale or foreign publisher).
         # The node checks it against the sample period and command_timeout
-        # (dea_plant_sim.command_freshness.validate_max_age), which this layer does not know.
+        # (dea_interfaces.command_freshness.validate_max_age), which this layer does not know.
         metadata={
             "doc": "s; a command is applied only if it answers a sample published this recently"
         },

@@ -22,14 +22,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import Bounds, OptimizeResult, differential_evolution
 
+from dea_plant_sim.log_search import log_space_search
 from dea_plant_sim.model import DeaModelParams
 from dea_plant_sim.plant import DeaPlant
 
@@ -159,50 +158,36 @@ def identify(
         msg = f"bounds_factor must be above 1, got {bounds_factor}"
         raise ValueError(msg)
     base = start or DeaModelParams()
-    centre = np.log10([getattr(base, name) for name in free])
     half = math.log10(bounds_factor)
+    centre = np.log10([getattr(base, name) for name in free])
+    log_bounds = {
+        name: (float(c - half), float(c + half)) for name, c in zip(free, centre, strict=True)
+    }
 
-    def params_of(x: FloatArray) -> DeaModelParams:
-        return dataclasses.replace(base, **dict(zip(free, (10.0**x).tolist(), strict=True)))
-
-    def objective(x: FloatArray) -> float:
+    def objective(values: dict[str, float]) -> float:
         # a candidate whose actuator pulls in (the state runs away) is as bad as can be
         try:
             with np.errstate(over="ignore", invalid="ignore"):
-                return loss(params_of(x), records, w1, w2)
+                return loss(dataclasses.replace(base, **values), records, w1, w2)
         except (ValueError, RuntimeError):
             return math.inf
 
-    began = time.monotonic()
-    generations = 0
-    stopped = False
-
-    def callback(intermediate_result: OptimizeResult) -> None:
-        nonlocal generations, stopped
-        generations += 1
-        elapsed = time.monotonic() - began
-        if progress is not None:
-            progress(generations, float(intermediate_result.fun), elapsed)
-        if elapsed > budget:
-            stopped = True
-            raise StopIteration  # scipy ends the search and returns the best so far
-
-    result = differential_evolution(
+    found = log_space_search(
         objective,
-        bounds=Bounds(centre - half, centre + half),
+        log_bounds,
         seed=seed,
         popsize=popsize,
         maxiter=maxiter,
+        budget=budget,
         tol=1e-8,
-        polish=False,
         init="sobol",
-        callback=callback,
+        progress=None if progress is None else lambda g, best, _v, t: progress(g, best, t),
     )
     return Fit(
-        params=params_of(np.asarray(result.x)),
-        loss=float(result.fun),
-        evaluations=int(result.nfev),
-        generations=generations,
-        seconds=time.monotonic() - began,
-        stopped_by_budget=stopped,
+        params=dataclasses.replace(base, **found.values),
+        loss=found.cost,
+        evaluations=found.evaluations,
+        generations=found.generations,
+        seconds=found.seconds,
+        stopped_by_budget=found.stopped_by_budget,
     )

@@ -14,6 +14,7 @@ from typing import Final
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dea_interfaces.contract import DEFAULT_MAX_VOLTAGE
 from dea_plant_sim.integrator import ExponentialEulerStepper
 from dea_plant_sim.model import (
     POSITION_INDEX,
@@ -32,8 +33,6 @@ DEFAULT_PARAMS: Final[DeaModelParams] = DeaModelParams()
 """Table 1 of the paper."""
 DEFAULT_MIN_VOLTAGE: Final[float] = 0.0
 """Lowest amplifier output (V)."""
-DEFAULT_MAX_VOLTAGE: Final[float] = 4000.0
-"""Highest amplifier output (V): the paper stays below 4 kV (breakdown ~4.5 kV)."""
 
 
 class DeaPlant:

@@ -10,7 +10,7 @@ Timing, parameter ``mode``:
     A sample every 1/``sample_rate`` s of wall-clock time. A command takes effect at the
     instant it arrives (the plant is advanced to that instant under the previous voltage first)
     if it is fresh: the answer to one of this node's samples of the last ``command_max_age`` s
-    (:class:`~dea_plant_sim.command_freshness.CommandGate`, the hardware driver's rule); any
+    (:class:`~dea_interfaces.command_freshness.CommandGate`, the hardware driver's rule); any
     other is dropped and counted by reason. With no fresh command for ``command_timeout`` s the
     output falls to 0 V (the driver's command watchdog), so the same kill test runs against the
     simulation and the rig. Every change of the applied voltage is published on
@@ -33,105 +33,30 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from dea_interfaces.msg import Displacement, VoltageCommand
-from dea_plant_sim.command_freshness import (
+from dea_interfaces.actuator_run import RunWindow
+from dea_interfaces.command_freshness import (
     DROP_REASONS,
     CommandGate,
     CommandVerdict,
     CommandWatchdog,
-    validate_max_age,
 )
-from dea_plant_sim.loop_timing import LoopTiming
-from dea_plant_sim.model import DeaModelParams
-from dea_plant_sim.plant import DeaPlant
-from dea_plant_sim.ros_io import (
+from dea_interfaces.contract import (
     APPLIED_VOLTAGE_TOPIC,
     DISPLACEMENT_TOPIC,
-    LATEST_QOS,
-    LOOP_QOS,
-    REALTIME_PRIORITY_DESCRIPTION,
-    REALTIME_PRIORITY_PARAMETER,
-    STATS_FILE_DESCRIPTION,
-    STATS_FILE_PARAMETER,
     VOLTAGE_COMMAND_TOPIC,
-    ParameterSpec,
-    ParameterValue,
-    declare_parameters,
-    run_node,
     set_stamp,
     stamp_to_ns,
+)
+from dea_interfaces.loop_timing import LoopTiming
+from dea_interfaces.msg import Displacement, VoltageCommand
+from dea_interfaces.node_runtime import (
+    STATS_FILE_PARAMETER,
+    declare_parameters,
+    run_node,
     write_stats_file,
 )
-from dea_plant_sim.sensor import LaserSensor
-
-MODES = ("realtime", "lockstep")
-
-_MODEL_UNITS = {
-    "m": "g",
-    "k": "N/m",
-    "eta0": "N s/m",
-    **{f"k{i}": "N/m" for i in range(1, 5)},
-    **{f"eta{i}": "N s/m" for i in range(1, 5)},
-    "b": "mN/(kV^2 mm^2)",
-    "c": "mN/(kV^2 mm)",
-    "d": "mN/kV^2",
-}
-_TABLE_1 = DeaModelParams()
-_ROWS: tuple[tuple[str, ParameterValue, str], ...] = (
-    *(
-        (name, float(getattr(_TABLE_1, name)), f"{_MODEL_UNITS[name]}; eq. (15), Table 1")
-        for name in DeaModelParams.field_names()
-    ),
-    ("mode", "realtime", "realtime (wall clock) or lockstep (deterministic, publishes /clock)"),
-    ("sample_rate", 1000.0, "Hz; sensor samples per second"),
-    ("min_voltage", 0.0, "V; lowest amplifier output"),
-    ("max_voltage", 4000.0, "V; highest amplifier output"),
-    ("sensor_range_min", -0.02, "m; lower end of the laser's range"),
-    ("sensor_range_max", 0.02, "m; upper end of the laser's range"),
-    ("sensor_bits", 16, "ADC resolution over the range"),
-    ("sensor_noise_std", 0.0, "m; standard deviation of Gaussian sensor noise"),
-    ("sensor_seed", 0, "seed of the sensor noise"),
-    ("substeps", 1, "integrator steps per sample"),
-    ("frame_id", "dea_laser", "frame_id of the displacement samples"),
-    ("resend_period", 0.1, "s (wall clock); lockstep re-sends an unanswered sample this often"),
-    (
-        "clock_period",
-        0.01,
-        "s of sim time between /clock messages in lockstep (0 = with every sample); the "
-        "samples' stamps always carry the exact time",
-    ),
-    (
-        "command_max_age",
-        0.005,
-        "s; realtime: a command acts only if it answers one of this node's samples of the last "
-        "command_max_age (at least one sample period, at most command_timeout); others are "
-        "dropped and counted",
-    ),
-    (
-        "command_timeout",
-        0.05,
-        "s; realtime: no fresh command for this long and the output falls to 0 V (the "
-        "hardware driver's command watchdog)",
-    ),
-    (STATS_FILE_PARAMETER, "", STATS_FILE_DESCRIPTION),
-    (
-        "duration",
-        0.0,
-        "s of samples (sim time in lockstep, from the first sample on the wall clock), then the "
-        "node exits; 0 = until stopped",
-    ),
-    (REALTIME_PRIORITY_PARAMETER, 0, REALTIME_PRIORITY_DESCRIPTION),
-    (
-        "wait_for_subscribers",
-        0,
-        "start sampling only once dea/displacement has this many subscribers (e.g. controller "
-        "and recorder) and dea/voltage_command a publisher, so nobody misses the start",
-    ),
-)
-PARAMETERS: tuple[ParameterSpec, ...] = tuple(
-    ParameterSpec(name, default, description, read_only=True)
-    for name, default, description in _ROWS
-)
+from dea_interfaces.qos import LATEST_QOS, LOOP_QOS
+from dea_plant_sim.plant_sim_settings import PARAMETERS, PlantSimSettings, make_plant
 
 
 class PlantSimNode(Node):
@@ -141,75 +66,24 @@ class PlantSimNode(Node):
         """Declare and validate the parameters and start sampling; ValueError if they are bad."""
         super().__init__("plant_sim")
         value = declare_parameters(self, PARAMETERS)
-        self._mode = str(value["mode"])
-        if self._mode not in MODES:
-            msg = f"mode must be one of {', '.join(MODES)}, got {self._mode!r}"
-            raise ValueError(msg)
-        rate = float(value["sample_rate"])
-        if not 0.0 < rate <= 100_000.0:
-            msg = f"sample_rate must be in (0, 100000] Hz, got {rate}"
-            raise ValueError(msg)
-        clock_period = float(value["clock_period"])
-        if not (math.isfinite(clock_period) and clock_period >= 0.0):
-            msg = f"clock_period must be >= 0 (0 = every sample), got {clock_period}"
-            raise ValueError(msg)
-        resend = float(value["resend_period"])
-        if not (math.isfinite(resend) and resend > 0.0):
-            msg = f"resend_period must be positive, got {resend}"
-            raise ValueError(msg)
-        if self._mode == "realtime" and bool(self.get_parameter("use_sim_time").value):
-            msg = "realtime mode samples on the wall clock: use_sim_time must be false"
-            raise ValueError(msg)
-        command_timeout = float(value["command_timeout"])
-        if not (math.isfinite(command_timeout) and command_timeout > 0.0):
-            msg = f"command_timeout must be positive and finite, got {command_timeout}"
-            raise ValueError(msg)
-        # Both are used in realtime only (lockstep applies nothing but the answer to the pending
-        # sample), but a bad value is refused in either mode; the sample period bounds
-        # command_max_age only where samples are due on the wall clock.
-        command_max_age = validate_max_age(
-            float(value["command_max_age"]),
-            1.0 / rate if self._mode == "realtime" else 0.0,
-            command_timeout,
+        settings = PlantSimSettings.from_parameters(
+            value, use_sim_time=bool(self.get_parameter("use_sim_time").value)
         )
-        model = DeaModelParams(**{n: float(value[n]) for n in DeaModelParams.field_names()})
-        self._plant = DeaPlant(
-            model,
-            min_voltage=float(value["min_voltage"]),
-            max_voltage=float(value["max_voltage"]),
-            sensor=LaserSensor(
-                range_min=float(value["sensor_range_min"]),
-                range_max=float(value["sensor_range_max"]),
-                bits=int(value["sensor_bits"]),
-                noise_std=float(value["sensor_noise_std"]),
-                seed=int(value["sensor_seed"]),
-            ),
-            substeps=int(value["substeps"]),
-        )
-        self._frame_id = str(value["frame_id"])
-        duration = float(value["duration"])
-        if not (math.isfinite(duration) and duration >= 0.0):
-            msg = f"duration must be >= 0 (0 = until stopped), got {duration}"
-            raise ValueError(msg)
-        self._duration_ns = round(duration * 1e9) if duration > 0.0 else None
-        self._first_sample_ns: int | None = None
+        self._mode = settings.mode
+        self._plant = make_plant(value)
+        self._frame_id = settings.frame_id
+        self._run = RunWindow.from_parameters(value)
         self.finished = False  # run_node stops the node once it is set
         # on the wall clock, a starved subscriber may not have the last samples yet at exit
         self.acknowledge_on_exit = self._mode == "realtime"
-        self._wait_for_subscribers = int(value["wait_for_subscribers"])
-        if self._wait_for_subscribers < 0:
-            msg = f"wait_for_subscribers must be >= 0, got {self._wait_for_subscribers}"
-            raise ValueError(msg)
-        self._period_ns = round(1e9 / rate)
-        # /clock every this many samples: every /clock message wakes every node of the run, and
-        # the controllers take time from the samples' stamps, not from their clocks
-        self._clock_every = max(1, round(clock_period * 1e9 / self._period_ns))
+        self._period_ns = settings.period_ns
+        self._clock_every = settings.clock_every
         self._voltage = self._plant.min_voltage  # the command in force, V
         # What the watchdog applies: 0 V, or the amplifier's lowest output if it cannot go as
         # low (DeaPlant refuses a negative min_voltage, so this is min_voltage itself)
         self._safe_voltage = max(0.0, self._plant.min_voltage)
-        self._gate = CommandGate(round(command_max_age * 1e9))
-        self._watchdog = CommandWatchdog(round(command_timeout * 1e9))
+        self._gate = CommandGate(round(settings.command_max_age * 1e9))
+        self._watchdog = CommandWatchdog(round(settings.command_timeout * 1e9))
         self.stale_commands = 0  # lockstep: answers to no pending sample (duplicates, late)
         self.resends = 0  # lockstep samples sent again for want of an answer
         self.non_finite_commands = 0  # applied as the amplifier's lowest voltage
@@ -226,9 +100,11 @@ class PlantSimNode(Node):
             self._step = 0
             self._sample = Displacement()
             self._sent_at = 0.0
-            self._resend_period = resend
+            self._resend_period = settings.resend_period
             self._started = False
-            self.create_timer(resend / 2.0, self._resend_if_unanswered, clock=steady)
+            self.create_timer(
+                settings.resend_period / 2.0, self._resend_if_unanswered, clock=steady
+            )
             self._start_when_subscribed()
         else:
             self._applied_pub = self.create_publisher(
@@ -237,7 +113,7 @@ class PlantSimNode(Node):
             self._plant_time_ns = self.get_clock().now().nanoseconds
             self.create_timer(self._period_ns * 1e-9, self._on_realtime_tick, clock=steady)
         self.get_logger().info(
-            f"plant_sim up: {self._mode}, {rate:g} samples/s, amplifier "
+            f"plant_sim up: {self._mode}, {settings.sample_rate:g} samples/s, amplifier "
             f"{self._plant.min_voltage:g}..{self._plant.max_voltage:g} V, sensor "
             f"{self._plant.sensor.resolution * 1e6:.3f} um/LSB"
         )
@@ -291,7 +167,7 @@ class PlantSimNode(Node):
 
     def _publish_lockstep_sample(self) -> None:
         stamp_ns = self._step * self._period_ns
-        if self._duration_ns is not None and stamp_ns > self._duration_ns:
+        if self._run.is_over(stamp_ns):
             self._finish()
             return
         self._sample = self._make_sample(stamp_ns)
@@ -313,9 +189,9 @@ class PlantSimNode(Node):
         # Matched endpoints, not the graph's count: a subscriber the graph shows may not be
         # matched with our publisher yet, and would miss the first samples. And a controller's
         # commands must be able to reach us: discovery is not symmetric in time.
-        return self._wait_for_subscribers == 0 or bool(
-            self._displacement_pub.get_subscription_count() >= self._wait_for_subscribers
-            and self._command_sub.get_publisher_count() >= 1
+        return self._run.may_start(
+            self._displacement_pub.get_subscription_count(),
+            self._command_sub.get_publisher_count(),
         )
 
     def _start_when_subscribed(self) -> None:
@@ -341,13 +217,10 @@ class PlantSimNode(Node):
 
     def _on_realtime_tick(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
-        if self._wait_for_subscribers and not self._subscribed():
+        if not self._subscribed():
             self._plant_time_ns = now_ns  # the plant rests at 0 V until the loop starts
             return
-        self._wait_for_subscribers = 0  # started: never stop for a subscriber leaving
-        if self._first_sample_ns is None:
-            self._first_sample_ns = now_ns
-        if self._duration_ns is not None and now_ns - self._first_sample_ns > self._duration_ns:
+        if self._run.is_over(now_ns):
             self._finish()
             return
         self._enforce_watchdog(now_ns)

@@ -1,0 +1,275 @@
+"""e_m and e_rms of eq. (17) from a recorded bag (ROS-free).
+
+What is compared: every ``dea/displacement`` sample (the measured y_a, deduplicated by stamp:
+a lockstep plant re-sends a sample whose command is late) against the reference y_r at the same
+stamp. The reference topic carries position and velocity at 100 Hz by default; y_r between two
+of its samples is the cubic Hermite interpolation on them, which is exactly what the controllers
+track (:mod:`dea_controller.loop.reference_buffer`), so y_r is the reference the loop was given.
+
+The window is the same for every controller (:func:`dea_controller.analysis.metrics.whole_periods`):
+time is measured from the reference's first sample (trajectory time 0), and the errors are taken
+over the whole periods of the reference after the first period the loop ran. The period is read
+from the reference generator's parameters recorded in the bag; for a bag without them (e.g.
+``ros2 bag record``) it is estimated from the reference's mid-level crossings, or given.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline
+
+from dea_controller.analysis.metrics import TrackingErrors, tracking_errors, whole_periods
+from dea_controller.laws.catalogue import CONTROLLER_OF_EXECUTABLE
+from dea_controller.recording.bag_reader import BagContents, BagError, node_parameters, read_bag
+from dea_interfaces.contract import (
+    APPLIED_VOLTAGE_TOPIC,
+    CONTROLLER_STATE_TOPIC,
+    DISPLACEMENT_TOPIC,
+    REFERENCE_TOPIC,
+    VOLTAGE_COMMAND_TOPIC,
+    absolute,
+)
+
+# the loop's topics as a bag recorded at the root namespace names them
+DISPLACEMENT = absolute(DISPLACEMENT_TOPIC)
+REFERENCE = absolute(REFERENCE_TOPIC)
+CONTROLLER_STATE = absolute(CONTROLLER_STATE_TOPIC)
+VOLTAGE_COMMAND = absolute(VOLTAGE_COMMAND_TOPIC)
+APPLIED_VOLTAGE = absolute(APPLIED_VOLTAGE_TOPIC)
+STAMP_FIELDS = ("header.stamp.sec", "header.stamp.nanosec")
+
+
+@dataclass(frozen=True)
+class BagMetrics:
+    """Eq. (17) for one bag, with what it was computed on."""
+
+    bag: str
+    controller: str  # "pbsmc", "pid", "none" (open loop) or "unknown"
+    waveform: str  # "sine", "triangle", ... or "unknown"
+    period: float  # s, of the reference
+    period_source: str  # "parameters", "given" or "estimated"
+    window_start: float  # s of trajectory time
+    window_end: float  # s
+    e_m: float  # %
+    e_rms: float  # %
+    samples: int  # displacement samples in the window
+    messages: dict[str, int]  # topic -> messages in the bag
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready fields."""
+        return asdict(self)
+
+
+def stamps_ns(fields: Mapping[str, np.ndarray]) -> np.ndarray:
+    """Header stamps in ns from decoded ``header.stamp.sec`` / ``nanosec`` columns."""
+    sec = fields["header.stamp.sec"].astype(np.int64)
+    return sec * 1_000_000_000 + fields["header.stamp.nanosec"].astype(np.int64)
+
+
+def _unique_in_time(t: np.ndarray, *columns: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Sort by stamp and keep the first sample of each stamp."""
+    order = np.argsort(t, kind="stable")
+    t = t[order]
+    keep = np.concatenate(([True], np.diff(t) > 0)) if t.size else np.zeros(0, dtype=bool)
+    return (t[keep], *(c[order][keep] for c in columns))
+
+
+def estimate_period(t: np.ndarray, position: np.ndarray) -> float:
+    """Period (s) of a periodic reference: median time between upward mid-level crossings."""
+    mid = 0.5 * (float(np.max(position)) + float(np.min(position)))
+    below = position[:-1] < mid
+    up = np.flatnonzero(below & (position[1:] >= mid))
+    if up.size < 2:
+        msg = (
+            "cannot estimate the reference's period (fewer than two upward crossings of its "
+            "mid-level): give the period (--period)"
+        )
+        raise BagError(msg)
+    fraction = (mid - position[up]) / (position[up + 1] - position[up])
+    crossings = t[up] + fraction * (t[up + 1] - t[up])
+    return float(np.median(np.diff(crossings)))
+
+
+def _recorded_reference(contents: BagContents) -> tuple[str, float | None]:
+    """(waveform, period in s or None) from the reference generator's recorded parameters."""
+    params = node_parameters(contents).get("reference_generator")
+    if not params:
+        return "unknown", None
+    waveform = str(params.get("waveform", "unknown"))
+    if waveform == "sine" and float(params.get("frequency", 0.0)) > 0.0:
+        return waveform, 1.0 / float(params["frequency"])
+    if waveform == "triangle" and float(params.get("period", 0.0)) > 0.0:
+        return waveform, float(params["period"])
+    return waveform, None
+
+
+def _controller(contents: BagContents) -> str:
+    if contents.custom_data.get("controller"):
+        return contents.custom_data["controller"]
+    nodes = node_parameters(contents)
+    found = [name for node, name in CONTROLLER_OF_EXECUTABLE.items() if node in nodes]
+    return found[0] if len(found) == 1 else "unknown"
+
+
+@dataclass(frozen=True)
+class RunSeries:
+    """One recorded run as aligned arrays: what eq. (17) and the figures are computed on.
+
+    ``time`` is s of trajectory time (from the first reference sample), one entry per
+    displacement sample within the reference's span; ``reference`` is the cubic Hermite
+    interpolation of the recorded reference at those instants (the trajectory the controller
+    tracked); ``window`` marks the whole periods that eq. (17) measures.
+    """
+
+    bag: str
+    controller: str
+    waveform: str
+    period: float  # s
+    period_source: str
+    time: np.ndarray  # s
+    displacement: np.ndarray  # m
+    reference: np.ndarray  # m
+    window: np.ndarray  # bool
+    voltage: np.ndarray | None  # V, the command answering each sample (NaN: none); if asked
+    messages: dict[str, int]
+
+    @property
+    def frequency(self) -> float:
+        """Hz, of the reference."""
+        return 1.0 / self.period
+
+
+def _tracking_columns(
+    path: Path, contents: BagContents
+) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """(stamps ns, displacement m) and (stamps ns, reference m, m/s), each unique in time."""
+    for topic in (DISPLACEMENT, REFERENCE):
+        if topic not in contents.fields:
+            msg = f"{path}: the bag has no {topic} topic (it has: {', '.join(contents.counts)})"
+            raise BagError(msg)
+        if contents.fields[topic]["position"].size == 0:
+            msg = f"{path}: the bag has no {topic} messages"
+            raise BagError(msg)
+    disp = contents.fields[DISPLACEMENT]
+    ref = contents.fields[REFERENCE]
+    t_y, y_a = _unique_in_time(stamps_ns(disp), disp["position"].astype(float))
+    t_r, r_pos, r_vel = _unique_in_time(
+        stamps_ns(ref), ref["position"].astype(float), ref["velocity"].astype(float)
+    )
+    for topic, columns in ((DISPLACEMENT, (y_a,)), (REFERENCE, (r_pos, r_vel))):
+        bad = int(sum(np.count_nonzero(~np.isfinite(c)) for c in columns))
+        if bad:
+            msg = f"{path}: {bad} non-finite values on {topic}: eq. (17) cannot be computed"
+            raise BagError(msg)
+    if t_r.size < 2:
+        msg = f"{path}: one reference sample is not a trajectory to measure against"
+        raise BagError(msg)
+    return (t_y, y_a), (t_r, r_pos, r_vel)
+
+
+def _period(
+    given: float | None, recorded: float | None, ref_t: np.ndarray, r_pos: np.ndarray
+) -> tuple[float, str]:
+    """The reference's period (s) and where it came from: given, the parameters, estimated."""
+    if given is not None:
+        if not (math.isfinite(given) and given > 0.0):
+            msg = f"period must be positive, got {given}"
+            raise BagError(msg)
+        return given, "given"
+    if recorded is not None:
+        return recorded, "parameters"
+    return estimate_period(ref_t, r_pos), "estimated"
+
+
+def _voltage_at(contents: BagContents, t_y: np.ndarray) -> np.ndarray:
+    """The voltage command answering each sample stamped ``t_y`` (ns); NaN where none did."""
+    voltage = np.full(t_y.size, np.nan)
+    cmd = contents.fields.get(VOLTAGE_COMMAND)
+    if cmd is not None and cmd["voltage"].size:
+        # a command carries the stamp of the sample it answers
+        t_v, v = _unique_in_time(stamps_ns(cmd), cmd["voltage"].astype(float))
+        index = np.clip(np.searchsorted(t_v, t_y), 0, t_v.size - 1)
+        matched = t_v[index] == t_y
+        voltage[matched] = v[index[matched]]
+    return voltage
+
+
+def run_series(
+    path: Path, period: float | None = None, skip: int = 1, *, with_voltage: bool = False
+) -> RunSeries:
+    """The run recorded in the bag at ``path``, aligned (see :class:`RunSeries`).
+
+    ``period`` (s) overrides the reference period recorded in the bag; ``with_voltage`` also
+    decodes the voltage commands. Raises :class:`~dea_controller.recording.bag_reader.BagError` (a
+    ValueError) with the reason for a bag that is not finished, lacks the displacement or
+    reference topic or their samples, or has no whole period to measure.
+    """
+    if skip < 0:
+        msg = f"skip must be >= 0 whole periods, got {skip}"
+        raise BagError(msg)
+    wanted = {
+        DISPLACEMENT: (*STAMP_FIELDS, "position"),
+        REFERENCE: (*STAMP_FIELDS, "position", "velocity"),
+    }
+    if with_voltage:
+        wanted[VOLTAGE_COMMAND] = (*STAMP_FIELDS, "voltage")
+    contents = read_bag(path, wanted)
+    (t_y, y_a), (t_r, r_pos, r_vel) = _tracking_columns(path, contents)
+    origin = int(t_r[0])
+    ref_t = (t_r - origin) * 1e-9
+    waveform, recorded = _recorded_reference(contents)
+    period, source = _period(period, recorded, ref_t, r_pos)
+    t = (t_y - origin) * 1e-9
+    covered = (t >= ref_t[0]) & (t <= ref_t[-1])
+    if not np.any(covered):
+        msg = f"{path}: no displacement sample falls within the reference's time span"
+        raise BagError(msg)
+    t, y_a, t_y = t[covered], y_a[covered], t_y[covered]
+    try:
+        window = whole_periods(t, period, skip)
+    except ValueError as error:
+        raise BagError(f"{path}: {error}") from error
+    return RunSeries(
+        bag=str(path),
+        controller=_controller(contents),
+        waveform=waveform,
+        period=float(period),
+        period_source=source,
+        time=t,
+        displacement=y_a,
+        reference=CubicHermiteSpline(ref_t, r_pos, r_vel)(t),
+        window=window,
+        voltage=_voltage_at(contents, t_y) if with_voltage else None,
+        messages=dict(contents.counts),
+    )
+
+
+def bag_metrics(path: Path, period: float | None = None, skip: int = 1) -> BagMetrics:
+    """e_m and e_rms (eq. 17) of the run recorded in the bag at ``path`` (see :func:`run_series`).
+
+    ``period`` (s) overrides the reference period recorded in the bag. Raises
+    :class:`~dea_controller.recording.bag_reader.BagError` (a ValueError) with the reason for a
+    bag that cannot be measured.
+    """
+    run = run_series(path, period, skip)
+    window = run.window
+    errors: TrackingErrors = tracking_errors(run.displacement[window], run.reference[window])
+    return BagMetrics(
+        bag=run.bag,
+        controller=run.controller,
+        waveform=run.waveform,
+        period=run.period,
+        period_source=run.period_source,
+        window_start=float(run.time[window][0]),
+        window_end=float(run.time[window][-1]),
+        e_m=errors.max_error_percent,
+        e_rms=errors.rms_error_percent,
+        samples=errors.samples,
+        messages=run.messages,
+    )

@@ -1,0 +1,86 @@
+"""Following a recorded run from outside, through the recorder's ``/diagnostics``.
+
+The sweep runner (and the system tests) start the nodes as processes; this is their view of the
+run over DDS, in its own rclpy context on the run's domain, spun in a background thread. It
+offers no parameter services, so the recorder does not mistake it for a node of the run.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from dea_controller.recording.recorder_status import (
+    DIAGNOSTICS_TOPIC,
+    STATUS_NAME,
+    RecorderStatus,
+    parse_status,
+)
+
+
+class BackgroundNode:
+    """An rclpy node in a context of its own on one domain, spun in a daemon thread."""
+
+    def __init__(self, name: str, domain_id: int, *, parameter_services: bool = True) -> None:
+        """Join ``domain_id`` with a node called ``name`` and start spinning it."""
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = Node(name, context=self.context, start_parameter_services=parameter_services)
+        self._executor = SingleThreadedExecutor(context=self.context)
+        self._executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while self.context.ok():
+            try:
+                self._executor.spin_once(timeout_sec=0.05)
+            except Exception:
+                if self.context.ok():
+                    raise
+                return
+
+    def close(self) -> None:
+        """Leave the domain."""
+        self.context.try_shutdown()
+        self._thread.join(timeout=5)
+        self.node.destroy_node()
+
+
+class RunMonitor(BackgroundNode):
+    """Listens to the recorder's status on one ROS domain."""
+
+    def __init__(self, domain_id: int) -> None:
+        """Join ``domain_id`` and start listening."""
+        self.status = RecorderStatus()
+        self._changed = threading.Condition()
+        super().__init__("sweep_monitor", domain_id, parameter_services=False)
+        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_status, 10)
+
+    def _on_status(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name != STATUS_NAME:
+                continue
+            pairs = [(pair.key, pair.value) for pair in status.values]
+            with self._changed:
+                self.status = parse_status(pairs, self.status.reports + 1)
+                self._changed.notify_all()
+
+    def wait_for_status(
+        self, condition: Callable[[RecorderStatus], bool], timeout: float
+    ) -> RecorderStatus | None:
+        """The first status (the current one included) for which ``condition`` holds, or None."""
+        deadline = time.monotonic() + timeout
+        with self._changed:
+            while not condition(self.status):
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or not self._changed.wait(remaining):
+                    return None
+            return self.status

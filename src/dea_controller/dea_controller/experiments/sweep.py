@@ -1,0 +1,582 @@
+"""``ros2 run dea_controller sweep`` (and ``make run``): the paper's Table 3 experiment, recorded.
+
+Every run is four processes over DDS on a ROS domain of its own: the recorder, the reference
+generator, one controller and the simulated plant (lockstep by default, ``--realtime`` for the
+wall clock), or with ``--plant hardware`` the hardware driver in its place (on the wall clock;
+the rig, or the device emulator, is configured through ``--params-file``). Each run writes one
+bag; e_m and e_rms come from that bag afterwards, as ``ros2 run dea_controller metrics``
+computes them. The sweep prints our Table 3 beside the
+paper's and writes ``summary.md`` and ``summary.json`` in its folder under ``bags/``, and the
+report (:mod:`dea_controller.analysis.report`: the paper's figures and ``report.md``) beside them.
+
+A run whose node fails to start, exits, or stops publishing ends with an error naming the node;
+the sweep goes on with the next run, and every process of a run is stopped before the next
+starts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+from dea_controller.analysis.bag_metrics import (
+    APPLIED_VOLTAGE,
+    CONTROLLER_STATE,
+    DISPLACEMENT,
+    REFERENCE,
+    VOLTAGE_COMMAND,
+    bag_metrics,
+)
+from dea_controller.analysis.report import write_report
+from dea_controller.experiments.processes import ExecutableNotFoundError, NodeProcess
+from dea_controller.experiments.run_monitor import RunMonitor
+from dea_controller.experiments.sweep_plan import (
+    WAVEFORMS,
+    RunResult,
+    RunSpec,
+    pbsmc_verdict,
+    plan,
+    recorded,
+    summary_json,
+    summary_markdown,
+)
+from dea_controller.laws.catalogue import CONTROLLER_EXECUTABLES, CONTROLLERS
+from dea_controller.recording.bag_reader import BagError
+from dea_controller.recording.recorder_status import RecorderStatus
+
+# the loop's own topics: a stall on one fails the run; their last stamps mark its end
+WATCHED_TOPICS = (DISPLACEMENT, VOLTAGE_COMMAND, CONTROLLER_STATE)
+STATUS_PERIOD = 0.25  # s between the recorder's status reports during a sweep
+# --plant: the node that stands for the actuator (same topics), as (package, executable)
+PLANT_EXECUTABLES = {
+    "sim": ("dea_plant_sim", "plant_sim"),
+    "hardware": ("dea_hardware", "hardware_driver"),
+}
+
+
+class RunFailedError(RuntimeError):
+    """A run that could not complete; the message names the node and says what happened."""
+
+
+@dataclass(frozen=True)
+class SweepOptions:
+    """How every run of a sweep is run."""
+
+    mode: str = "lockstep"  # or "realtime"
+    plant: str = "sim"  # or "hardware" (realtime only)
+    params_file: Path | None = None  # a ROS parameter file given to every node
+    start_timeout: float = 30.0  # s for a node to come up
+    stall_timeout: float = 15.0  # s without a new message on a loop topic = stopped publishing
+    reference_lead: float = 1.0  # s of reference published past the run's end (lockstep)
+    realtime_priority: int = 0  # SCHED_FIFO priority of the loop's nodes (0 = off)
+
+
+def domain_for(base: int, index: int) -> int:
+    """The ROS_DOMAIN_ID of run ``index`` of a sweep from ``base``: 1..100, one per run.
+
+    ROS 2 advises domains up to 101 on Linux: higher ones share ports with the ephemeral range.
+    """
+    return 1 + (base + index) % 100
+
+
+def git_commit(directory: Path) -> str:
+    """The commit checked out in ``directory`` (``+dirty`` with local changes), or ``unknown``."""
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(directory), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(directory), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return commit + ("+dirty" if dirty else "")
+
+
+def _tail(node: NodeProcess, lines: int = 6) -> str:
+    text = node.output().strip().splitlines()
+    return " | ".join(text[-lines:]) if text else "(no output)"
+
+
+def node_stats(path: Path) -> dict[str, Any]:
+    """A node's stats file, or nothing if it wrote none (it did not get to exit cleanly)."""
+    try:
+        stats = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return stats if isinstance(stats, dict) else {}
+
+
+def _wait_until_recorded(
+    monitor: RunMonitor, published: dict[str, int], stall: float = 5.0
+) -> bool:
+    """Wait until the recorder holds every message published.
+
+    False if its counts stopped growing for ``stall`` s first: a recorder that is only slow (a
+    loaded machine) is waited for, one that has stopped is not.
+    """
+
+    def recorded(status: RecorderStatus) -> bool:
+        return all(status.messages.get(t, 0) >= n for t, n in published.items())
+
+    while not recorded(monitor.status):
+        held = sum(monitor.status.messages.values())
+
+        def moved(status: RecorderStatus, held: int = held) -> bool:
+            return recorded(status) or sum(status.messages.values()) > held
+
+        progressed = monitor.wait_for_status(moved, timeout=stall)
+        if progressed is None:
+            return False
+    return True
+
+
+def _newer_than(reports: int) -> Callable[[RecorderStatus], bool]:
+    return lambda status: status.reports > reports
+
+
+class Run:
+    """One run's processes, from start to a finished bag."""
+
+    def __init__(
+        self,
+        spec: RunSpec,
+        bag: Path,
+        logs: Path,
+        domain_id: int,
+        options: SweepOptions,
+        custom_data: dict[str, str],
+        progress: Callable[[float], None],
+    ) -> None:
+        """Prepare the run; :meth:`execute` runs it."""
+        self.spec = spec
+        self.bag = bag
+        self.logs = logs
+        self.domain_id = domain_id
+        self.options = options
+        self.custom_data = custom_data
+        self.progress = progress
+        self.sim = options.mode == "lockstep"
+        self.plant = PLANT_EXECUTABLES[options.plant]
+        self.nodes: dict[str, NodeProcess] = {}
+        self.stats_file = logs / f"{spec.name}_plant_stats.json"
+        # what the generator and the controller published, and what the recorder wrote,
+        # written by them at exit
+        self.node_stats = {
+            node: logs / f"{spec.name}_{node}_stats.json"
+            for node in ("reference_generator", CONTROLLER_EXECUTABLES[spec.controller], "recorder")
+        }
+
+    def _start(self, package: str, executable: str, parameters: dict[str, object]) -> None:
+        env = {
+            "ROS_DOMAIN_ID": str(self.domain_id),
+            "ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get(
+                "ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"
+            ),
+        }
+        try:
+            self.nodes[executable] = NodeProcess(
+                package,
+                executable,
+                parameters,
+                log_path=self.logs / f"{self.spec.name}_{executable}.log",
+                env=env,
+                params_file=self.options.params_file,
+            )
+        except ExecutableNotFoundError as error:
+            raise RunFailedError(f"{executable} cannot start: {error}") from error
+
+    def _check_processes(self, finished_ok: tuple[str, ...] = ()) -> None:
+        """Raise if a node has exited (``finished_ok`` may exit with status 0)."""
+        for name, node in self.nodes.items():
+            status = node.returncode
+            if status is None or (status == 0 and name in finished_ok):
+                continue
+            what = "refused to start" if status == 2 else f"exited with status {status}"
+            raise RunFailedError(f"{name} {what}: {_tail(node)}")
+
+    def _wait(
+        self,
+        monitor: RunMonitor,
+        what: str,
+        condition: Callable[[RecorderStatus], bool],
+        culprit: str,
+    ) -> None:
+        """Until the recorder's status satisfies ``condition``; a node exiting meanwhile fails."""
+        deadline = time.monotonic() + self.options.start_timeout
+        while monitor.wait_for_status(condition, timeout=0.5) is None:
+            self._check_processes()
+            if time.monotonic() > deadline:
+                msg = f"{culprit}: {what} after {self.options.start_timeout:g} s"
+                raise RunFailedError(msg)
+
+    def execute(self, monitor: RunMonitor) -> None:
+        """Start the nodes, follow the run to its end, stop them, leave a finished bag."""
+        spec, sim = self.spec, self.sim
+        controller = CONTROLLER_EXECUTABLES[spec.controller]
+        custom = [f"{k}={v}" for k, v in self.custom_data.items()]
+        shape = (
+            {"frequency": spec.frequency} if spec.waveform == "sine" else {"period": spec.period}
+        )
+        # The recorder, reference and controller at once; the plant once the recorder hears the
+        # other two (it holds its first sample until the controller and the recorder subscribe)
+        self._start(
+            "dea_controller",
+            "recorder",
+            {
+                "output": str(self.bag),
+                "custom_data": custom,
+                "status_period": STATUS_PERIOD,
+                # on the wall clock the loop's nodes come first (the recorder buffers); in
+                # lockstep the loop waits for nobody but itself, and a starved recorder lags
+                "niceness": 0 if sim else 10,
+                "stats_file": str(self.node_stats["recorder"]),
+            },
+        )
+        # the generator, the controller and the plant are the loop: under SCHED_FIFO, all three
+        priority = {"realtime_priority": self.options.realtime_priority}
+        self._start(
+            "dea_controller",
+            "reference_generator",
+            {
+                "use_sim_time": sim,
+                "waveform": spec.waveform,
+                **shape,
+                "duration": spec.duration + self.options.reference_lead if sim else 0.0,
+                "stats_file": str(self.node_stats["reference_generator"]),
+                **priority,
+            },
+        )
+        self._start(
+            "dea_controller",
+            controller,
+            {"use_sim_time": sim, "stats_file": str(self.node_stats[controller]), **priority},
+        )
+        self._wait(monitor, "no status from the recorder", lambda s: s.reports > 0, "recorder")
+        self._wait(
+            monitor,
+            "the recorder hears no publisher of the reference",
+            lambda s: s.publishers.get(REFERENCE, 0) > 0,
+            "reference_generator",
+        )
+        self._wait(
+            monitor,
+            "the recorder hears no publisher of the controller's topics",
+            lambda s: all(s.publishers.get(t, 0) > 0 for t in (VOLTAGE_COMMAND, CONTROLLER_STATE)),
+            controller,
+        )
+        package, executable = self.plant
+        mode = {"mode": self.options.mode} if self.options.plant == "sim" else {}
+        self._start(
+            package,
+            executable,
+            {
+                **mode,
+                "stats_file": str(self.stats_file),
+                "wait_for_subscribers": 2,  # the controller and the recorder
+                # on the wall clock one period more: the loop starts mid-period
+                "duration": spec.duration if sim else spec.duration + spec.period,
+                **priority,
+            },
+        )
+        self._follow(monitor, controller)
+        # The plant finishes by itself; the controller and the generator are stopped once the
+        # recorder has the answer to the last sample (in lockstep, as soon as it is written; on
+        # the wall clock, once the plant has gone); the recorder last, once it holds everything
+        # that was published.
+        if not sim:
+            monitor.wait_for_status(_newer_than(monitor.status.reports), timeout=2.0)
+        rest = [self.nodes[name] for name in (controller, "reference_generator")]
+        for node in rest:
+            node.interrupt()
+        for node in [self.nodes[executable], *rest]:
+            node.stop()
+        _wait_until_recorded(monitor, self.published())
+        status = self.nodes["recorder"].stop(timeout=15.0)
+        if status != 0:
+            msg = f"recorder exited with status {status}: {_tail(self.nodes['recorder'])}"
+            raise RunFailedError(msg)
+
+    def _follow(self, monitor: RunMonitor, controller: str) -> None:
+        """Wait for the run's end; raise if a node fails or a loop topic stalls.
+
+        The end: in lockstep, the answer to the last sample recorded; on the wall clock, the
+        plant gone (it ends its run itself, ``duration`` after its first sample).
+        """
+        plant_name = self.plant[1]
+        owner = {DISPLACEMENT: plant_name, VOLTAGE_COMMAND: controller}
+        owner[CONTROLLER_STATE] = controller
+        sim, spec = self.sim, self.spec
+        last_counts: dict[str, int] = {}
+        changed = dict.fromkeys(WATCHED_TOPICS, time.monotonic())
+        loop_started: float | None = None
+        reports = monitor.status.reports
+        plant = self.nodes[plant_name]
+        end_ns = round(spec.duration * 1e9)
+        while plant.returncode != 0:
+            status = monitor.wait_for_status(_newer_than(reports), timeout=1.0) or monitor.status
+            self._check_processes(finished_ok=(plant_name, "reference_generator"))
+            now = time.monotonic()
+            reports = status.reports
+            for topic in WATCHED_TOPICS:
+                count = status.messages.get(topic, 0)
+                if count != last_counts.get(topic):
+                    last_counts[topic] = count
+                    changed[topic] = now
+                    continue
+                # before its first message a topic waits for the loop to start (start_timeout:
+                # the plant holds its first sample until every endpoint is matched)
+                started = count > 0
+                allowed = self.options.stall_timeout if started else self.options.start_timeout
+                if now - changed[topic] > allowed:
+                    what = "stopped publishing" if started else "never published"
+                    msg = f"{owner[topic]} {what} {topic}: {count} messages, none for {allowed:g} s"
+                    raise RunFailedError(msg)
+            if loop_started is None and status.messages.get(DISPLACEMENT, 0) > 0:
+                loop_started = now
+            if sim:
+                done = status.last_stamp_ns.get(DISPLACEMENT, 0) * 1e-9 / spec.duration
+            else:
+                wall = spec.duration + spec.period
+                done = 0.0 if loop_started is None else (now - loop_started) / wall
+            self.progress(min(done, 1.0))
+            if sim and all(status.last_stamp_ns.get(t, 0) >= end_ns for t in WATCHED_TOPICS):
+                return  # the last sample and its answer are in the bag; the plant is finishing
+
+    def stop_all(self) -> None:
+        """Stop every process still running (SIGINT, then SIGKILL)."""
+        for node in reversed(list(self.nodes.values())):
+            node.stop()
+
+    def published(self) -> dict[str, int]:
+        """Messages the nodes say they published, per topic (from the stats files they write)."""
+        counts: dict[str, int] = {}
+        if stats := node_stats(self.stats_file):
+            counts[DISPLACEMENT] = int(stats["samples"]) + int(stats["resent_samples"])
+            if applied := int(stats.get("applied_voltages", 0)):  # none in lockstep
+                counts[APPLIED_VOLTAGE] = applied
+        controller = CONTROLLER_EXECUTABLES[self.spec.controller]
+        if stats := node_stats(self.node_stats[controller]):
+            counts[VOLTAGE_COMMAND] = int(stats["voltage_commands"])
+            counts[CONTROLLER_STATE] = int(stats["states"])
+        if stats := node_stats(self.node_stats["reference_generator"]):
+            counts[REFERENCE] = int(stats["samples"])
+        return counts
+
+
+def run_sweep(
+    runs: Sequence[RunSpec],
+    sweep_dir: Path,
+    options: SweepOptions,
+    *,
+    domain_base: int | None = None,
+    out: TextIO = sys.stdout,
+) -> list[RunResult]:
+    """Run each of ``runs``, one bag each in ``sweep_dir``; a failed run does not stop the rest."""
+    sweep_dir.mkdir(parents=True, exist_ok=True)
+    logs = sweep_dir / "logs"
+    logs.mkdir(exist_ok=True)
+    base = os.getpid() if domain_base is None else domain_base
+    commit = git_commit(Path.cwd())
+    interactive = out.isatty()
+    results: list[RunResult] = []
+    for index, spec in enumerate(runs):
+        label = f"[{index + 1}/{len(runs)}] {spec.controller} {spec.waveform} {spec.frequency:g} Hz"
+
+        def progress(fraction: float, label: str = label) -> None:
+            if interactive:
+                bar = "#" * round(fraction * 30)
+                out.write(f"\r{label} [{bar:<30}] {fraction:4.0%}")
+                out.flush()
+
+        bag = sweep_dir / spec.name
+        result = RunResult(spec=spec, bag=str(bag))
+        custom = {
+            "controller": spec.controller,
+            "waveform": spec.waveform,
+            "frequency": f"{spec.frequency:g}",
+            "mode": options.mode,
+            "plant": options.plant,
+            "git_commit": commit,
+        }
+        run = Run(spec, bag, logs, domain_for(base, index), options, custom, progress)
+        start = time.monotonic()
+        monitor = RunMonitor(run.domain_id)
+        try:
+            run.execute(monitor)
+        except RunFailedError as error:
+            result.error = str(error)
+        finally:
+            run.stop_all()
+            monitor.close()
+        result.published = run.published()
+        if result.error is None:
+            try:
+                metrics = bag_metrics(bag)
+            except BagError as error:
+                result.error = f"metrics: {error}"
+            else:
+                result.e_m, result.e_rms = metrics.e_m, metrics.e_rms
+                result.samples = metrics.samples
+                # topics the recorder subscribed that nobody published on are left out
+                result.written = {t: n for t, n in metrics.messages.items() if n}
+        result.wall_time = time.monotonic() - start
+        results.append(result)
+        if interactive:
+            out.write("\r\033[K")
+        paper = spec.paper()
+        if result.error:
+            out.write(f"{label}: FAILED after {result.wall_time:.1f} s: {result.error}\n")
+        else:
+            out.write(
+                f"{label}: e_m {result.e_m:.2f} %, e_rms {result.e_rms:.2f} %"
+                + (f" (paper {paper[0]:.2f} / {paper[1]:.2f})" if paper else "")
+                + f", {result.samples} samples, {result.wall_time:.1f} s; {recorded(result)}\n"
+            )
+        out.flush()
+    return results
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="sweep",
+        description=(
+            "Run the paper's Table 3 experiment (or part of it) against the simulated DEA, one "
+            "bag per run, and print our e_m / e_rms beside the paper's."
+        ),
+    )
+    parser.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
+    parser.add_argument(
+        "--frequencies",
+        nargs="+",
+        type=float,
+        help="Hz (default: 0.1 0.5 1 4 for sines; 1/12 and 1/1.2 for triangles)",
+    )
+    parser.add_argument("--waveform", default="sine", choices=WAVEFORMS)
+    parser.add_argument(
+        "--duration",
+        type=float,
+        help="s per run (default: 2 periods at 0.1 Hz, 3 at 0.5-1 Hz, >= 2 s measured)",
+    )
+    parser.add_argument(
+        "--realtime", action="store_true", help="run on the wall clock instead of lockstep"
+    )
+    parser.add_argument(
+        "--plant",
+        default="sim",
+        choices=tuple(PLANT_EXECUTABLES),
+        help="sim: dea_plant_sim plant_sim; hardware: dea_hardware hardware_driver, configured "
+        "by --params-file (implies --realtime)",
+    )
+    parser.add_argument(
+        "--realtime-priority",
+        type=int,
+        default=0,
+        help=(
+            "1-99: SCHED_FIFO for the reference generator, the controller and the plant (for "
+            "--realtime); 0 = off"
+        ),
+    )
+    parser.add_argument(
+        "--params-file", type=Path, help="ROS parameter YAML file given to every node"
+    )
+    parser.add_argument(
+        "--output", type=Path, help="the sweep's folder (default bags/sweep_<date>-<time>)"
+    )
+    parser.add_argument(
+        "--domain-base",
+        type=int,
+        help="run i uses ROS_DOMAIN_ID 1 + (base + i) %% 100 (default base: the process id)",
+    )
+    parser.add_argument(
+        "--stall-timeout",
+        type=float,
+        default=SweepOptions.stall_timeout,
+        help="s without a message on a loop topic before a run is failed",
+    )
+    return parser
+
+
+def _write_up(
+    results: Sequence[RunResult],
+    sweep_dir: Path,
+    options: SweepOptions,
+    waveform: str,
+    elapsed: float,
+) -> int:
+    """summary.md, summary.json and the report; printed too. The exit status of the sweep."""
+    where = "in simulation" if options.plant == "sim" else "on the hardware driver"
+    title = f"Table 3 {where} ({options.mode}, {waveform})"
+    markdown = summary_markdown(results, title)
+    verdict = pbsmc_verdict(results)
+    footer = (f"\n{verdict}\n" if verdict else "") + (
+        f"\n{len(results)} runs in {elapsed:.0f} s; bags and node logs in {sweep_dir}; recompute "
+        f"with `ros2 run dea_controller metrics {sweep_dir}`.\n"
+    )
+    (sweep_dir / "summary.md").write_text(markdown + footer, encoding="utf-8")
+    info = {
+        "mode": options.mode,
+        "plant": options.plant,
+        "waveform": waveform,
+        "params_file": str(options.params_file) if options.params_file else None,
+        "git_commit": git_commit(Path.cwd()),
+        "wall_time": elapsed,
+    }
+    (sweep_dir / "summary.json").write_text(
+        json.dumps(summary_json(results, info), indent=2) + "\n", encoding="utf-8"
+    )
+    print()
+    print(markdown + footer, end="")
+    finished = [Path(r.bag) for r in results if r.error is None]
+    if finished:
+        try:
+            report = write_report(finished, sweep_dir, title)
+        except BagError as error:
+            print(f"no report: {error}", file=sys.stderr)
+            return 1
+        print(f"figures and {report.name} (the paper's Figs. 3B, 7-10): {report}")
+    return 1 if any(r.error for r in results) else 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``sweep``."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    try:
+        runs = plan(args.controllers, args.waveform, args.frequencies, args.duration)
+    except ValueError as error:
+        parser.error(str(error))
+    if args.params_file is not None and not args.params_file.is_file():
+        parser.error(f"--params-file {args.params_file}: no such file")
+    options = SweepOptions(
+        mode="realtime" if args.realtime or args.plant == "hardware" else "lockstep",
+        plant=args.plant,
+        params_file=args.params_file.absolute() if args.params_file else None,
+        stall_timeout=args.stall_timeout,
+        realtime_priority=args.realtime_priority,
+    )
+    sweep_dir = args.output or Path("bags", time.strftime("sweep_%Y%m%d-%H%M%S"))
+    if sweep_dir.exists() and any(sweep_dir.iterdir()):
+        parser.error(f"--output {sweep_dir} exists and is not empty")
+    print(f"sweep: {len(runs)} runs, {options.mode}, bags in {sweep_dir}")
+    start = time.monotonic()
+    results = run_sweep(runs, sweep_dir, options, domain_base=args.domain_base)
+    return _write_up(results, sweep_dir, options, args.waveform, time.monotonic() - start)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,218 @@
+"""The paper's Table 3 experiment as a list of runs, and its summary tables (ROS-free).
+
+A sweep is every controller at every frequency of the reference: by default the paper's
+``none`` (open loop), ``pid`` and ``pbsmc`` on sines of 0.1, 0.5, 1 and 4 Hz (Table 3), or on
+triangles of period 12 s and 1.2 s (Fig. 10). Each run lasts long enough for the errors to be
+measured over whole periods after the first: two periods at 0.1 Hz, three at 0.5 and 1 Hz, and
+in any case at least 2 s of samples after the first period (nine periods at 4 Hz).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from dea_controller.analysis.bag_metrics import (
+    CONTROLLER_STATE,
+    DISPLACEMENT,
+    REFERENCE,
+    VOLTAGE_COMMAND,
+)
+from dea_controller.analysis.paper import paper_errors
+from dea_controller.laws.catalogue import CONTROLLER_LABELS, CONTROLLERS
+
+SINE_FREQUENCIES = (0.1, 0.5, 1.0, 4.0)  # Hz, Table 3
+TRIANGLE_PERIODS = (12.0, 1.2)  # s, Fig. 10
+WAVEFORMS = ("sine", "triangle")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a sweep: a controller tracking one reference."""
+
+    controller: str  # "none", "pid" or "pbsmc"
+    waveform: str  # "sine" or "triangle"
+    period: float  # s, of the reference
+    duration: float  # s of samples (trajectory time in lockstep)
+
+    @property
+    def frequency(self) -> float:
+        """Hz of the reference."""
+        return 1.0 / self.period
+
+    @property
+    def name(self) -> str:
+        """The run's bag name, e.g. ``pbsmc_sine_0.5hz``."""
+        return f"{self.controller}_{self.waveform}_{self.frequency:g}hz"
+
+    def paper(self) -> tuple[float, float] | None:
+        """The paper's (e_m, e_rms) for this run, if it reports them."""
+        return paper_errors(self.controller, self.waveform, self.frequency)
+
+
+def default_duration(period: float) -> float:
+    """s: two periods below 0.5 Hz, three otherwise, and at least 2 s after the first period."""
+    periods = 2 if period > 2.0 else 3
+    return max(periods * period, math.ceil(2.0 / period + 1) * period)
+
+
+def plan(
+    controllers: Sequence[str] = CONTROLLERS,
+    waveform: str = "sine",
+    frequencies: Sequence[float] | None = None,
+    duration: float | None = None,
+) -> list[RunSpec]:
+    """The runs of a sweep, by frequency then controller; raises ValueError for bad choices."""
+    unknown = [c for c in controllers if c not in CONTROLLERS]
+    if unknown or not controllers:
+        msg = f"controllers must be some of {', '.join(CONTROLLERS)}, got {list(controllers)}"
+        raise ValueError(msg)
+    if waveform not in WAVEFORMS:
+        msg = f"waveform must be one of {', '.join(WAVEFORMS)}, got {waveform!r}"
+        raise ValueError(msg)
+    if frequencies is None:
+        periods = [1.0 / f for f in SINE_FREQUENCIES] if waveform == "sine" else TRIANGLE_PERIODS
+    else:
+        if not frequencies or not all(math.isfinite(f) and f > 0.0 for f in frequencies):
+            msg = f"frequencies must be positive, got {list(frequencies)}"
+            raise ValueError(msg)
+        periods = [1.0 / f for f in frequencies]
+        names = [f"{1.0 / p:g}" for p in periods]
+        if len(set(names)) != len(names):
+            msg = f"frequencies must differ (each run has its own bag), got {list(frequencies)}"
+            raise ValueError(msg)
+    if duration is not None and not (math.isfinite(duration) and duration > 0.0):
+        msg = f"duration must be positive, got {duration}"
+        raise ValueError(msg)
+    runs: list[RunSpec] = []
+    for period in periods:
+        length = duration if duration is not None else default_duration(period)
+        if length < 2 * period:
+            msg = (
+                f"a {length:g} s run at {1 / period:g} Hz has no whole period after the first "
+                f"(needs at least {2 * period:g} s)"
+            )
+            raise ValueError(msg)
+        runs.extend(RunSpec(c, waveform, period, length) for c in controllers)
+    return runs
+
+
+@dataclass
+class RunResult:
+    """What one run gave: errors from its bag, or the reason it has none."""
+
+    spec: RunSpec
+    bag: str
+    e_m: float | None = None  # %
+    e_rms: float | None = None  # %
+    samples: int = 0
+    error: str | None = None  # why the run failed, naming the node
+    wall_time: float = 0.0  # s
+    published: dict[str, int] | None = None  # topic -> messages the nodes published
+    written: dict[str, int] | None = None  # topic -> messages in the bag
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready fields, with the paper's figures for the run."""
+        paper = self.spec.paper()
+        return {
+            "controller": self.spec.controller,
+            "waveform": self.spec.waveform,
+            "frequency": self.spec.frequency,
+            "period": self.spec.period,
+            "duration": self.spec.duration,
+            "bag": self.bag,
+            "e_m": self.e_m,
+            "e_rms": self.e_rms,
+            "samples": self.samples,
+            "paper_e_m": paper[0] if paper else None,
+            "paper_e_rms": paper[1] if paper else None,
+            "error": self.error,
+            "wall_time": self.wall_time,
+            "published": self.published,
+            "written": self.written,
+        }
+
+
+COUNTED_TOPICS = (DISPLACEMENT, VOLTAGE_COMMAND, CONTROLLER_STATE, REFERENCE)
+
+
+def recorded(result: RunResult) -> str:
+    """Whether the bag holds every message the nodes published, or what differs, per topic.
+
+    Every loop topic is compared: one whose published count is unknown (its node's report
+    missing) is said to be so, never counted as complete.
+    """
+    published, written = result.published or {}, result.written or {}
+    unknown = [t for t in COUNTED_TOPICS if t not in published]
+    differ = {t: n - written.get(t, 0) for t, n in published.items() if written.get(t, 0) != n}
+    notes = [f"{t} {n} missing" if n > 0 else f"{t} {-n} more" for t, n in differ.items()]
+    notes += [f"{t} published count unknown" for t in unknown]
+    if not notes:
+        return f"the bag holds all {sum(published.values())} messages published"
+    return "the bag differs from what was published: " + ", ".join(notes)
+
+
+def _cell(result: RunResult | None) -> str:
+    if result is None:
+        return "—"
+    if result.e_m is None or result.e_rms is None:
+        return "failed"
+    return f"{result.e_m:.2f} / {result.e_rms:.2f}"
+
+
+def summary_markdown(results: Iterable[RunResult], title: str) -> str:
+    """Our e_m / e_rms beside the paper's, one row per controller and one column per frequency."""
+    results = list(results)
+    frequencies = sorted({r.spec.frequency for r in results})
+    by_key = {(r.spec.controller, r.spec.frequency): r for r in results}
+    controllers = [c for c in CONTROLLERS if any(r.spec.controller == c for r in results)]
+    header = "| Controller | " + " | ".join(f"{f:g} Hz" for f in frequencies) + " |"
+    lines = [
+        f"# {title}",
+        "",
+        "e_m / e_rms in % of the reference's range (eq. 17), over the whole periods after the "
+        "first; ours, then the paper's (Table 3; Fig. 10 for triangles) where it gives them.",
+        "",
+        header,
+        "|" + "---|" * (len(frequencies) + 1),
+    ]
+    for controller in controllers:
+        ours = [_cell(by_key.get((controller, f))) for f in frequencies]
+        lines.append(f"| {CONTROLLER_LABELS[controller]} (ours) | " + " | ".join(ours) + " |")
+        paper = []
+        for f in frequencies:
+            result = by_key.get((controller, f))
+            figures = result.spec.paper() if result else None
+            paper.append(f"{figures[0]:.2f} / {figures[1]:.2f}" if figures else "—")
+        if any(p != "—" for p in paper):
+            lines.append(f"| {CONTROLLER_LABELS[controller]} (paper) | " + " | ".join(paper) + " |")
+    incomplete = [r for r in results if not r.error and recorded(r).startswith("the bag differs")]
+    if incomplete:
+        lines += ["", "Bags that differ from what was published:", ""]
+        lines += [f"- {r.spec.name}: {recorded(r)}" for r in incomplete]
+    failures = [r for r in results if r.error]
+    if failures:
+        lines += ["", "Failed runs:", ""]
+        lines += [f"- {r.spec.name}: {r.error}" for r in failures]
+    return "\n".join(lines) + "\n"
+
+
+def summary_json(results: Iterable[RunResult], info: Mapping[str, Any]) -> dict[str, Any]:
+    """The sweep's results and what describes it, JSON-ready."""
+    return {**info, "runs": [r.as_dict() for r in results]}
+
+
+def pbsmc_verdict(results: Sequence[RunResult]) -> str | None:
+    """Whether PBSMC is at or below the paper's PBSMC row at every sine frequency run."""
+    rows = [r for r in results if r.spec.controller == "pbsmc" and r.spec.waveform == "sine"]
+    papers = [(r, paper) for r in rows if (paper := r.spec.paper()) is not None]
+    if not papers:
+        return None
+    ok = all(
+        r.e_m is not None and r.e_rms is not None and r.e_m <= e_m and r.e_rms <= e_rms
+        for r, (e_m, e_rms) in papers
+    )
+    verdict = "at or below" if ok else "NOT at or below"
+    return f"PBSMC is {verdict} the paper's PBSMC row at every frequency run."

@@ -1,0 +1,140 @@
+"""Proxy-based sliding-mode control (PBSMC), paper eqs. (1)-(13), in discrete time.
+
+The proxy is a massless object (eq. 10) pulled along the sliding manifold by a bounded
+sliding-mode force (eq. 1) and coupled to the actuator by a PID (eq. 3). With
+a = integral of (x_p - x) (eq. 4) and sigma the sliding variable of the actuator (eq. 5), the law
+is the set-valued algebraic equation (eq. 11)
+
+    f = kp adot + ki a + kd addot  in  F Sgn(sigma - adot - lambda addot).
+
+It is discretised with backward Euler (Kikuuwe et al. 2010, the paper's ref. [29]):
+adot_k = (a_k - a_{k-1}) / T, addot_k = (a_k - 2 a_{k-1} + a_{k-2}) / T^2. The inclusion then has a
+unique solution in closed form, which is eq. (13) in discrete time: the unsaturated force f* of
+the proxy sitting on the manifold, clamped to [-F, F], and a_k from f_k.
+
+A DEA cannot pull (its force goes as U^2), so an actuator may deliver less than -F. The lower
+bound of the set-valued law can therefore be raised (``lower_bound``, e.g. 0 N): f then lies in
+[lower_bound, F], F Sgn becomes the corresponding one-sided set, and the proxy never assumes a
+force the actuator did not apply. The derivation, and so the closed form, is unchanged: f* is
+clamped to the interval. The default is the paper's symmetric [-F, F].
+
+Units (SI, the project's convention): positions m, time s, force N. Gains: lambda_ s,
+force_bound N, kp N/m, ki N/(m s), kd N s/m.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from dea_controller.laws.base import ControllerTerms, check_step_inputs, require_positive
+
+_STABILITY = " (the stability condition of the paper's Appendix A: all gains positive)"
+
+
+@dataclass(frozen=True)
+class PbsmcGains:
+    """PBSMC gains; all must be positive (Appendix A, eqs. A.22 and A.27)."""
+
+    lambda_: float  # s, time constant of the sliding manifold (H in Kikuuwe et al.)
+    force_bound: float  # N, F: the bound of the sliding-mode force, so |f| <= F
+    kp: float  # N/m
+    ki: float  # N/(m s)
+    kd: float  # N s/m
+
+    def __post_init__(self) -> None:
+        """Refuse gains outside the stability condition, naming the offending gain."""
+        for name in ("lambda_", "force_bound", "kp", "ki", "kd"):
+            require_positive(name, float(getattr(self, name)), _STABILITY)
+
+
+# Tuned on the simulated plant (Table 1) for the reference generator's default sine (0.1 mm
+# amplitude about 0.15 mm) with dea_controller.experiments.tuning (`tune_gains`), then rounded,
+# then ki and kd lowered (from 1e5 and 0.7) so that the loop holds a wall-clock loop's delay:
+# bench/delay_robustness.py; see the README.
+DEFAULT_PBSMC_GAINS = PbsmcGains(lambda_=0.002, force_bound=0.009, kp=65.0, ki=3.0e4, kd=0.4)
+
+
+class PbsmcController:
+    """Discrete-time PBSMC with the :class:`~.base.Controller` interface."""
+
+    kind = "pbsmc"
+
+    def __init__(self, gains: PbsmcGains, *, lower_bound: float | None = None) -> None:
+        """Start at rest with ``gains``; ``lower_bound`` (N, in [-F, F)) defaults to -F."""
+        self.set_gains(gains, lower_bound=lower_bound)
+        self.reset()
+
+    @property
+    def gains(self) -> PbsmcGains:
+        """The gains in use."""
+        return self._gains
+
+    @property
+    def lower_bound(self) -> float:
+        """The lowest output, N: -F (the paper's law) unless raised."""
+        return self._lower
+
+    def set_gains(self, gains: PbsmcGains, *, lower_bound: float | None = None) -> None:
+        """Change gains (and the lower bound) between steps, keeping the proxy's state.
+
+        All or nothing: a lower bound outside [-F, F) raises ValueError and changes nothing.
+        """
+        lower = -gains.force_bound if lower_bound is None else lower_bound
+        if not (math.isfinite(lower) and -gains.force_bound <= lower < gains.force_bound):
+            msg = (
+                f"the lowest output must be in [-force_bound, force_bound) = "
+                f"[{-gains.force_bound}, {gains.force_bound}) N, got {lower} N"
+            )
+            raise ValueError(msg)
+        self._gains = gains
+        self._lower = lower
+
+    def reset(self) -> None:
+        """Put the proxy on the actuator: a = adot = 0 and no error history."""
+        self._a1 = 0.0  # a_{k-1}, m s
+        self._adot1 = 0.0  # adot_{k-1} = x_p - x at the previous sample, m
+        self._error_prev: float | None = None  # e_{k-1} = x_d - x, m
+        self._terms = ControllerTerms()
+
+    @property
+    def terms(self) -> ControllerTerms:
+        """The proxy's state and sliding variables at the last step."""
+        return self._terms
+
+    def step(self, reference: float, measurement: float, dt: float) -> float:
+        """Solve the discrete inclusion for this sample; return f in [lower_bound, F], N."""
+        check_step_inputs(reference, measurement, dt)
+        g = self._gains
+        h, t = g.lambda_, dt
+        error = reference - measurement
+        # eq. (5) with the backward difference of the error; zero rate on the first sample.
+        error_rate = 0.0 if self._error_prev is None else (error - self._error_prev) / t
+        sigma = error + h * error_rate
+
+        # Backward Euler with the measured step T: adot_k = (a_k - a_{k-1}) / T and
+        # addot_k = (adot_k - adot_{k-1}) / T, adot_{k-1} kept from the previous step (for a
+        # constant T this is Kikuuwe's second difference of a; with a varying T it stays
+        # consistent). Solve in u = adot_k: f(u) = kd (u - v1)/T + kp u + ki (a1 + T u) rises
+        # with u, s(u) = sigma - u - lambda (u - v1)/T falls, so exactly one case of Sgn holds.
+        a1, v1 = self._a1, self._adot1
+        stiffness = g.kd / t + g.kp + g.ki * t  # df/du, N s/m
+        offset = g.ki * a1 - g.kd * v1 / t  # f(0), N
+        u_on_manifold = (t * sigma + h * v1) / (t + h)  # s(u) = 0: sigma_1 = 0, eq. (2)
+        f_star = stiffness * u_on_manifold + offset  # eq. (11) with the proxy on its manifold
+        lower = self.lower_bound
+        f = min(max(f_star, lower), g.force_bound)  # eq. (13): F sat(f*/F), one-sided if raised
+        u = (f - offset) / stiffness  # f_k = kd addot_k + kp adot_k + ki a_k, eq. (8)
+
+        addot = (u - v1) / t
+        self._terms = ControllerTerms(
+            saturated=not lower <= f_star <= g.force_bound,
+            proxy_position=measurement + u,  # adot = x_p - x
+            proxy_integral=a1 + t * u,
+            sliding_variable=sigma,
+            proxy_sliding_variable=sigma - u - h * addot,  # eq. (6)
+            unsaturated_output=f_star,
+        )
+        self._a1, self._adot1 = a1 + t * u, u
+        self._error_prev = error
+        return f

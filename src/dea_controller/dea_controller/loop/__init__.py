@@ -1,0 +1,1 @@
+"""What a controller does with each sample, without ROS: references, voltage map, closed loop."""

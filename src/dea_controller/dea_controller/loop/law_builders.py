@@ -1,0 +1,206 @@
+"""Each control law's ROS parameters, and how a controller is built from them (ROS-free).
+
+A controller node declares :attr:`ControlLaw.parameters` and builds its controller with
+:meth:`ControlLaw.build`; the tuner builds the controllers it simulates the same way, from the
+same defaults (:func:`build_controller`).
+
+The open loop's command is the static inverse of the quasi-static voltage-displacement map of
+the model of eq. (15): at equilibrium k x = U^2 (b x^2 + c x + d), so
+U = sqrt(k x_d / (b x_d^2 + c x_d + d)). Its four parameters have the names and units of
+``plant_sim``'s (the paper's Table 1), so one parameter file can configure both.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Protocol
+
+from dea_controller.laws.base import Controller
+from dea_controller.laws.catalogue import OPEN_LOOP, PBSMC, PID
+from dea_controller.laws.open_loop import OpenLoopController
+from dea_controller.laws.pbsmc import DEFAULT_PBSMC_GAINS, PbsmcController, PbsmcGains
+from dea_controller.laws.pid import DEFAULT_PID_GAINS, OutputLimits, PidController, PidGains
+from dea_controller.loop.voltage_map import VoltageMap
+from dea_interfaces.parameters import ParameterSpec, ParameterValue
+from dea_plant_sim.model import DeaModelParams, quasi_static_voltage
+
+ParameterValues = Mapping[str, ParameterValue]
+
+
+class ControlLaw(Protocol):
+    """What the node needs to know about a control law."""
+
+    @property
+    def kind(self) -> str:
+        """The law's name, as in ``ControllerState.controller``."""
+
+    @property
+    def parameters(self) -> Sequence[ParameterSpec]:
+        """The law's own parameters."""
+
+    def build(self, values: ParameterValues, voltage_map: VoltageMap) -> Controller:
+        """A controller from parameter values; ValueError names a bad value."""
+
+    def update(
+        self, controller: Controller, values: ParameterValues, voltage_map: VoltageMap
+    ) -> None:
+        """Apply changed values to a running controller; ValueError names a bad value."""
+
+
+class PbsmcLaw:
+    """Parameters ``lambda_`` (s), ``force_bound`` (N), ``kp``, ``ki``, ``kd`` (SI)."""
+
+    kind = PBSMC
+    parameters = (
+        ParameterSpec(
+            "lambda_", DEFAULT_PBSMC_GAINS.lambda_, "s; lambda, sliding-manifold time constant"
+        ),
+        ParameterSpec(
+            "force_bound", DEFAULT_PBSMC_GAINS.force_bound, "N; F, bound of the output |f|"
+        ),
+        ParameterSpec("kp", DEFAULT_PBSMC_GAINS.kp, "N/m; proportional gain of the proxy coupling"),
+        ParameterSpec("ki", DEFAULT_PBSMC_GAINS.ki, "N/(m s); integral gain of the proxy coupling"),
+        ParameterSpec("kd", DEFAULT_PBSMC_GAINS.kd, "N s/m; derivative gain of the proxy coupling"),
+    )
+
+    @staticmethod
+    def gains(values: ParameterValues) -> PbsmcGains:
+        """Gains from parameter values; ValueError if any is not positive."""
+        return PbsmcGains(
+            lambda_=float(values["lambda_"]),
+            force_bound=float(values["force_bound"]),
+            kp=float(values["kp"]),
+            ki=float(values["ki"]),
+            kd=float(values["kd"]),
+        )
+
+    @staticmethod
+    def lower_bound(gains: PbsmcGains, voltage_map: VoltageMap) -> float:
+        """The force of min_voltage (0 N at 0 V): the proxy is told the actuator cannot pull."""
+        return max(-gains.force_bound, voltage_map.min_force)
+
+    def build(self, values: ParameterValues, voltage_map: VoltageMap) -> Controller:
+        """A PBSMC controller with the parameter values."""
+        gains = self.gains(values)
+        return PbsmcController(gains, lower_bound=self.lower_bound(gains, voltage_map))
+
+    def update(
+        self, controller: Controller, values: ParameterValues, voltage_map: VoltageMap
+    ) -> None:
+        """New gains for the running controller."""
+        assert isinstance(controller, PbsmcController)
+        gains = self.gains(values)
+        controller.set_gains(gains, lower_bound=self.lower_bound(gains, voltage_map))
+
+
+class PidLaw:
+    """Parameters ``kp``, ``ki``, ``kd`` (SI), ``anti_windup``, ``derivative_time_constant``.
+
+    The output limits are not parameters of their own: they are the forces of the voltage
+    limits (``min_voltage``, ``max_voltage``) under the voltage map, so anti-windup acts exactly
+    where the amplifier saturates.
+    """
+
+    kind = PID
+    parameters = (
+        ParameterSpec("kp", DEFAULT_PID_GAINS.kp, "N/m; proportional gain"),
+        ParameterSpec("ki", DEFAULT_PID_GAINS.ki, "N/(m s); integral gain"),
+        ParameterSpec("kd", DEFAULT_PID_GAINS.kd, "N s/m; derivative gain"),
+        ParameterSpec(
+            "anti_windup", True, "stop integrating into a saturated output", read_only=True
+        ),
+        ParameterSpec(
+            "derivative_time_constant",
+            0.0,
+            "s; low-pass time constant of the D term, 0 = none",
+            read_only=True,
+        ),
+    )
+
+    @staticmethod
+    def gains(values: ParameterValues) -> PidGains:
+        """Gains from parameter values; ValueError if any is negative."""
+        return PidGains(kp=float(values["kp"]), ki=float(values["ki"]), kd=float(values["kd"]))
+
+    @staticmethod
+    def limits(voltage_map: VoltageMap) -> OutputLimits:
+        """The output interval the amplifier can deliver, N."""
+        return OutputLimits(voltage_map.min_force, voltage_map.max_force)
+
+    def build(self, values: ParameterValues, voltage_map: VoltageMap) -> Controller:
+        """A PID controller with the parameter values."""
+        return PidController(
+            self.gains(values),
+            self.limits(voltage_map),
+            anti_windup=bool(values["anti_windup"]),
+            derivative_time_constant=float(values["derivative_time_constant"]),
+        )
+
+    def update(
+        self, controller: Controller, values: ParameterValues, voltage_map: VoltageMap
+    ) -> None:
+        """New gains and limits for the running controller."""
+        assert isinstance(controller, PidController)
+        if (
+            bool(values["anti_windup"]) != controller.anti_windup
+            or float(values["derivative_time_constant"]) != controller.derivative_time_constant
+        ):
+            msg = "anti_windup and derivative_time_constant can only be set at start-up"
+            raise ValueError(msg)
+        gains, limits = self.gains(values), self.limits(voltage_map)
+        controller.gains = gains
+        controller.limits = limits
+
+
+_TABLE_1 = DeaModelParams()
+
+
+class OpenLoopLaw:
+    """Parameters ``k`` (N/m), ``b``, ``c``, ``d`` (the paper's units, Table 1 defaults)."""
+
+    kind = "open_loop"
+    parameters = (
+        ParameterSpec("k", _TABLE_1.k, "N/m; static stiffness k of eq. (15)"),
+        ParameterSpec("b", _TABLE_1.b, "mN/(kV^2 mm^2); b of eq. (14)"),
+        ParameterSpec("c", _TABLE_1.c, "mN/(kV^2 mm); c of eq. (14)"),
+        ParameterSpec("d", _TABLE_1.d, "mN/kV^2; d of eq. (14)"),
+    )
+
+    @staticmethod
+    def _model(values: ParameterValues) -> DeaModelParams:
+        model = DeaModelParams(
+            k=float(values["k"]), b=float(values["b"]), c=float(values["c"]), d=float(values["d"])
+        )
+        model.validate()
+        return model
+
+    def build(self, values: ParameterValues, voltage_map: VoltageMap) -> Controller:
+        """The static inverse of the model with the parameter values."""
+        model = self._model(values).to_si()
+        return OpenLoopController(
+            lambda position: voltage_map.force(quasi_static_voltage(position, model))
+        )
+
+    def update(
+        self, controller: Controller, values: ParameterValues, voltage_map: VoltageMap
+    ) -> None:
+        """Replace the static inverse of the running controller."""
+        assert isinstance(controller, OpenLoopController)
+        model = self._model(values).to_si()
+        controller.static_inverse = lambda position: voltage_map.force(
+            quasi_static_voltage(position, model)
+        )
+
+
+LAWS: dict[str, ControlLaw] = {PBSMC: PbsmcLaw(), PID: PidLaw(), OPEN_LOOP: OpenLoopLaw()}
+
+
+def build_controller(
+    controller: str, values: ParameterValues, voltage_map: VoltageMap | None = None
+) -> Controller:
+    """A controller named as in the catalogue, from ``values`` over its parameters' defaults."""
+    law = LAWS[controller]
+    defaults = {spec.name: spec.default for spec in law.parameters}
+    return law.build(
+        {**defaults, **values}, voltage_map if voltage_map is not None else VoltageMap()
+    )

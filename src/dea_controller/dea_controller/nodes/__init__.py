@@ -1,0 +1,1 @@
+"""The loop's nodes: the reference generator and the PBSMC, PID and open-loop controllers."""

@@ -1,0 +1,405 @@
+"""``ros2 run dea_controller recorder``: records the loop's topics to a rosbag2 MCAP bag.
+
+What ``ros2 bag record -s mcap`` would write, plus what it takes to reproduce the run:
+
+- Messages are taken serialized from the subscriptions (``raw=True``) and written as they came,
+  with their full message definitions embedded (see :mod:`dea_controller.recording.bag_writer`).
+- The loop's topics are subscribed at start-up with their known types; any other topic in
+  ``topics`` is subscribed once a publisher shows its type in the graph (e.g.
+  ``dea/applied_voltage`` of the hardware driver). The reference is transient local, so the
+  samples published before the recorder matched are recorded too.
+- The pending chunk is flushed to disk every ``chunk_period``: after ``kill -9`` everything but
+  that last chunk can be recovered (``ros2 run dea_controller recover_bag BAG``). SIGINT and
+  SIGTERM close the bag cleanly (metadata.yaml written).
+- A write error (disk full, file too large, I/O error) stops the recording: the bag is closed
+  with every message received before it (:mod:`dea_controller.recording.bag_writer` keeps the
+  room for that), ``/diagnostics`` reports ERROR with the reason, and the process exits 1 with the
+  reason and the messages written (and lost, if even closing found no room) in its log.
+- With ``record_parameters``, the parameters of every node that appears in the graph are read
+  through its parameter services and kept in the bag, with ``custom_data`` (``key=value``
+  strings, e.g. the git commit and controller type) in metadata.yaml's custom_data.
+- Every ``status_period`` it publishes ``/diagnostics``: per topic, the messages written, the
+  header stamp of the newest one and the publishers matched, so a supervisor can start the
+  loop once the recorder hears every publisher, follow the run and see a topic stall.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rclpy.task import Future
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+
+from dea_controller.recording.bag_writer import BagWriteError, BagWriter, typestore_for
+from dea_controller.recording.recorder_status import (
+    DIAGNOSTICS_TOPIC,
+    LAST_STAMP_KEY,
+    LOST_KEY,
+    MESSAGES_KEY,
+    PUBLISHERS_KEY,
+    STATUS_NAME,
+)
+from dea_interfaces.contract import (
+    LOOP_TOPIC_TYPES,
+    REFERENCE_TOPIC,
+    set_stamp,
+    stamp_to_ns,
+)
+from dea_interfaces.node_runtime import (
+    STATS_FILE_DESCRIPTION,
+    STATS_FILE_PARAMETER,
+    NodeStartError,
+    declare_parameters,
+    run_node,
+    write_stats_file,
+)
+from dea_interfaces.parameters import ParameterSpec
+from dea_interfaces.qos import LOOP_QOS, REFERENCE_HISTORY_DEPTH, REFERENCE_QOS
+
+# every loop topic is subscribed from the start, the applied voltage too: the driver and
+# plant_sim on the wall clock publish it from their first command on, before a discovery round
+# would have found it
+DEFAULT_TOPICS = list(LOOP_TOPIC_TYPES)
+KNOWN_TYPES = LOOP_TOPIC_TYPES
+
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec(
+        "output",
+        "",
+        "bag directory to create (must not exist); empty = bags/rosbag2_<date-time> in the cwd",
+        read_only=True,
+    ),
+    ParameterSpec(
+        "chunk_period",
+        0.5,
+        "s; how often the pending chunk is written to disk (at most this is lost to a kill -9)",
+        read_only=True,
+    ),
+    ParameterSpec("status_period", 0.5, "s; how often /diagnostics is published", read_only=True),
+    ParameterSpec(
+        "record_parameters",
+        True,
+        "keep the parameters of every node in the graph in the bag",
+        read_only=True,
+    ),
+    ParameterSpec(
+        "niceness",
+        0,
+        "0-19: the recorder's nice value; it buffers (queue_depth), so on a busy machine it can "
+        "yield the CPU to a wall-clock loop (e.g. 10)",
+        read_only=True,
+    ),
+    ParameterSpec(
+        "queue_depth",
+        10000,
+        "messages each subscription buffers while the recorder is busy (keep-last history)",
+        read_only=True,
+    ),
+    ParameterSpec(STATS_FILE_PARAMETER, "", STATS_FILE_DESCRIPTION, read_only=True),
+)
+
+
+def message_class(msgtype: str) -> Any:  # noqa: ANN401 (a generated message class)
+    """The Python class of ``pkg/msg/Name``."""
+    package, _, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)
+
+
+def bag_qos(profile: QoSProfile) -> Qos:
+    """An rclpy QoS profile as rosbags keeps it in metadata.yaml (the rmw enum values)."""
+
+    def duration(d: Any) -> QosTime:  # noqa: ANN401 (an rclpy Duration)
+        sec, nsec = divmod(int(d.nanoseconds), 1_000_000_000)
+        return QosTime(sec=sec, nsec=nsec)
+
+    return Qos(
+        history=QosHistory(int(profile.history)),
+        depth=int(profile.depth),
+        reliability=QosReliability(int(profile.reliability)),
+        durability=QosDurability(int(profile.durability)),
+        deadline=duration(profile.deadline),
+        lifespan=duration(profile.lifespan),
+        liveliness=QosLiveliness(int(profile.liveliness)),
+        liveliness_lease_duration=duration(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+def parse_custom_data(items: list[str]) -> dict[str, str]:
+    """``["key=value", ...]`` -> dict; raises ValueError for an item without ``=``."""
+    pairs: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            msg = f"custom_data items must be key=value, got {item!r}"
+            raise ValueError(msg)
+        pairs[key] = value
+    return pairs
+
+
+def _plain(value: Any) -> Any:  # noqa: ANN401 (any parameter value)
+    """A parameter value as YAML can write it (arrays come back as array.array)."""
+    return value if isinstance(value, str | bool | int | float | None) else list(value)
+
+
+class RecorderNode(Node):
+    """Subscribes to ``topics`` (raw) and writes every message to one bag."""
+
+    def __init__(self) -> None:
+        """Declare and validate the parameters, create the bag and the known subscriptions."""
+        super().__init__("recorder")
+        values = declare_parameters(self, PARAMETERS)
+        topics = self._string_array("topics", DEFAULT_TOPICS, "topics to record")
+        custom = parse_custom_data(
+            self._string_array("custom_data", [], "key=value strings for metadata custom_data")
+        )
+        for name in ("chunk_period", "status_period"):
+            period = float(values[name])
+            if not (math.isfinite(period) and period > 0.0):
+                msg = f"{name} must be positive, got {period}"
+                raise ValueError(msg)
+        depth = int(values["queue_depth"])
+        if depth < 1:
+            msg = f"queue_depth must be >= 1, got {depth}"
+            raise ValueError(msg)
+        if not topics:
+            msg = "topics must name at least one topic"
+            raise ValueError(msg)
+        niceness = int(values["niceness"])
+        if not 0 <= niceness <= 19:
+            msg = f"niceness must be 0-19, got {niceness}"
+            raise ValueError(msg)
+        os.nice(max(0, niceness - os.nice(0)))
+        output = str(values["output"]) or time.strftime("bags/rosbag2_%Y_%m_%d-%H_%M_%S")
+        self._depth = depth
+        self._wanted = [self.resolve_topic_name(t) for t in topics]
+        self._known = {self.resolve_topic_name(t): m for t, m in KNOWN_TYPES.items()}
+        # what the suite's publishers offer on its own topics (they may not exist yet)
+        self._known_qos = {
+            self.resolve_topic_name(t): REFERENCE_QOS if t == REFERENCE_TOPIC else LOOP_QOS
+            for t in KNOWN_TYPES
+        }
+        try:
+            self._typestore = typestore_for(self._known.values())
+            self._bag = BagWriter(Path(output).absolute(), custom)
+        except (LookupError, BagWriteError) as error:
+            raise NodeStartError(str(error)) from error
+        self._classes: dict[str, Any] = {}
+        self._last_raw: dict[str, bytes] = {}
+        self._raw_subscriptions: dict[str, Any] = {}
+        self._refused_topics: set[str] = set()  # found, but of a type this recorder cannot load
+        self._record_parameters = bool(values["record_parameters"])
+        self._parameter_clients: dict[str, AsyncParameterClient] = {}  # by node
+        self._parameters_asked: set[str] = set()  # nodes whose services answered a request
+        for topic in self._wanted:
+            if topic in self._known:
+                self._subscribe(topic, self._known[topic], [self._known_qos[topic]])
+        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self.failure: str | None = None  # why the recording stopped (run_node exits 1)
+        self.finished = False  # run_node stops the node once it is set
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(float(values["chunk_period"]), self._flush, clock=steady)
+        self.create_timer(float(values["status_period"]), self._on_status, clock=steady)
+        self.get_logger().info(
+            f"recording {', '.join(self._wanted)} to {self._bag.path} "
+            f"({self._bag.reserved / 2**20:g} MiB reserved to close it on a full disk)"
+        )
+
+    def _string_array(self, name: str, default: list[str], description: str) -> list[str]:
+        descriptor = ParameterDescriptor(description=description, read_only=True)
+        # an empty list would be declared a byte array: name the type instead (value None)
+        initial = default or Parameter.Type.STRING_ARRAY
+        value = self.declare_parameter(name, initial, descriptor).value
+        return [str(v) for v in (value or [])]
+
+    def _subscribe(self, topic: str, msgtype: str, offered: Sequence[QoSProfile]) -> None:
+        """Add ``topic`` to the bag and subscribe to it, serialized.
+
+        ``offered`` are the publishers' QoS profiles, kept in the bag as rosbag2 keeps them (so
+        that ``ros2 bag play`` offers, e.g., the reference transient local again).
+        """
+        cls = message_class(msgtype)  # first: a type without its package is refused whole
+        if msgtype not in self._typestore.fielddefs:
+            self._typestore = typestore_for([*self._bag.topics.values(), msgtype])
+        self._bag.add_topic(topic, msgtype, self._typestore, [bag_qos(q) for q in offered])
+        self._classes[topic] = cls
+        transient = any(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+        qos = QoSProfile(
+            depth=max(self._depth, REFERENCE_HISTORY_DEPTH) if transient else self._depth,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
+        )
+        self._raw_subscriptions[topic] = self.create_subscription(
+            cls, topic, self._writer_for(topic), qos, raw=True
+        )
+
+    def _writer_for(self, topic: str) -> Callable[[bytes], None]:
+        clock = self.get_clock()
+        bag = self._bag
+        last = self._last_raw
+
+        def write(data: bytes) -> None:
+            if self.failure is not None:
+                return  # stopping: the executor may still hand over what it had taken
+            try:
+                bag.write(topic, clock.now().nanoseconds, data)
+            except BagWriteError as error:
+                self._stop_recording(error)
+                return
+            last[topic] = data
+
+        return write
+
+    def _flush(self) -> None:
+        if self.failure is not None:
+            return
+        try:
+            self._bag.flush()
+        except BagWriteError as error:
+            self._stop_recording(error)
+
+    def _stop_recording(self, error: BagWriteError) -> None:
+        """The bag failed (and closed itself): say why, everywhere, and end the process.
+
+        ``failure`` makes run_node stop the node and exit 1 with the reason.
+        """
+        self.failure = str(error)
+        self.finished = True
+        self.acknowledge_on_exit = True  # the ERROR status reaches its readers before the exit
+        self.get_logger().error(f"recording stopped: {error}")
+        self._publish_status(DiagnosticStatus.ERROR, f"recording stopped: {error}")
+
+    def _on_status(self) -> None:
+        if self.failure is not None:
+            return
+        # The graph changes under these queries (a node may leave between two calls), and a
+        # discovered type may be unknown here: log and try again next time, never stop recording.
+        try:
+            self._subscribe_discovered()
+            if self._record_parameters:
+                self._read_new_nodes_parameters()
+        except BagWriteError as error:
+            self._stop_recording(error)
+            return
+        except Exception as error:
+            self.get_logger().warning(f"discovery: {type(error).__name__}: {error}")
+        self._publish_status(DiagnosticStatus.OK, f"recording {len(self._bag.topics)} topics")
+
+    def _publish_status(self, level: bytes, message: str) -> None:
+        status = DiagnosticStatus(
+            level=level, name=STATUS_NAME, message=message, hardware_id=str(self._bag.path)
+        )
+        for topic, count in self._bag.counts.items():
+            kept = count - self._bag.lost.get(topic, 0)
+            status.values.append(KeyValue(key=MESSAGES_KEY + topic, value=str(kept)))
+            if topic in self._bag.lost:
+                status.values.append(KeyValue(key=LOST_KEY + topic, value=str(count - kept)))
+            publishers = self._raw_subscriptions[topic].get_publisher_count()
+            status.values.append(KeyValue(key=PUBLISHERS_KEY + topic, value=str(publishers)))
+            raw = self._last_raw.get(topic)
+            if raw is not None:
+                newest = deserialize_message(raw, self._classes[topic])
+                if hasattr(newest, "header"):
+                    stamp = str(stamp_to_ns(newest.header.stamp))
+                    status.values.append(KeyValue(key=LAST_STAMP_KEY + topic, value=stamp))
+        array = DiagnosticArray(status=[status])
+        set_stamp(array.header.stamp, self.get_clock().now().nanoseconds)
+        self._diagnostics.publish(array)
+
+    def _subscribe_discovered(self) -> None:
+        missing = [t for t in self._wanted if t not in self._bag.topics]
+        if not missing:
+            return
+        for topic, types in self.get_topic_names_and_types():
+            if topic in missing and types and topic not in self._refused_topics:
+                offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+                try:
+                    self._subscribe(topic, types[0], offered)
+                except (LookupError, ImportError, AttributeError) as error:
+                    self._refused_topics.add(topic)
+                    self.get_logger().error(f"cannot record {topic} ({types[0]}): {error}")
+                    continue
+                self.get_logger().info(f"recording {topic} ({types[0]}) too")
+
+    def _read_new_nodes_parameters(self) -> None:
+        me = self.get_fully_qualified_name()
+        for name, namespace in self.get_node_names_and_namespaces():
+            fqn = f"{namespace.rstrip('/')}/{name}"
+            if fqn == me or fqn in self._parameters_asked:
+                continue
+            if fqn not in self._parameter_clients:
+                services = self.get_service_names_and_types_by_node(name, namespace)
+                if f"{fqn}/list_parameters" not in {s for s, _ in services}:
+                    continue
+                self._parameter_clients[fqn] = AsyncParameterClient(self, fqn)
+            client = self._parameter_clients[fqn]
+            # a request sent before the client is matched with the service would be lost
+            if not client.services_are_ready():
+                continue
+            self._parameters_asked.add(fqn)
+            client.list_parameters(callback=lambda f, c=client, n=fqn: self._on_list(f, c, n))
+
+    def _on_list(self, future: Future, client: AsyncParameterClient, node: str) -> None:
+        names = list(future.result().result.names)
+        client.get_parameters(names, callback=lambda f, n=node, ns=names: self._on_values(f, n, ns))
+
+    def _on_values(self, future: Future, node: str, names: list[str]) -> None:
+        if self.failure is not None:
+            return
+        values = [_plain(parameter_value_to_python(v)) for v in future.result().values]
+        try:
+            self._bag.set_node_parameters(node.lstrip("/"), dict(zip(names, values, strict=True)))
+        except BagWriteError as error:
+            self._stop_recording(error)
+            return
+        self.get_logger().info(f"kept the {len(names)} parameters of {node}")
+
+    def destroy_node(self) -> None:
+        """Close the bag (metadata.yaml), log what is in it, then tear down."""
+        if self.failure is None:
+            try:
+                self._bag.close()
+            except BagWriteError as error:  # stopped on a full disk: no room left to close
+                self.failure = str(error)
+                self.get_logger().error(f"closing the bag failed: {error}")
+        stats = self.stats()
+        written = ", ".join(f"{t} {n}" for t, n in stats["written"].items())
+        self.get_logger().info(f"bag {self._bag.path} closed: {written}")
+        write_stats_file(self, str(self.get_parameter(STATS_FILE_PARAMETER).value), stats)
+        super().destroy_node()
+
+    def stats(self) -> dict[str, Any]:
+        """What the closed bag holds per topic, what it lost, and why it stopped (if it did)."""
+        lost = self._bag.lost
+        return {
+            "bag": str(self._bag.path),
+            "written": {t: n - lost.get(t, 0) for t, n in self._bag.counts.items()},
+            "lost": dict(lost),
+            "failure": self.failure,
+        }
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of the ``recorder`` executable."""
+    return run_node(RecorderNode, args)

@@ -1,0 +1,189 @@
+"""The process every node of the suite runs in: parameters, SCHED_FIFO, signals, stats file.
+
+Each node's ``main`` is ``run_node(SomeNode)``; the node declares its parameters from
+:class:`ParameterSpec` tables and, at exit, may leave its counts as JSON (``stats_file``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from dea_interfaces.blas_threads import limit_blas_threads
+from dea_interfaces.parameters import (
+    REALTIME_PRIORITY_DESCRIPTION,
+    REALTIME_PRIORITY_PARAMETER,
+    STATS_FILE_DESCRIPTION,
+    STATS_FILE_PARAMETER,
+    ParameterSpec,
+    ParameterValue,
+)
+
+__all__ = [
+    "REALTIME_PRIORITY_DESCRIPTION",
+    "REALTIME_PRIORITY_PARAMETER",
+    "STATS_FILE_DESCRIPTION",
+    "STATS_FILE_PARAMETER",
+    "NodeStartError",
+    "apply_realtime_priority",
+    "declare_parameters",
+    "run_node",
+    "write_stats_file",
+]
+
+
+def declare_parameters(node: Node, specs: Iterable[ParameterSpec]) -> dict[str, ParameterValue]:
+    """Declare ``specs`` on ``node`` and return their values by name.
+
+    Overrides from the command line or a parameter file apply, as for any declared parameter.
+    """
+    values: dict[str, ParameterValue] = {}
+    for spec in specs:
+        descriptor = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+        values[spec.name] = node.declare_parameter(spec.name, spec.default, descriptor).value
+    return values
+
+
+def write_stats_file(node: Node, path: str, stats: Mapping[str, object]) -> None:
+    """Write a loop's statistics as JSON at ``path`` (the ``stats_file`` parameter); log failures.
+
+    An empty ``path`` writes nothing. A file that cannot be written is logged, not raised: the
+    node is exiting, and its other work (a bag, 0 V on a rig) must not be cut short by it.
+    """
+    if not path:
+        return
+    try:
+        Path(path).write_text(json.dumps(stats, indent=2) + "\n", encoding="utf-8")
+    except OSError as error:
+        node.get_logger().error(f"could not write stats_file {path}: {error}")
+
+
+class NodeStartError(Exception):
+    """A node refused to start (bad parameters); the message says why."""
+
+
+def apply_realtime_priority(node: Node) -> None:
+    """SCHED_FIFO for the process if the node asks for it; a warning, not a failure, if denied."""
+    if not node.has_parameter(REALTIME_PRIORITY_PARAMETER):
+        return
+    priority = int(node.get_parameter(REALTIME_PRIORITY_PARAMETER).value)
+    if priority == 0:
+        return
+    if not 1 <= priority <= 99:
+        msg = f"{REALTIME_PRIORITY_PARAMETER} must be 0 (off) or 1-99, got {priority}"
+        raise NodeStartError(msg)
+    try:
+        # Every thread of the process, the middleware's receive threads included: raising only
+        # the executor thread starves the threads that hand it its messages.
+        for task in os.listdir("/proc/self/task"):
+            os.sched_setscheduler(int(task), os.SCHED_FIFO, os.sched_param(priority))
+    except (PermissionError, OSError) as error:
+        node.get_logger().warning(
+            f"could not switch to SCHED_FIFO priority {priority} ({error}); running without"
+        )
+        return
+    node.get_logger().info(f"the node's threads run under SCHED_FIFO priority {priority}")
+
+
+_ACK_TIMEOUT = Duration(seconds=1.0)
+_NOT_AWAITED = frozenset({"/parameter_events"})
+
+
+def _wait_for_acknowledgements(node: Node) -> None:
+    """Let every reliable subscriber acknowledge what was published before the node goes.
+
+    A publisher destroyed with samples in flight drops them: a recorder starved of CPU by a
+    SCHED_FIFO loop lost a run's last 0.1 s that way. Acknowledgements come with the
+    middleware's heartbeats (about a second here); the publishers share one deadline,
+    ``_ACK_TIMEOUT`` from the first, and only a node that sets ``acknowledge_on_exit`` waits: a
+    wall-clock loop's nodes (in lockstep, each message is answered before the next is sent, so
+    a run's end is known to have been received).
+    """
+    if not getattr(node, "acknowledge_on_exit", False):
+        return
+    deadline = time.monotonic() + _ACK_TIMEOUT.nanoseconds * 1e-9
+    for publisher in list(node.publishers):
+        remaining = deadline - time.monotonic()
+        if remaining <= 0.0:
+            return
+        if publisher.topic_name not in _NOT_AWAITED:
+            publisher.wait_for_all_acked(Duration(nanoseconds=round(remaining * 1e9)))
+
+
+_STOP_POLL = 0.1  # s: the longest a stop request waits for the executor to look at it
+
+
+def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Init rclpy, build the node, spin it until SIGINT/SIGTERM; return the exit status.
+
+    The process's BLAS runs one thread (:func:`~dea_interfaces.blas_threads.limit_blas_threads`).
+
+    A node that is done (a run of finite duration) sets its ``finished`` attribute; it is then
+    stopped as on a signal (with ``acknowledge_on_exit``, once its publishers' last messages are
+    acknowledged).
+
+    SIGINT and SIGTERM stop the node between callbacks, never inside one (rclpy's own handler
+    raises KeyboardInterrupt wherever the main thread is, which could cut a callback between two
+    publications, e.g. a command sent and its state not): the handler only flags the request and
+    the spin loop ends within ``_STOP_POLL`` s.
+
+    A node that refuses its parameters (``ValueError``, :class:`NodeStartError` or an rclpy
+    ``ParameterException``, e.g. an integer for a float parameter, from its constructor) exits
+    with status 2 after printing the reason on stderr. A node that cannot go on (the recorder
+    on a full disk) sets ``failure`` to the reason and ``finished``: it is stopped the same
+    way, then the process exits with status 1 after printing the reason on stderr.
+    """
+    stop = threading.Event()
+    previous = {
+        signum: signal.signal(signum, lambda _signum, _frame: stop.set())
+        for signum in (signal.SIGINT, signal.SIGTERM)
+    }
+    limit_blas_threads()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node: Node | None = None
+    try:
+        try:
+            node = make_node()
+            apply_realtime_priority(node)
+        except (ValueError, NodeStartError, ParameterException) as error:
+            # only start-up refusals: an exception in a callback is a bug and shows its trace
+            print(f"[FATAL] {error}", file=sys.stderr)
+            return 2
+        # One steady timer wakes the executor every _STOP_POLL s, so that a signal's handler
+        # runs even in an idle node (it runs only when the wait returns). Not spin_once with a
+        # timeout: that creates a timer for every call, i.e. for every message.
+        node.create_timer(_STOP_POLL, lambda: None, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok() and not getattr(node, "finished", False):
+            executor.spin_once()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            if rclpy.ok():
+                _wait_for_acknowledgements(node)
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+    failure = getattr(node, "failure", None)
+    if failure:
+        print(f"[FATAL] {failure}", file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,33 @@
+"""Loop timing statistics as the plant sees them."""
+
+import math
+
+import pytest
+
+from dea_interfaces.loop_timing import LoopTiming
+
+
+def test_latency_rate_and_deadline_share() -> None:
+    """Four samples 1 ms apart, answered after 0.2, 0.4, 0.6 and 2 ms: 3 of 4 within 1 ms."""
+    timing = LoopTiming(period=1e-3)
+    for k, latency in enumerate((0.2e-3, 0.4e-3, 0.6e-3, 2e-3)):
+        timing.sent(k, k * 1e-3)
+        timing.sent(k, k * 1e-3 + 0.5e-3)  # a re-send keeps the first time
+        timing.answered(k, k * 1e-3 + latency)
+        timing.answered(k, k * 1e-3 + 5e-3)  # a duplicate answer is not counted
+    s = timing.summary()
+    assert s.samples == 4
+    assert s.answered == 4
+    assert s.latency_median == pytest.approx(0.5e-3)
+    assert s.latency_max == pytest.approx(2e-3)
+    assert s.within_period == pytest.approx(0.75)
+    assert s.sample_rate == pytest.approx(3 / (3e-3 - 0.2e-3))
+
+
+def test_nothing_answered_gives_nan_not_numbers() -> None:
+    timing = LoopTiming(period=1e-3)
+    timing.sent(0, 0.0)
+    s = timing.summary()
+    assert s.answered == 0
+    assert math.isnan(s.latency_median)
+    assert math.isnan(s.sample_rate)

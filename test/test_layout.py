@@ -1,0 +1,159 @@
+"""The layout's promises: which package and folder may import which, and what a core needs.
+
+Read from the source (``ast``), so a new import that breaks the direction fails here whether or
+not a test happens to execute it; and checked once by importing, in a fresh interpreter where
+the libraries a controller must not need cannot be imported at all.
+"""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+PACKAGES = ("dea_interfaces", "dea_plant_sim", "dea_hardware", "dea_controller")
+
+# The packages below a package, which it may import (itself aside).
+PACKAGE_MAY_IMPORT = {
+    "dea_interfaces": set(),
+    "dea_plant_sim": {"dea_interfaces"},
+    "dea_hardware": {"dea_interfaces", "dea_plant_sim"},
+    "dea_controller": {"dea_interfaces", "dea_plant_sim"},
+}
+# Inside dea_controller: the folders each folder may import (itself aside).
+FOLDER_MAY_IMPORT = {
+    "laws": set(),
+    "loop": {"laws"},
+    "nodes": {"laws", "loop"},
+    "recording": set(),
+    "analysis": {"laws", "loop", "recording"},
+    "experiments": {"laws", "loop", "recording", "analysis"},
+}
+# Modules that are node adapters or start nodes: everything else in these packages is ROS-free.
+ROS_MODULES = {
+    "dea_interfaces": {"node_runtime", "qos"},
+    "dea_plant_sim": {"plant_sim_node"},
+    "dea_hardware": {"hardware_driver_node", "gil_free_publisher"},
+    # the sweep's monitor reads the recorder's /diagnostics
+    "dea_controller": {"nodes", "recording.recorder_node", "experiments.run_monitor"},
+}
+ROS_LIBRARIES = {"rclpy", "rcl_interfaces", "builtin_interfaces", "diagnostic_msgs", "std_msgs"}
+
+
+def _modules(package: str) -> list[tuple[str, Path]]:
+    root = SRC / package / package
+    return [
+        (".".join(path.relative_to(root).with_suffix("").parts), path)
+        for path in sorted(root.rglob("*.py"))
+    ]
+
+
+def _imports(path: Path) -> set[str]:
+    """The absolute module names ``path`` imports, at any depth of the file."""
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module)
+    return names
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_a_package_imports_only_the_packages_below_it(package: str) -> None:
+    wrong = {
+        f"{module}: {name}"
+        for module, path in _modules(package)
+        for name in _imports(path)
+        if (top := name.split(".")[0]) in PACKAGES
+        and top != package
+        and top not in PACKAGE_MAY_IMPORT[package]
+    }
+    assert not wrong, sorted(wrong)
+
+
+def test_inside_dea_controller_the_folders_import_one_way() -> None:
+    assert {m.split(".")[0] for m, _ in _modules("dea_controller") if "." in m} == set(
+        FOLDER_MAY_IMPORT
+    )
+    wrong = set()
+    for module, path in _modules("dea_controller"):
+        if "." not in module:
+            continue
+        folder = module.split(".")[0]
+        for name in _imports(path):
+            parts = name.split(".")
+            if (
+                parts[0] == "dea_controller"
+                and len(parts) > 1
+                and parts[1] not in {folder, *FOLDER_MAY_IMPORT[folder]}
+            ):
+                wrong.add(f"{module}: {name}")
+    assert not wrong, sorted(wrong)
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_package_xml_parses_and_declares_every_package_of_the_suite_it_imports(
+    package: str,
+) -> None:
+    manifest = ET.parse(SRC / package / "package.xml").getroot()
+    declared = {e.text for tag in ("depend", "exec_depend") for e in manifest.iter(tag)}
+    imported = {
+        top
+        for _, path in _modules(package)
+        for name in _imports(path)
+        if (top := name.split(".")[0]) in PACKAGES and top != package
+    }
+    assert imported <= declared, imported - declared
+    assert manifest.findtext("description")
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_only_the_node_modules_import_ros(package: str) -> None:
+    allowed = ROS_MODULES[package]
+    wrong = {
+        f"{module}: {name}"
+        for module, path in _modules(package)
+        if not any(module == a or module.startswith(f"{a}.") for a in allowed)
+        for name in _imports(path)
+        if name.split(".")[0] in ROS_LIBRARIES or name.startswith("dea_interfaces.msg")
+    }
+    assert not wrong, sorted(wrong)
+
+
+_BLOCKED = ("matplotlib", "rosbags", "mcap", "dea_hardware")
+_IMPORT_THE_LOOP = f"""
+import importlib, pkgutil, sys
+
+class Refuse:
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in {_BLOCKED!r}:
+            raise ImportError(f"{{name}} is not installed here")
+        return None
+
+sys.meta_path.insert(0, Refuse())
+import dea_controller
+for folder in ("laws", "loop", "nodes"):
+    package = importlib.import_module(f"dea_controller.{{folder}}")
+    for info in pkgutil.iter_modules(package.__path__, f"{{package.__name__}}."):
+        importlib.import_module(info.name)
+print("imported", sorted(m for m in sys.modules if m.startswith("dea_controller.")))
+"""
+
+
+def test_the_loop_and_its_nodes_import_without_matplotlib_rosbags_mcap_or_the_driver() -> None:
+    """The controllers install and run without the analysis' and the recording's libraries."""
+    done = subprocess.run(
+        [sys.executable, "-c", _IMPORT_THE_LOOP],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "dea_controller.nodes.pbsmc_controller_node" in done.stdout
