@@ -157,3 +157,35 @@ def test_the_loop_and_its_nodes_import_without_matplotlib_rosbags_mcap_or_the_dr
     )
     assert done.returncode == 0, done.stderr
     assert "dea_controller.nodes.pbsmc_controller_node" in done.stdout
+
+
+_IMPORT_EVERYTHING = """
+import importlib, os, pkgutil, signal, sys, threading
+
+before = (dict(os.environ), threading.active_count(), signal.getsignal(signal.SIGINT), os.getcwd())
+imported = []
+for top in {packages!r}:
+    package = importlib.import_module(top)
+    for info in pkgutil.walk_packages(package.__path__, f"{{top}}."):
+        importlib.import_module(info.name)
+        imported.append(info.name)
+after = (dict(os.environ), threading.active_count(), signal.getsignal(signal.SIGINT), os.getcwd())
+changed = [name for name, a, b in zip(("environ", "threads", "SIGINT", "cwd"), before, after)
+           if a != b]
+print(len(imported), changed)
+"""
+
+
+def test_importing_every_module_changes_nothing_in_the_process() -> None:
+    """No environment variable, thread, signal handler or working directory is touched."""
+    done = subprocess.run(
+        [sys.executable, "-c", _IMPORT_EVERYTHING.format(packages=PACKAGES)],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    count, changed = done.stdout.split(" ", 1)
+    assert int(count) > 60
+    assert changed.strip() == "[]"

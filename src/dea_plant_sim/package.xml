@@ -3,7 +3,7 @@
 <package format="3">
   <name>dea_plant_sim</name>
   <version>0.1.0</version>
-  <description>Simulated planar dielectric elastomer actuator: the paper's eq. (15) with Table 1, an amplifier limit and a 16-bit laser sensor, ticked in real time or in lockstep.</description>
+  <description>Simulated planar dielectric elastomer actuator: the paper's eq. (15) with Table 1 (model, integrator), an amplifier limit and a 16-bit laser sensor (plant), ticked in real time or in lockstep by the plant_sim node (its parameters in plant_sim_settings); model identification from open-loop records and the log-space search it shares with gain tuning. Everything but plant_sim_node is ROS-free.</description>
   <maintainer email="maintainers@dea-control.org">DEA control maintainers</maintainer>
   <license>Apache-2.0</license>
 

@@ -24,7 +24,7 @@ pytestmark = pytest.mark.lockstep  # runs on the simulated clock only
 
 FREQUENCIES = SINE_FREQUENCIES
 PAPER = PAPER_TABLE_3  # (e_m, e_rms) in %
-MEASURED: dict[str, dict[float, TrackingErrors]] = {"none": {}, "pid": {}, "pbsmc": {}}
+MEASURED: dict[str, dict[float, TrackingErrors]] = {"open_loop": {}, "pid": {}, "pbsmc": {}}
 
 
 def measure(tmp_path: Path, controller: str, frequency: float) -> TrackingErrors:
@@ -50,7 +50,7 @@ def measure(tmp_path: Path, controller: str, frequency: float) -> TrackingErrors
 
 
 @pytest.mark.parametrize("frequency", FREQUENCIES)
-@pytest.mark.parametrize("controller", ["none", "pid", "pbsmc"])
+@pytest.mark.parametrize("controller", ["open_loop", "pid", "pbsmc"])
 def test_tracking_errors_from_the_topics(
     tmp_path: Path, controller: str, frequency: float, report: list[str]
 ) -> None:
@@ -71,7 +71,7 @@ def test_tracking_errors_from_the_topics(
 
 def test_open_loop_errors_grow_with_frequency() -> None:
     """The "None" baseline's errors grow from 0.1 to 4 Hz (needs the runs above)."""
-    runs = MEASURED["none"]
+    runs = MEASURED["open_loop"]
     if set(runs) != set(FREQUENCIES):
         pytest.skip("the open-loop runs of this session did not all run")
     rms = [runs[f].rms_error_percent for f in FREQUENCIES]

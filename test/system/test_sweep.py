@@ -71,7 +71,7 @@ def test_short_sweep_from_the_command_line(
     for figure in ("fig7_tracking.png", "fig8_error.png", "fig9_loops.png", "fig3b_open_loop.png"):
         assert (out / figure).stat().st_size > 10_000
     runs = {r["controller"]: r for r in summary["runs"]}
-    assert set(runs) == {"none", "pbsmc"}
+    assert set(runs) == {"open_loop", "pbsmc"}  # "none": the alias
     for run in runs.values():
         assert run["error"] is None
         assert run["published"] == run["written"]
@@ -81,7 +81,7 @@ def test_short_sweep_from_the_command_line(
     assert (
         node_parameters(read_bag(Path(runs["pbsmc"]["bag"]), {}))["pbsmc_controller"]["kp"] == 70.0
     )
-    assert runs["pbsmc"]["e_rms"] < runs["none"]["e_rms"]
+    assert runs["pbsmc"]["e_rms"] < runs["open_loop"]["e_rms"]
     capsys.readouterr()
     assert metrics_main([str(out), "--json"]) == 0
     measured = {Path(m["bag"]).name: m for m in json.loads(capsys.readouterr().out)}
@@ -98,7 +98,7 @@ def test_a_node_that_refuses_to_start_fails_its_run_and_the_sweep_goes_on(
     params = tmp_path / "params.yaml"
     params.write_text("pbsmc_controller:\n  ros__parameters:\n    kp: -1.0\n")
     domain = new_domain_id()
-    runs = [RunSpec("pbsmc", "sine", 4.0**-1, 2.25), RunSpec("none", "sine", 0.25, 2.25)]
+    runs = [RunSpec("pbsmc", "sine", 4.0**-1, 2.25), RunSpec("open_loop", "sine", 0.25, 2.25)]
     results = run_sweep(
         runs,
         tmp_path / "sweep",

@@ -19,7 +19,9 @@ TRUTH = dataclasses.replace(DeaModelParams(), k=36.0, d=0.6)
 DT = 1e-3
 
 
-def open_loop_bag(path: Path, frequency: float, periods: float, controller: str = "none") -> None:
+def open_loop_bag(
+    path: Path, frequency: float, periods: float, controller: str = "open_loop"
+) -> None:
     """The model driven from rest by a raised-cosine voltage, recorded as a lockstep run."""
     t = np.arange(0.0, periods / frequency, DT)
     phase = 2 * np.pi * frequency * t - np.pi / 2

@@ -54,7 +54,7 @@ def synthetic_run(
 @pytest.fixture(scope="module")
 def sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("sweep")
-    for controller, error in (("none", 2e-5), ("pid", 2e-6), ("pbsmc", 1e-6)):
+    for controller, error in (("open_loop", 2e-5), ("pid", 2e-6), ("pbsmc", 1e-6)):
         for frequency in (1.0, 4.0):
             synthetic_run(folder / f"{controller}_{frequency:g}hz", controller, frequency, error)
     synthetic_run(folder / "pbsmc_triangle", "pbsmc", 1.0 / 1.2, 1e-6, waveform="triangle")
@@ -109,6 +109,6 @@ def test_the_command_line_writes_into_the_sweep_folder(
 
 
 def test_voltage_is_aligned_to_the_samples_it_answers(sweep: Path) -> None:
-    series = run_series(sweep / "none_1hz", with_voltage=True)
+    series = run_series(sweep / "open_loop_1hz", with_voltage=True)
     assert series.voltage is not None
     np.testing.assert_allclose(series.voltage, 2000.0 + 1.5e7 * (series.displacement - OFFSET))

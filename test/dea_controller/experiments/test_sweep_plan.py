@@ -21,7 +21,7 @@ def test_default_sweep_is_table_3() -> None:
     """Three controllers at 0.1, 0.5, 1 and 4 Hz; each run has a measured whole period."""
     runs = plan()
     assert [(r.controller, r.frequency) for r in runs[:3]] == [
-        ("none", 0.1),
+        ("open_loop", 0.1),
         ("pid", 0.1),
         ("pbsmc", 0.1),
     ]
@@ -67,6 +67,12 @@ def test_triangle_sweep_uses_the_papers_periods() -> None:
 def test_bad_sweep_choices_are_refused(kwargs: dict[str, object], match: str) -> None:
     with pytest.raises(ValueError, match=match):
         plan(**kwargs)  # type: ignore[arg-type]
+
+
+def test_the_open_loops_former_name_plans_the_open_loop() -> None:
+    runs = plan(["none", "pbsmc"], frequencies=[1.0])
+    assert [r.controller for r in runs] == ["open_loop", "pbsmc"]
+    assert runs[0].name == "open_loop_sine_1hz"
 
 
 def result(controller: str, frequency: float, e_m: float | None, e_rms: float | None) -> RunResult:

@@ -6,6 +6,7 @@ from dea_controller.recording.recorder_status import (
     LAST_STAMP_KEY,
     LOST_KEY,
     MESSAGES_KEY,
+    PARAMETERS_KEY,
     PUBLISHERS_KEY,
     parse_status,
 )
@@ -17,6 +18,7 @@ def test_counts_per_topic_come_back_by_prefix_and_other_keys_are_ignored() -> No
         (MESSAGES_KEY + "/dea/reference", "351"),
         (LAST_STAMP_KEY + "/dea/displacement", "3000000000"),
         (PUBLISHERS_KEY + "/dea/displacement", "1"),
+        (PARAMETERS_KEY + "plant_sim", "31"),
         (LOST_KEY + "/dea/displacement", "2"),  # the recorder's own business
         ("bag", "/tmp/run_0"),
     ]
@@ -24,4 +26,5 @@ def test_counts_per_topic_come_back_by_prefix_and_other_keys_are_ignored() -> No
     assert status.messages == {"/dea/displacement": 3001, "/dea/reference": 351}
     assert status.last_stamp_ns == {"/dea/displacement": 3_000_000_000}
     assert status.publishers == {"/dea/displacement": 1}
+    assert status.parameters == {"plant_sim": 31}  # whose parameters the bag holds
     assert status.reports == 7

@@ -50,7 +50,7 @@ class BagMetrics:
     """Eq. (17) for one bag, with what it was computed on."""
 
     bag: str
-    controller: str  # "pbsmc", "pid", "none" (open loop) or "unknown"
+    controller: str  # "pbsmc", "pid", "open_loop" or "unknown"
     waveform: str  # "sine", "triangle", ... or "unknown"
     period: float  # s, of the reference
     period_source: str  # "parameters", "given" or "estimated"

@@ -1,6 +1,6 @@
 """``ros2 run dea_controller identify BAG_OR_SWEEP...``: eq. (15)'s parameters from open-loop bags.
 
-The open-loop runs among the bags (controller ``none``: voltage in, displacement out) become
+The open-loop runs among the bags (controller ``open_loop``: voltage in, displacement out) become
 records of :mod:`dea_plant_sim.identification`; those at ``--hold-out`` frequencies are kept
 out of the fit and only checked. Writes, in ``--output``:
 

@@ -48,7 +48,7 @@ from dea_controller.experiments.sweep_plan import (
     summary_json,
     summary_markdown,
 )
-from dea_controller.laws.catalogue import CONTROLLER_EXECUTABLES, CONTROLLERS
+from dea_controller.laws.catalogue import CONTROLLER_ALIASES, CONTROLLER_EXECUTABLES, CONTROLLERS
 from dea_controller.recording.bag_reader import BagError
 from dea_controller.recording.recorder_status import RecorderStatus
 
@@ -226,12 +226,15 @@ class Run:
 
     def execute(self, monitor: RunMonitor) -> None:
         """Start the nodes, follow the run to its end, stop them, leave a finished bag."""
-        spec, sim = self.spec, self.sim
-        controller = CONTROLLER_EXECUTABLES[spec.controller]
+        controller = CONTROLLER_EXECUTABLES[self.spec.controller]
+        self._start_recorder()
+        self._start_controller_side(monitor, controller)
+        self._start_plant(monitor)
+        self._follow(monitor, controller)
+        self._stop(monitor, controller)
+
+    def _start_recorder(self) -> None:
         custom = [f"{k}={v}" for k, v in self.custom_data.items()]
-        shape = (
-            {"frequency": spec.frequency} if spec.waveform == "sine" else {"period": spec.period}
-        )
         # The recorder, reference and controller at once; the plant once the recorder hears the
         # other two (it holds its first sample until the controller and the recorder subscribe)
         self._start(
@@ -243,12 +246,22 @@ class Run:
                 "status_period": STATUS_PERIOD,
                 # on the wall clock the loop's nodes come first (the recorder buffers); in
                 # lockstep the loop waits for nobody but itself, and a starved recorder lags
-                "niceness": 0 if sim else 10,
+                "niceness": 0 if self.sim else 10,
                 "stats_file": str(self.node_stats["recorder"]),
             },
         )
+
+    @property
+    def _priority(self) -> dict[str, object]:
         # the generator, the controller and the plant are the loop: under SCHED_FIFO, all three
-        priority = {"realtime_priority": self.options.realtime_priority}
+        return {"realtime_priority": self.options.realtime_priority}
+
+    def _start_controller_side(self, monitor: RunMonitor, controller: str) -> None:
+        """The reference generator and the controller, once the recorder hears them."""
+        spec, sim, priority = self.spec, self.sim, self._priority
+        shape = (
+            {"frequency": spec.frequency} if spec.waveform == "sine" else {"period": spec.period}
+        )
         self._start(
             "dea_controller",
             "reference_generator",
@@ -279,6 +292,17 @@ class Run:
             lambda s: all(s.publishers.get(t, 0) > 0 for t in (VOLTAGE_COMMAND, CONTROLLER_STATE)),
             controller,
         )
+        # the bag describes the run with its nodes' parameters: asked for while they run
+        self._wait(
+            monitor,
+            "the recorder has not got the reference generator's and the controller's parameters",
+            lambda s: {"reference_generator", controller} <= set(s.parameters),
+            "recorder",
+        )
+
+    def _start_plant(self, monitor: RunMonitor) -> None:
+        """The plant (or the driver): it starts sampling once the loop's other ends match."""
+        spec, sim, priority = self.spec, self.sim, self._priority
         package, executable = self.plant
         mode = {"mode": self.options.mode} if self.options.plant == "sim" else {}
         self._start(
@@ -293,12 +317,22 @@ class Run:
                 **priority,
             },
         )
-        self._follow(monitor, controller)
+        # the plant ends its run by itself: its parameters must be in before it does
+        self._wait(
+            monitor,
+            f"the recorder has not got {executable}'s parameters",
+            lambda s: executable in s.parameters,
+            "recorder",
+        )
+
+    def _stop(self, monitor: RunMonitor, controller: str) -> None:
+        """Stop the nodes in the order that leaves the bag with everything published."""
+        executable = self.plant[1]
         # The plant finishes by itself; the controller and the generator are stopped once the
         # recorder has the answer to the last sample (in lockstep, as soon as it is written; on
         # the wall clock, once the plant has gone); the recorder last, once it holds everything
         # that was published.
-        if not sim:
+        if not self.sim:
             monitor.wait_for_status(_newer_than(monitor.status.reports), timeout=2.0)
         rest = [self.nodes[name] for name in (controller, "reference_generator")]
         for node in rest:
@@ -459,7 +493,13 @@ def _parser() -> argparse.ArgumentParser:
             "bag per run, and print our e_m / e_rms beside the paper's."
         ),
     )
-    parser.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
+    parser.add_argument(
+        "--controllers",
+        nargs="+",
+        default=list(CONTROLLERS),
+        choices=(*CONTROLLERS, *CONTROLLER_ALIASES),
+        help=f"default: all ({' '.join(CONTROLLERS)}; none is open_loop's former name)",
+    )
     parser.add_argument(
         "--frequencies",
         nargs="+",

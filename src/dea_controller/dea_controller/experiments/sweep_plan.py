@@ -1,7 +1,7 @@
 """The paper's Table 3 experiment as a list of runs, and its summary tables (ROS-free).
 
 A sweep is every controller at every frequency of the reference: by default the paper's
-``none`` (open loop), ``pid`` and ``pbsmc`` on sines of 0.1, 0.5, 1 and 4 Hz (Table 3), or on
+``open_loop``, ``pid`` and ``pbsmc`` on sines of 0.1, 0.5, 1 and 4 Hz (Table 3), or on
 triangles of period 12 s and 1.2 s (Fig. 10). Each run lasts long enough for the errors to be
 measured over whole periods after the first: two periods at 0.1 Hz, three at 0.5 and 1 Hz, and
 in any case at least 2 s of samples after the first period (nine periods at 4 Hz).
@@ -21,7 +21,7 @@ from dea_controller.analysis.bag_metrics import (
     VOLTAGE_COMMAND,
 )
 from dea_controller.analysis.paper import paper_errors
-from dea_controller.laws.catalogue import CONTROLLER_LABELS, CONTROLLERS
+from dea_controller.laws.catalogue import CONTROLLER_LABELS, CONTROLLERS, controller_named
 
 SINE_FREQUENCIES = (0.1, 0.5, 1.0, 4.0)  # Hz, Table 3
 TRIANGLE_PERIODS = (12.0, 1.2)  # s, Fig. 10
@@ -32,7 +32,7 @@ WAVEFORMS = ("sine", "triangle")
 class RunSpec:
     """One run of a sweep: a controller tracking one reference."""
 
-    controller: str  # "none", "pid" or "pbsmc"
+    controller: str  # "open_loop", "pid" or "pbsmc" (laws.catalogue)
     waveform: str  # "sine" or "triangle"
     period: float  # s, of the reference
     duration: float  # s of samples (trajectory time in lockstep)
@@ -65,10 +65,10 @@ def plan(
     duration: float | None = None,
 ) -> list[RunSpec]:
     """The runs of a sweep, by frequency then controller; raises ValueError for bad choices."""
-    unknown = [c for c in controllers if c not in CONTROLLERS]
-    if unknown or not controllers:
-        msg = f"controllers must be some of {', '.join(CONTROLLERS)}, got {list(controllers)}"
+    if not controllers:
+        msg = f"controllers must be some of {', '.join(CONTROLLERS)}, got none"
         raise ValueError(msg)
+    controllers = [controller_named(c) for c in controllers]
     if waveform not in WAVEFORMS:
         msg = f"waveform must be one of {', '.join(WAVEFORMS)}, got {waveform!r}"
         raise ValueError(msg)

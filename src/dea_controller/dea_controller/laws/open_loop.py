@@ -10,12 +10,13 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from dea_controller.laws.base import ControllerTerms, check_step_inputs
+from dea_controller.laws.catalogue import OPEN_LOOP
 
 
 class OpenLoopController:
     """Feed-forward through a static inverse; the measurement is not used."""
 
-    kind = "open_loop"
+    kind = OPEN_LOOP
 
     def __init__(self, static_inverse: Callable[[float], float]) -> None:
         """``static_inverse(x_d)`` returns the steady-state force (N) for position x_d (m)."""

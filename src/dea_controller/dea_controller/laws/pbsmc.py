@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass
 
 from dea_controller.laws.base import ControllerTerms, check_step_inputs, require_positive
+from dea_controller.laws.catalogue import PBSMC
 
 _STABILITY = " (the stability condition of the paper's Appendix A: all gains positive)"
 
@@ -58,7 +59,7 @@ DEFAULT_PBSMC_GAINS = PbsmcGains(lambda_=0.002, force_bound=0.009, kp=65.0, ki=3
 class PbsmcController:
     """Discrete-time PBSMC with the :class:`~.base.Controller` interface."""
 
-    kind = "pbsmc"
+    kind = PBSMC
 
     def __init__(self, gains: PbsmcGains, *, lower_bound: float | None = None) -> None:
         """Start at rest with ``gains``; ``lower_bound`` (N, in [-F, F)) defaults to -F."""

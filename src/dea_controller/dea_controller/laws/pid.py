@@ -22,6 +22,7 @@ from dea_controller.laws.base import (
     require_finite,
     require_non_negative,
 )
+from dea_controller.laws.catalogue import PID
 
 
 @dataclass(frozen=True)
@@ -66,7 +67,7 @@ class OutputLimits:
 class PidController:
     """Discrete PID with the :class:`~.base.Controller` interface."""
 
-    kind = "pid"
+    kind = PID
 
     def __init__(
         self,

@@ -158,7 +158,7 @@ _TABLE_1 = DeaModelParams()
 class OpenLoopLaw:
     """Parameters ``k`` (N/m), ``b``, ``c``, ``d`` (the paper's units, Table 1 defaults)."""
 
-    kind = "open_loop"
+    kind = OPEN_LOOP
     parameters = (
         ParameterSpec("k", _TABLE_1.k, "N/m; static stiffness k of eq. (15)"),
         ParameterSpec("b", _TABLE_1.b, "mN/(kV^2 mm^2); b of eq. (14)"),

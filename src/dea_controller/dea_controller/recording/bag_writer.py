@@ -553,30 +553,33 @@ def write_loop_bag(
     bag = BagWriter(path, custom_data)
     for node, params in (node_parameters or {}).items():
         bag.set_node_parameters(node, params)
-    if displacement is not None:
-        topic, msgtype = absolute(DISPLACEMENT_TOPIC), DISPLACEMENT_TYPE
+    columns: list[tuple[str, str, Sequence[Any] | None, Callable[..., Any]]] = [
+        (
+            DISPLACEMENT_TOPIC,
+            DISPLACEMENT_TYPE,
+            displacement,
+            lambda c, h, x: c(header=h, position=x),
+        ),
+        (
+            REFERENCE_TOPIC,
+            REFERENCE_TYPE,
+            reference,
+            lambda c, h, x, v: c(header=h, position=x, velocity=v, acceleration=0.0),
+        ),
+        (
+            VOLTAGE_COMMAND_TOPIC,
+            VOLTAGE_COMMAND_TYPE,
+            voltage,
+            lambda c, h, u: c(header=h, voltage=u),
+        ),
+    ]
+    for name, msgtype, rows, make in columns:
+        if rows is None:
+            continue
+        topic = absolute(name)
         bag.add_topic(topic, msgtype, store)
         cls = store.types[msgtype]
-        for stamp, position in zip(*displacement, strict=True):
-            message = cls(header=header(int(stamp)), position=float(position))
-            bag.write(topic, int(stamp), store.serialize_cdr(message, msgtype))
-    if reference is not None:
-        topic, msgtype = absolute(REFERENCE_TOPIC), REFERENCE_TYPE
-        bag.add_topic(topic, msgtype, store)
-        cls = store.types[msgtype]
-        for stamp, position, velocity in zip(*reference, strict=True):
-            message = cls(
-                header=header(int(stamp)),
-                position=float(position),
-                velocity=float(velocity),
-                acceleration=0.0,
-            )
-            bag.write(topic, int(stamp), store.serialize_cdr(message, msgtype))
-    if voltage is not None:
-        topic, msgtype = absolute(VOLTAGE_COMMAND_TOPIC), VOLTAGE_COMMAND_TYPE
-        bag.add_topic(topic, msgtype, store)
-        cls = store.types[msgtype]
-        for stamp, volts in zip(*voltage, strict=True):
-            message = cls(header=header(int(stamp)), voltage=float(volts))
+        for stamp, *values in zip(*rows, strict=True):
+            message = make(cls, header(int(stamp)), *(float(v) for v in values))
             bag.write(topic, int(stamp), store.serialize_cdr(message, msgtype))
     bag.close()

@@ -57,6 +57,7 @@ from dea_controller.recording.recorder_status import (
     LAST_STAMP_KEY,
     LOST_KEY,
     MESSAGES_KEY,
+    PARAMETERS_KEY,
     PUBLISHERS_KEY,
     STATUS_NAME,
 )
@@ -323,6 +324,8 @@ class RecorderNode(Node):
                 if hasattr(newest, "header"):
                     stamp = str(stamp_to_ns(newest.header.stamp))
                     status.values.append(KeyValue(key=LAST_STAMP_KEY + topic, value=stamp))
+        for node, parameters in self._bag.node_parameters.items():
+            status.values.append(KeyValue(key=PARAMETERS_KEY + node, value=str(len(parameters))))
         array = DiagnosticArray(status=[status])
         set_stamp(array.header.stamp, self.get_clock().now().nanoseconds)
         self._diagnostics.publish(array)
