@@ -154,10 +154,24 @@ def start_device(backend: str, *args: str) -> Device:
 
 
 def free_udp_port() -> int:
-    """A loopback UDP port nobody holds now."""
-    with contextlib.closing(socket.socket(socket.AF_INET, socket.SOCK_DGRAM)) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
+    """A loopback UDP port nobody holds now, outside the kernel's ephemeral range.
+
+    A port bind(("127.0.0.1", 0)) handed out and released can be handed to the next ephemeral
+    bind of any process (the suites CI runs side by side: "Address already in use" in the
+    driver a moment later). Ports 2000-7399 are never handed out that way, and DDS's begin at
+    7400.
+    """
+    rng = random.SystemRandom()
+    for _ in range(500):
+        port = rng.randrange(2000, 7400)
+        with contextlib.closing(socket.socket(socket.AF_INET, socket.SOCK_DGRAM)) as sock:
+            try:
+                sock.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+        return port
+    msg = "no free UDP port in 2000-7399"
+    raise RuntimeError(msg)
 
 
 class Side(BackgroundNode):

@@ -7,6 +7,8 @@ over DDS on a domain of its own to what the driver publishes.
 
 from __future__ import annotations
 
+import contextlib
+import random
 import socket
 import subprocess
 import threading
@@ -32,10 +34,24 @@ DRIVER = "hardware_driver"
 
 
 def free_udp_port() -> int:
-    """A UDP port of loopback that nothing is bound to now (for the driver to bind)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])
+    """A loopback UDP port nobody holds now, outside the kernel's ephemeral range.
+
+    A port bind(("127.0.0.1", 0)) handed out and released can be handed to the next ephemeral
+    bind of any process (the suites CI runs side by side: "Address already in use" in the
+    driver a moment later). Ports 2000-7399 are never handed out that way, and DDS's begin at
+    7400.
+    """
+    rng = random.SystemRandom()
+    for _ in range(500):
+        port = rng.randrange(2000, 7400)
+        with contextlib.closing(socket.socket(socket.AF_INET, socket.SOCK_DGRAM)) as sock:
+            try:
+                sock.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+        return port
+    msg = "no free UDP port in 2000-7399"
+    raise RuntimeError(msg)
 
 
 def _start_emulator(backend: str, args: tuple[str, ...]) -> tuple[subprocess.Popen[str], str]:
