@@ -16,10 +16,15 @@ case ":${AMENT_PREFIX_PATH:-}:" in
 esac
 # The wheels' bootstrapper re-executes every new Python once to set LD_LIBRARY_PATH; setting it
 # here, the way the bootstrapper would, saves that second start of every node and tool.
-if [ -z "${_ROS_WHEELS_BOOTSTRAP_COMPLETE:-}" ]; then
-  LD_LIBRARY_PATH=$("$VIRTUAL_ENV/bin/python" -c 'import os; print(os.environ.get("LD_LIBRARY_PATH", ""))')
+# Done again for another venv (a shell that sourced another checkout's env.sh first): its
+# libraries are another Python's, and loading them fails ("Could not import
+# 'rosidl_typesupport_c'").
+if [ -z "${_ROS_WHEELS_BOOTSTRAP_COMPLETE:-}" ] || [ "${_DEA_LIBRARIES_OF:-}" != "$VIRTUAL_ENV" ]; then
+  LD_LIBRARY_PATH=$(env -u _ROS_WHEELS_BOOTSTRAP_COMPLETE -u LD_LIBRARY_PATH \
+    "$VIRTUAL_ENV/bin/python" -c 'import os; print(os.environ.get("LD_LIBRARY_PATH", ""))')
   export LD_LIBRARY_PATH
   export _ROS_WHEELS_BOOTSTRAP_COMPLETE=1
+  export _DEA_LIBRARIES_OF="$VIRTUAL_ENV"
 fi
 # Stay on this machine unless the user asked for more (ROS 2 Jazzy's discovery range setting).
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
