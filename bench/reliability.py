@@ -40,7 +40,6 @@ import functools
 import math
 import random
 import re
-import socket
 import subprocess
 import sys
 import tempfile
@@ -60,7 +59,7 @@ from dea_hardware.fuzz import extreme_frames
 from dea_hardware.safety import SafetyConfig
 from dea_hardware.scaling import RigScaling
 from dea_hardware.wire import FRAME_SIZE, FrameError, decode_command, decode_sample
-from dea_hardware.wire_tap import Direction, PtyTap, UdpTap, udp_kernel_drops
+from dea_hardware.wire_tap import Direction, PtyTap, UdpTap, free_udp_port, udp_kernel_drops
 from dea_interfaces.contract import (
     APPLIED_VOLTAGE_TOPIC,
     DISPLACEMENT_TOPIC,
@@ -151,27 +150,6 @@ def start_device(backend: str, *args: str) -> Device:
         msg = f"device_emulator did not start: {ready} {process.communicate()[0]}"
         raise RuntimeError(msg)
     return Device(process, backend, ready[1], time.monotonic_ns())
-
-
-def free_udp_port() -> int:
-    """A loopback UDP port nobody holds now, outside the kernel's ephemeral range.
-
-    A port bind(("127.0.0.1", 0)) handed out and released can be handed to the next ephemeral
-    bind of any process (the suites CI runs side by side: "Address already in use" in the
-    driver a moment later). Ports 2000-7399 are never handed out that way, and DDS's begin at
-    7400.
-    """
-    rng = random.SystemRandom()
-    for _ in range(500):
-        port = rng.randrange(2000, 7400)
-        with contextlib.closing(socket.socket(socket.AF_INET, socket.SOCK_DGRAM)) as sock:
-            try:
-                sock.bind(("127.0.0.1", port))
-            except OSError:
-                continue
-        return port
-    msg = "no free UDP port in 2000-7399"
-    raise RuntimeError(msg)
 
 
 class Side(BackgroundNode):

@@ -7,9 +7,6 @@ over DDS on a domain of its own to what the driver publishes.
 
 from __future__ import annotations
 
-import contextlib
-import random
-import socket
 import subprocess
 import threading
 import time
@@ -24,6 +21,7 @@ from rclpy.qos import QoSProfile
 
 from dea_controller.experiments.processes import NodeProcess, find_executable
 from dea_controller.experiments.run_monitor import BackgroundNode
+from dea_hardware.wire_tap import free_udp_port
 from dea_interfaces.contract import APPLIED_VOLTAGE_TOPIC, DISPLACEMENT_TOPIC, stamp_to_ns
 from dea_interfaces.msg import Displacement, VoltageCommand
 
@@ -31,27 +29,6 @@ from .harness import env_for, new_domain_id
 
 DEEP = QoSProfile(depth=5000)
 DRIVER = "hardware_driver"
-
-
-def free_udp_port() -> int:
-    """A loopback UDP port nobody holds now, outside the kernel's ephemeral range.
-
-    A port bind(("127.0.0.1", 0)) handed out and released can be handed to the next ephemeral
-    bind of any process (the suites CI runs side by side: "Address already in use" in the
-    driver a moment later). Ports 2000-7399 are never handed out that way, and DDS's begin at
-    7400.
-    """
-    rng = random.SystemRandom()
-    for _ in range(500):
-        port = rng.randrange(2000, 7400)
-        with contextlib.closing(socket.socket(socket.AF_INET, socket.SOCK_DGRAM)) as sock:
-            try:
-                sock.bind(("127.0.0.1", port))
-            except OSError:
-                continue
-        return port
-    msg = "no free UDP port in 2000-7399"
-    raise RuntimeError(msg)
 
 
 def _start_emulator(backend: str, args: tuple[str, ...]) -> tuple[subprocess.Popen[str], str]:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import random
 import select
 import socket
 import threading
@@ -217,3 +218,24 @@ def udp_no_ports() -> int:
     ]
     names, values = [fields for fields in rows if fields[0] == "Udp:"][:2]
     return int(values[names.index("NoPorts")])
+
+
+def free_udp_port() -> int:
+    """A loopback UDP port nobody holds now, outside the kernel's ephemeral range.
+
+    A port bind(("127.0.0.1", 0)) handed out and released can be handed to the next ephemeral
+    bind of any process (the suites CI runs side by side: "Address already in use" in the
+    driver a moment later). Ports 2000-7399 are never handed out that way, and DDS's begin at
+    7400.
+    """
+    rng = random.SystemRandom()
+    for _ in range(500):
+        port = rng.randrange(2000, 7400)
+        with contextlib.closing(socket.socket(socket.AF_INET, socket.SOCK_DGRAM)) as sock:
+            try:
+                sock.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+        return port
+    msg = "no free UDP port in 2000-7399"
+    raise RuntimeError(msg)
