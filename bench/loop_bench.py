@@ -1,18 +1,21 @@
-"""Benchmark of the closed loop: lockstep speed, realtime timing, next to a bare ping-pong.
+"""Benchmark of the closed loop against the bare rclpy ping-pong, both measured in this run.
 
-Runs plant_sim + reference_generator + pbsmc_controller as separate processes over DDS (own
-ROS_DOMAIN_ID, localhost only), first in lockstep, then in realtime at 1 kHz, and a bare
-two-process rclpy ping-pong in the same run, and prints:
+The loop is plant_sim + reference_generator + pbsmc_controller as separate processes over DDS
+(own ROS_DOMAIN_ID, localhost only), with the ``recorder`` beside it where a lab would record.
+The floors are two-process ping-pongs (``ping_pong.py``) with the loop's messages, QoS and
+scheduling: paced like the plant (one ping per sample period, whatever came back) for the
+wall-clock loop, one at a time for lockstep (the ceiling of its steps per second). Each floor is
+measured on the stock path (``SingleThreadedExecutor``) and on the loop's own
+(``EventsExecutor``, the nodes' default ``executor``), and every loop figure is printed with its
+ratio to both. The targets are those of issue 13; the figures are shares and ratios of the
+same run, never a pass or a failure.
 
-- lockstep: steps per second (target >= 1500 on a 2-core machine), with the default
-  ``clock_period`` (/clock every 10 ms of sim time) and with /clock on every sample;
-- realtime: achieved sample rate, share of commands back within one sample period
-  (target >= 99 %), sensor-to-command latency median and p99, and their ratio to the
-  ping-pong's round trip (target <= 1.5); once with the default scheduler and once with
-  ``realtime_priority:=50`` (SCHED_FIFO) on the plant and the controller.
+Cases: lockstep (the default ``clock_period``, and /clock on every sample); realtime with the
+recorder at 1 kHz (default scheduler, then ``realtime_priority:=50``) and at 2 kHz (FIFO); then
+the same under load: a CPU hog, and a second loop on another domain. A histogram of the
+sensor-to-command latency against the ping-pongs' round trips goes to ``--figure`` (PNG).
 
-Usage (after ``source env.sh``): ``python bench/loop_bench.py [--seconds 10] [--json]``.
-A benchmark, not a test: it prints figures and never fails on them.
+Usage (after ``source env.sh``): ``python bench/loop_bench.py [--seconds 8] [--quick] [--json]``.
 """
 
 from __future__ import annotations
@@ -23,142 +26,306 @@ import os
 import subprocess
 import sys
 import tempfile
-import time
+from collections.abc import Iterator, Mapping
+from contextlib import ExitStack, contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from dea_controller.experiments.processes import NodeProcess
+from dea_interfaces.loop_timing import HISTOGRAM_BIN
 
 HERE = Path(__file__).resolve().parent
+FIFO = 50  # the SCHED_FIFO priority of the "+ FIFO" cases
+START_TIMEOUT = 60.0  # s a case may take to start and finish beyond its duration
 
 
-def run_loop(
-    mode: str,
-    seconds: float,
-    workdir: Path,
-    domain: int,
-    reference_rate: float | None = None,
-    plant_params: dict[str, float] | None = None,
-    realtime_priority: int = 0,
-) -> dict[str, float]:
-    """Run the PBSMC loop in ``mode`` for ``seconds`` of wall time; return the plant's stats."""
-    env = {
-        "ROS_DOMAIN_ID": str(domain),
-        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-    }
-    sim = mode == "lockstep"
-    stats = workdir / f"{mode}.json"
-    nodes = [
-        NodeProcess(
+@dataclass(frozen=True)
+class Case:
+    """One loop run: mode, rate, scheduler, recorder, load."""
+
+    label: str
+    mode: str = "realtime"
+    rate: float = 1000.0
+    priority: int = 0
+    recorder: bool = True
+    load: str = ""  # "", "hog" (a busy process) or "loop" (a second loop, another domain)
+    plant: Mapping[str, object] = field(default_factory=dict)
+
+
+def domain_env(domain: int) -> dict[str, str]:
+    """The environment of a run on its own domain, localhost only."""
+    return {"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+
+
+@contextmanager
+def loop_nodes(
+    case: Case, seconds: float, workdir: Path, domain: int, tag: str
+) -> Iterator[tuple[NodeProcess, Path]]:
+    """The loop's processes for ``case``; yields the plant and its stats file, stops the rest."""
+    env = domain_env(domain)
+    sim = case.mode == "lockstep"
+    stats = workdir / f"{tag}.json"
+    readers = 2 if case.recorder else 1
+    with ExitStack() as stack:
+        nodes = []
+        if case.recorder:
+            nodes.append(
+                NodeProcess(
+                    "dea_controller",
+                    "recorder",
+                    {"output": str(workdir / f"{tag}_bag"), "use_sim_time": sim},
+                    log_path=workdir / f"{tag}_recorder.log",
+                    env=env,
+                )
+            )
+        nodes.append(
+            NodeProcess(
+                "dea_controller",
+                "reference_generator",
+                {"use_sim_time": sim, "frequency": 1.0},
+                log_path=workdir / f"{tag}_reference.log",
+                env=env,
+            )
+        )
+        nodes.append(
+            NodeProcess(
+                "dea_controller",
+                "pbsmc_controller",
+                {"use_sim_time": sim, "realtime_priority": case.priority},
+                log_path=workdir / f"{tag}_controller.log",
+                env=env,
+            )
+        )
+        plant = NodeProcess(
             "dea_plant_sim",
             "plant_sim",
             {
-                "mode": mode,
-                "sample_rate": 1000.0,
+                "mode": case.mode,
+                "sample_rate": case.rate,
+                "duration": seconds,
+                "wait_for_subscribers": readers,
                 "stats_file": str(stats),
-                "realtime_priority": realtime_priority,
-                **(plant_params or {}),
+                "realtime_priority": case.priority,
+                **case.plant,
             },
-            log_path=workdir / f"{mode}_plant.log",
+            log_path=workdir / f"{tag}_plant.log",
             env=env,
-        ),
-        NodeProcess(
-            "dea_controller",
-            "reference_generator",
-            {
-                "use_sim_time": sim,
-                "frequency": 1.0,
-                **({"publish_rate": reference_rate} if reference_rate else {}),
-            },
-            log_path=workdir / f"{mode}_reference.log",
-            env=env,
-        ),
-        NodeProcess(
-            "dea_controller",
-            "pbsmc_controller",
-            {"use_sim_time": sim, "realtime_priority": realtime_priority},
-            log_path=workdir / f"{mode}_controller.log",
-            env=env,
-        ),
-    ]
-    try:
-        time.sleep(seconds)  # a benchmark runs for a fixed wall time; nothing to wait on
-    finally:
-        for node in nodes:
-            node.stop()
+        )
+        for node in (*nodes, plant):
+            stack.enter_context(node)
+        yield plant, stats
+
+
+def run_case(case: Case, seconds: float, workdir: Path, domain: int) -> dict[str, Any]:
+    """Run ``case`` for ``seconds`` of samples; the plant's statistics (and the load's)."""
+    tag = case.label.replace(" ", "_").replace("/", "_")
+    with ExitStack() as stack:
+        second: Path | None = None
+        if case.load == "hog":
+            hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+            stack.callback(hog.wait)
+            stack.callback(hog.kill)
+        elif case.load == "loop":
+            twin = Case("twin", case.mode, case.rate, case.priority, case.recorder)
+            # long enough to outlast the measured loop, which starts after it
+            _, second = stack.enter_context(
+                loop_nodes(twin, seconds + 10.0, workdir, domain + 1, f"{tag}_twin")
+            )
+        plant, stats = stack.enter_context(loop_nodes(case, seconds, workdir, domain, tag))
+        try:
+            plant.wait(seconds + START_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            sys.exit(f"{case.label}: the plant did not finish; see {workdir}")
     if not stats.exists():
-        sys.exit(f"{mode}: the plant wrote no statistics; see {workdir}")
-    result: dict[str, float] = json.loads(stats.read_text(encoding="utf-8"))
+        sys.exit(f"{case.label}: the plant wrote no statistics; see {workdir}")
+    result: dict[str, Any] = json.loads(stats.read_text(encoding="utf-8"))
+    if second is not None and second.exists():
+        result["second_loop"] = json.loads(second.read_text(encoding="utf-8"))
     return result
 
 
-def ping_pong(count: int, domain: int) -> dict[str, float]:
-    """The bare two-process rclpy round trip."""
-    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+def ping_pong(
+    domain: int, executor: str, count: int, rate: float = 0.0, priority: int = 0
+) -> dict[str, Any]:
+    """The bare two-process round trip on ``executor``: paced at ``rate``, or one at a time."""
+    env = {**os.environ, **domain_env(domain)}
     script = str(HERE / "ping_pong.py")
-    echo = subprocess.Popen([sys.executable, script, "echo", "60"], env=env)
+    common = ["--executor", executor, "--realtime-priority", str(priority)]
+    echo = subprocess.Popen(
+        [sys.executable, script, "echo", "--seconds", "120", *common],
+        env=env,
+        stderr=subprocess.DEVNULL,  # its log lines; the ping reports what went wrong
+    )
     try:
         out = subprocess.run(
-            [sys.executable, script, "ping", str(count)],
+            [sys.executable, script, "ping", "--count", str(count), "--rate", str(rate), *common],
             env=env,
             check=True,
             capture_output=True,
             text=True,
-            timeout=90,
+            timeout=120,
         ).stdout
     finally:
         echo.terminate()
         echo.wait()
-    result: dict[str, float] = json.loads(out.strip().splitlines()[-1])
+    result: dict[str, Any] = json.loads(out.strip().splitlines()[-1])
     return result
 
 
+def ratio(a: float, b: float) -> float:
+    """``a / b`` of two figures (NaN if ``b`` is 0)."""
+    return a / b if b else float("nan")
+
+
+def ms(value: float) -> str:
+    """A time in s, printed in ms."""
+    return f"{value * 1e3:.3f} ms"
+
+
+def target(ok: bool) -> str:
+    """How a figure stands against its target."""
+    return "met" if ok else "NOT met"
+
+
+def plot_histograms(path: Path, curves: Mapping[str, list[int]]) -> None:
+    """Latency histograms (each normalised to its count), log scale, on one figure."""
+    import numpy as np
+    from matplotlib.figure import Figure  # the object API: no pyplot state, no display
+
+    fig = Figure(figsize=(8, 4.5))
+    ax = fig.subplots()
+    for label, counts in curves.items():
+        c = np.asarray(counts, dtype=float)
+        if c.sum() == 0:
+            continue
+        edges = np.arange(c.size + 1) * HISTOGRAM_BIN * 1e3
+        ax.stairs(c / c.sum(), edges, label=label)
+    ax.set_yscale("log")
+    ax.set_xlim(0.0, 3.0)
+    ax.axvline(1.0, color="k", lw=0.8, ls=":")
+    ax.set_xlabel("sample sent -> its command received (ms); ping -> pong for the floors")
+    ax.set_ylabel(f"share per {HISTOGRAM_BIN * 1e6:.0f} us bin")
+    ax.set_title("1 kHz loop with the recorder against the bare ping-pong")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
 def main() -> int:
-    """Run the three measurements and print them."""
+    """Run the floors and the loop cases and print them against the targets."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=10.0, help="wall time per loop run")
-    parser.add_argument("--pings", type=int, default=5000, help="round trips of the ping-pong")
+    parser.add_argument("--seconds", type=float, default=8.0, help="samples per loop case, s")
+    parser.add_argument("--quick", action="store_true", help="no load cases")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead")
-    parser.add_argument("--reference-rate", type=float, default=None, help="publish_rate override")
+    parser.add_argument(
+        "--figure", type=Path, default=Path("bench/results/loop_latency.png"), help="histogram PNG"
+    )
     args = parser.parse_args()
-    domain = 100 + os.getpid() % 100
+    domain = 100 + os.getpid() % 90
+    pings = round(args.seconds * 1000)
+    floors: dict[str, dict[str, Any]] = {}
+    for executor in ("single_threaded", "events"):
+        floors[f"{executor} lockstep"] = ping_pong(domain, executor, pings)
+        for priority in (0, FIFO):
+            floors[f"{executor} 1 kHz p{priority}"] = ping_pong(
+                domain, executor, pings, 1000.0, priority
+            )
+    floors["events 2 kHz p50"] = ping_pong(domain, "events", 2 * pings, 2000.0, FIFO)
+    cases = [
+        Case("lockstep", "lockstep", recorder=False),
+        Case("lockstep clock each sample", "lockstep", recorder=False, plant={"clock_period": 0.0}),
+        Case("lockstep + recorder", "lockstep"),
+        Case("1 kHz + recorder"),
+        Case("1 kHz + recorder + FIFO", priority=FIFO),
+        Case("2 kHz + recorder + FIFO", rate=2000.0, priority=FIFO),
+    ]
+    if not args.quick:
+        cases += [
+            Case("lockstep + hog", "lockstep", recorder=False, load="hog"),
+            Case("1 kHz + recorder + hog", load="hog"),
+            Case("1 kHz + recorder + FIFO + hog", priority=FIFO, load="hog"),
+            Case("1 kHz + recorder + FIFO + 2nd loop", priority=FIFO, load="loop"),
+        ]
+    runs: dict[str, dict[str, Any]] = {}
     with tempfile.TemporaryDirectory(prefix="dea_bench_") as tmp:
-        workdir = Path(tmp)
-        lockstep = run_loop("lockstep", args.seconds, workdir, domain, args.reference_rate)
-        clock_each_sample = run_loop(
-            "lockstep", args.seconds, workdir, domain, args.reference_rate, {"clock_period": 0.0}
-        )
-        realtime = run_loop("realtime", args.seconds, workdir, domain, args.reference_rate)
-        realtime_fifo = run_loop(
-            "realtime", args.seconds, workdir, domain, args.reference_rate, realtime_priority=50
-        )
-        bare = ping_pong(args.pings, domain)
-    ratio = realtime["latency_median"] / bare["rtt_median"]
-    result = {
-        "lockstep": lockstep,
-        "lockstep_clock_each_sample": clock_each_sample,
-        "realtime": realtime,
-        "realtime_sched_fifo_50": realtime_fifo,
-        "ping_pong": bare,
-        "latency_ratio": ratio,
-    }
+        for case in cases:
+            runs[case.label] = run_case(case, args.seconds, Path(tmp), domain)
     if args.json:
-        print(json.dumps(result, indent=2))
+        print(json.dumps({"floors": floors, "loops": runs}, indent=2))
         return 0
-    print(
-        f"lockstep : {lockstep['sample_rate']:8.0f} steps/s (target >= 1500); with /clock on "
-        f"every sample instead of every 10 ms: {clock_each_sample['sample_rate']:.0f} steps/s"
-    )
-    for label, r in (("realtime ", realtime), ("  + FIFO ", realtime_fifo)):
+
+    print("floors (bare two-process ping-pong, this run):")
+    for label, f in floors.items():
+        paced = f"{float(f['within_period']):.2%} within one period, " if f["rate_asked"] else ""
         print(
-            f"{label}: {r['sample_rate']:8.1f} samples/s, {r['within_period']:.2%} of commands "
-            f"within one period (target >= 99 %); latency median "
-            f"{r['latency_median'] * 1e3:.3f} ms, p99 {r['latency_p99'] * 1e3:.3f} ms"
+            f"  {label:24s}: {paced}median {ms(f['rtt_median'])}, p99 {ms(f['rtt_p99'])}, "
+            f"p99.9 {ms(f['rtt_p999'])}, {float(f['rate']):.0f} round trips/s"
         )
-    print(
-        f"ping-pong: median {bare['rtt_median'] * 1e3:.3f} ms, p99 {bare['rtt_p99'] * 1e3:.3f} ms "
-        f"(bare rclpy round trip, {bare['rate']:.0f} round trips/s)"
-    )
-    print(f"ratio    : loop latency / ping-pong round trip = {ratio:.2f} (target <= 1.5)")
+    print("loop (plant's view: sample sent -> command received):")
+    for label, r in runs.items():
+        extra = ""
+        if "second_loop" in r:
+            s = r["second_loop"]
+            extra = f"; the second loop: {float(s['within_period']):.2%}"
+        print(
+            f"  {label:36s}: {float(r['sample_rate']):7.0f} samples/s, "
+            f"{float(r['within_period']):.2%} within one period, median "
+            f"{ms(r['latency_median'])}, p99 {ms(r['latency_p99'])}, p99.9 "
+            f"{ms(r['latency_p999'])}{extra}"
+        )
+
+    print("targets (issue 13):")
+    for label, share_target, floor_key in (
+        ("1 kHz + recorder + FIFO", 0.999, "1 kHz p50"),
+        ("1 kHz + recorder", 0.99, "1 kHz p0"),
+        ("2 kHz + recorder + FIFO", 0.99, None),
+    ):
+        r = runs[label]
+        share = float(r["within_period"])
+        met = target(share >= share_target)
+        print(f"  {label}: {share:.2%} within one period (>= {share_target:.1%}: {met})")
+        if floor_key is None:
+            continue
+        for executor in ("single_threaded", "events"):
+            f = floors[f"{executor} {floor_key}"]
+            p99 = ratio(r["latency_p99"], f["rtt_p99"])
+            med = ratio(r["latency_median"], f["rtt_median"])
+            print(
+                f"    against the {executor} ping-pong: p99 x{p99:.2f} (<= 1.2: "
+                f"{target(p99 <= 1.2)}), median x{med:.2f} (<= 1.1: {target(med <= 1.1)})"
+            )
+    steps = float(runs["lockstep"]["sample_rate"])
+    print(f"  lockstep: {steps:.0f} steps/s (>= 2500: {target(steps >= 2500)})", end="")
+    for executor in ("single_threaded", "events"):
+        ceiling = float(floors[f"{executor} lockstep"]["rate"])
+        print(f"; {ratio(steps, ceiling):.2f} of the {executor} ping-pong's rate", end="")
+    print()
+    if not args.quick:
+        print("under load (how far each falls):")
+        for loaded, base in (
+            ("lockstep + hog", "lockstep"),
+            ("1 kHz + recorder + hog", "1 kHz + recorder"),
+            ("1 kHz + recorder + FIFO + hog", "1 kHz + recorder + FIFO"),
+            ("1 kHz + recorder + FIFO + 2nd loop", "1 kHz + recorder + FIFO"),
+        ):
+            key = "sample_rate" if base == "lockstep" else "within_period"
+            a, b = float(runs[loaded][key]), float(runs[base][key])
+            unit = "{:.0f} steps/s" if key == "sample_rate" else "{:.2%}"
+            print(
+                f"  {loaded}: {unit.format(a)} against {unit.format(b)} unloaded "
+                f"(x{ratio(a, b):.3f})"
+            )
+    curves = {
+        "loop 1 kHz + recorder + FIFO": runs["1 kHz + recorder + FIFO"]["latency_histogram"],
+        "loop 1 kHz + recorder": runs["1 kHz + recorder"]["latency_histogram"],
+        "ping-pong events FIFO": floors["events 1 kHz p50"]["latency_histogram"],
+        "ping-pong single_threaded FIFO": floors["single_threaded 1 kHz p50"]["latency_histogram"],
+        "ping-pong single_threaded": floors["single_threaded 1 kHz p0"]["latency_histogram"],
+    }
+    args.figure.parent.mkdir(parents=True, exist_ok=True)
+    plot_histograms(args.figure, curves)
+    print(f"histogram: {args.figure}")
     return 0
 
 

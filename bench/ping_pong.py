@@ -1,106 +1,169 @@
 """Bare two-process rclpy ping-pong: the floor under the loop's latency (used by loop_bench).
 
-``ping_pong.py echo SECONDS`` answers every ``Displacement`` on ``bench/ping`` with a
-``VoltageCommand`` carrying its stamp on ``bench/pong``; ``ping_pong.py ping COUNT`` sends COUNT
-pings one at a time and prints one JSON line with the round-trip times. Same message types, QoS
-and executor as the loop, none of its computation.
+``ping_pong.py echo --seconds S`` answers every ``Displacement`` on ``bench/ping`` with a
+``VoltageCommand`` carrying its stamp on ``bench/pong``. ``ping_pong.py ping --count N`` sends
+N pings and prints one JSON line with the round trips: one at a time, each after the previous
+pong (the ceiling of a lockstep loop), or with ``--rate R`` one every 1/R s of the steady clock
+whatever came back (as the plant samples on the wall clock). Same message types, QoS, executor
+(``--executor``, as the nodes' ``executor`` parameter) and scheduling
+(``--realtime-priority``) as the loop, none of its computation.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import time
 
 import numpy as np
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 
+from dea_interfaces.contract import set_stamp, stamp_to_ns
+from dea_interfaces.loop_timing import latency_histogram
 from dea_interfaces.msg import Displacement, VoltageCommand
+from dea_interfaces.node_runtime import apply_realtime_priority, spin_until
+from dea_interfaces.parameters import EXECUTORS, REALTIME_PRIORITY_PARAMETER
+from dea_interfaces.qos import LATEST_QOS
 
-QOS = QoSProfile(depth=10)
+_WARM_UP = 200  # round trips left out of the figures (discovery and caches settling)
+_RESEND_AFTER = 0.1  # s: one at a time, a ping unanswered this long is sent again
 
 
-def echo(seconds: float) -> None:
-    """Answer pings for ``seconds``."""
-    node = Node("bench_echo")
-    pub = node.create_publisher(VoltageCommand, "bench/pong", QOS)
+def make_node(name: str, priority: int) -> Node:
+    """A node with the loop's ``realtime_priority`` parameter, applied."""
+    node = Node(
+        name,
+        parameter_overrides=[Parameter(REALTIME_PRIORITY_PARAMETER, value=priority)],
+        automatically_declare_parameters_from_overrides=True,
+    )
+    apply_realtime_priority(node)
+    return node
+
+
+def echo(args: argparse.Namespace) -> None:
+    """Answer pings for ``args.seconds``."""
+    node = make_node("bench_echo", args.realtime_priority)
+    pub = node.create_publisher(VoltageCommand, "bench/pong", LATEST_QOS)
 
     def on_ping(msg: Displacement) -> None:
         answer = VoltageCommand()
         answer.header = msg.header
         pub.publish(answer)
 
-    node.create_subscription(Displacement, "bench/ping", on_ping, QOS)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    end = time.monotonic() + seconds
-    try:
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass  # stopped by the benchmark once the pings are done
+    node.create_subscription(Displacement, "bench/ping", on_ping, LATEST_QOS)
+    end = time.monotonic() + args.seconds
+    spin_until(node, args.executor, lambda: time.monotonic() > end)
 
 
-def ping(count: int) -> None:
-    """Send ``count`` pings, each after the previous pong; print the round trips as JSON."""
-    node = Node("bench_ping")
-    pub = node.create_publisher(Displacement, "bench/ping", QOS)
+def ping(args: argparse.Namespace) -> None:
+    """Send ``args.count`` pings; print the round trips as JSON."""
+    node = make_node("bench_ping", args.realtime_priority)
+    pub = node.create_publisher(Displacement, "bench/ping", LATEST_QOS)
+    steady = Clock(clock_type=ClockType.STEADY_TIME)
+    sent: dict[int, float] = {}
     rtts: list[float] = []
-    sent = {"k": 0, "t": 0.0}
+    state = {"sent": 0, "ready": False, "start": 0.0, "end": 0.0}
 
     def send() -> None:
+        if state["sent"] >= args.count + _WARM_UP:
+            return
         msg = Displacement()
-        msg.header.stamp.nanosec = sent["k"]
-        sent["t"] = time.perf_counter()
+        now = time.monotonic()
+        stamp = steady.now().nanoseconds
+        set_stamp(msg.header.stamp, stamp)
+        sent[stamp] = now
+        state["sent"] += 1
+        if state["sent"] == _WARM_UP + 1:
+            state["start"] = now
         pub.publish(msg)
 
-    def on_pong(_: VoltageCommand) -> None:
-        rtts.append(time.perf_counter() - sent["t"])
-        sent["k"] += 1
-        if sent["k"] < count:
+    def on_pong(msg: VoltageCommand) -> None:
+        sent_at = sent.pop(stamp_to_ns(msg.header.stamp), None)
+        if sent_at is None:
+            return
+        now = time.monotonic()
+        rtts.append(now - sent_at)
+        state["end"] = now
+        if not args.rate:
             send()
 
-    node.create_subscription(VoltageCommand, "bench/pong", on_pong, QOS)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    deadline = time.monotonic() + 10.0
-    while node.count_subscribers("bench/ping") == 0 or node.count_publishers("bench/pong") == 0:
-        executor.spin_once(timeout_sec=0.05)
-        if time.monotonic() > deadline:
-            sys.exit("ping: no echo process found")
-    # let discovery settle on both sides before timing
-    settle = time.monotonic() + 0.5
-    while time.monotonic() < settle:
-        executor.spin_once(timeout_sec=0.05)
-    start = time.monotonic()
-    send()
-    while len(rtts) < count and time.monotonic() - start < 60.0:
-        executor.spin_once(timeout_sec=0.1)
-    elapsed = time.monotonic() - start
-    r = np.asarray(rtts)
+    def matched() -> bool:
+        return bool(pub.get_subscription_count() > 0 and pong.get_publisher_count() > 0)
+
+    def tick() -> None:
+        if not state["ready"]:
+            state["ready"] = matched()
+            if state["ready"] and not args.rate:
+                send()
+        elif args.rate:
+            send()
+        elif sent and time.monotonic() - max(sent.values()) > _RESEND_AFTER:
+            # one at a time: a ping or pong lost while discovery settled stops the chain
+            sent.clear()
+            state["sent"] -= 1
+            send()
+
+    pong = node.create_subscription(VoltageCommand, "bench/pong", on_pong, LATEST_QOS)
+    node.create_timer(1.0 / args.rate if args.rate else _RESEND_AFTER / 2, tick, clock=steady)
+    deadline = time.monotonic() + 60.0
+    spin_until(
+        node,
+        args.executor,
+        lambda: len(rtts) >= args.count + _WARM_UP or time.monotonic() > deadline,
+    )
+    r = np.asarray(rtts[_WARM_UP:])
+    if r.size == 0:
+        sys.exit("ping: no pong came back (is the echo running on this ROS_DOMAIN_ID?)")
+    period = 1.0 / args.rate if args.rate else float("nan")
+    elapsed = state["end"] - state["start"]
     print(
         json.dumps(
             {
+                "executor": args.executor,
+                "rate_asked": args.rate,
+                "realtime_priority": args.realtime_priority,
+                "sent": state["sent"] - _WARM_UP,
                 "round_trips": int(r.size),
                 "rtt_median": float(np.median(r)),
                 "rtt_p99": float(np.percentile(r, 99)),
-                "rate": r.size / elapsed,
+                "rtt_p999": float(np.percentile(r, 99.9)),
+                "rtt_max": float(np.max(r)),
+                # a ping never answered is a miss too
+                "within_period": (
+                    float(np.count_nonzero(r <= period)) / (state["sent"] - _WARM_UP)
+                    if args.rate
+                    else float("nan")
+                ),
+                "rate": r.size / elapsed if elapsed > 0 else float("nan"),
+                "latency_histogram": latency_histogram(r),
             }
         )
     )
 
 
 def main() -> None:
-    """``echo SECONDS`` or ``ping COUNT``."""
-    rclpy.init()
+    """``echo --seconds S`` or ``ping --count N [--rate R]``."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("role", choices=("echo", "ping"))
+    parser.add_argument("--seconds", type=float, default=60.0, help="echo: how long to answer")
+    parser.add_argument("--count", type=int, default=5000, help="ping: round trips to measure")
+    parser.add_argument(
+        "--rate",
+        type=float,
+        default=0.0,
+        help="ping: pings per second (0: each after the previous pong)",
+    )
+    parser.add_argument("--executor", choices=EXECUTORS, default=EXECUTORS[0])
+    parser.add_argument("--realtime-priority", type=int, default=0, help="SCHED_FIFO 1-99, 0 = off")
+    args = parser.parse_args()
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     try:
-        if sys.argv[1] == "echo":
-            echo(float(sys.argv[2]))
-        else:
-            ping(int(sys.argv[2]))
+        (echo if args.role == "echo" else ping)(args)
     finally:
         rclpy.try_shutdown()
 

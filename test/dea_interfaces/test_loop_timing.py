@@ -4,7 +4,12 @@ import math
 
 import pytest
 
-from dea_interfaces.loop_timing import LoopTiming
+from dea_interfaces.loop_timing import (
+    HISTOGRAM_BIN,
+    HISTOGRAM_RANGE,
+    LoopTiming,
+    latency_histogram,
+)
 
 
 def test_latency_rate_and_deadline_share() -> None:
@@ -31,3 +36,19 @@ def test_nothing_answered_gives_nan_not_numbers() -> None:
     assert s.answered == 0
     assert math.isnan(s.latency_median)
     assert math.isnan(s.sample_rate)
+
+
+def test_histogram_counts_every_answer_once_in_fixed_bins() -> None:
+    """The bins are HISTOGRAM_BIN wide from 0; a latency past HISTOGRAM_RANGE lands in the last."""
+    timing = LoopTiming(period=1e-3)
+    latencies = (0.5 * HISTOGRAM_BIN, 3.5 * HISTOGRAM_BIN, 3.6 * HISTOGRAM_BIN, 1.0)
+    for k, latency in enumerate(latencies):
+        timing.sent(k, 0.0)
+        timing.answered(k, latency)
+    histogram = timing.summary().latency_histogram
+    assert len(histogram) == round(HISTOGRAM_RANGE / HISTOGRAM_BIN) + 1
+    assert sum(histogram) == len(latencies)
+    assert histogram[0] == 1
+    assert histogram[3] == 2
+    assert histogram[-1] == 1
+    assert latency_histogram([]) == [0] * len(histogram)

@@ -41,6 +41,10 @@ REPO = Path(__file__).resolve().parents[2]
         ("dea_controller", "recorder", {"niceness": 25}, "niceness must be 0-19"),
         ("dea_controller", "recorder", {"custom_data": ["novalue"]}, "must be key=value"),
         ("dea_controller", "recorder", {"queue_depth": 0}, "queue_depth must be >= 1"),
+        ("dea_plant_sim", "plant_sim", {"executor": "fast"}, "executor must be one of"),
+        ("dea_controller", "recorder", {"executor": "multi"}, "executor must be one of"),
+        # rclpy's EventsExecutor has no guard conditions; the driver's error path uses one
+        ("dea_hardware", "hardware_driver", {"executor": "events"}, "guard condition"),
     ],
 )
 def test_bad_start_up_parameters_are_refused_with_a_reason(

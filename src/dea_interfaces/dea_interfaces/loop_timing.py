@@ -7,9 +7,23 @@ stamp) came back; that round trip is the loop's sensor-to-command latency.
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import asdict, dataclass
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
+
+HISTOGRAM_BIN = 20e-6  # s: width of a latency histogram's bins
+HISTOGRAM_RANGE = 5e-3  # s: the last bin counts every latency from here on
+
+
+def latency_histogram(latencies: Sequence[float] | np.ndarray) -> list[int]:
+    """Counts of ``latencies`` (s) in bins of ``HISTOGRAM_BIN`` from 0; the last one is open.
+
+    The same bins for every loop and ping-pong, so that histograms can be compared and summed.
+    """
+    bins = round(HISTOGRAM_RANGE / HISTOGRAM_BIN)
+    index = np.minimum(np.asarray(latencies, dtype=float) // HISTOGRAM_BIN, bins).astype(int)
+    return [int(n) for n in np.bincount(index, minlength=bins + 1)]
 
 
 @dataclass(frozen=True)
@@ -22,8 +36,13 @@ class LoopTimingSummary:
     sample_rate: float  # samples sent per second of that time (lockstep: steps per second)
     latency_median: float  # s, sample sent -> its command received
     latency_p99: float  # s
+    latency_p999: float  # s
     latency_max: float  # s
-    within_period: float  # share of answered samples answered within one sample period
+    # share of the loop's samples (the first answered one and every one sent after it)
+    # answered within one sample period: a sample never answered is a miss too
+    within_period: float
+    # answers by latency, bins of HISTOGRAM_BIN s (latency_histogram)
+    latency_histogram: list[int] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, float | int]:
         """The summary as a plain dict (for JSON)."""
@@ -52,6 +71,7 @@ class LoopTiming:
         self._samples = 0
         self._samples_after_first_answer = 0
         self._latencies: deque[float] = deque(maxlen=max_latencies)
+        self._on_time = 0  # answers within one period, over the whole run
 
     def sent(self, stamp_ns: int, now: float) -> None:
         """Sample ``stamp_ns`` was sent at ``now``; a re-send keeps the first time."""
@@ -69,7 +89,9 @@ class LoopTiming:
         """A command answering ``stamp_ns`` arrived at ``now``; only the first answer counts."""
         sent_at = self._sent.pop(stamp_ns, None)
         if sent_at is not None:
-            self._latencies.append(now - sent_at)
+            latency = now - sent_at
+            self._latencies.append(latency)
+            self._on_time += latency <= self._period
             if self._first_answer is None:
                 self._first_answer = now
 
@@ -86,6 +108,10 @@ class LoopTiming:
             sample_rate=self._samples_after_first_answer / wall if wall > 0.0 else float("nan"),
             latency_median=float(np.median(lat)) if have else float("nan"),
             latency_p99=float(np.percentile(lat, 99)) if have else float("nan"),
+            latency_p999=float(np.percentile(lat, 99.9)) if have else float("nan"),
             latency_max=float(np.max(lat)) if have else float("nan"),
-            within_period=float(np.mean(lat <= self._period)) if have else float("nan"),
+            within_period=(
+                self._on_time / (1 + self._samples_after_first_answer) if have else float("nan")
+            ),
+            latency_histogram=latency_histogram(lat),
         )

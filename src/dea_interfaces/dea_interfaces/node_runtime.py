@@ -21,11 +21,15 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from dea_interfaces.blas_threads import limit_blas_threads
 from dea_interfaces.parameters import (
+    EXECUTOR_DESCRIPTION,
+    EXECUTOR_PARAMETER,
+    EXECUTORS,
     REALTIME_PRIORITY_DESCRIPTION,
     REALTIME_PRIORITY_PARAMETER,
     STATS_FILE_DESCRIPTION,
@@ -43,6 +47,7 @@ __all__ = [
     "apply_realtime_priority",
     "declare_parameters",
     "run_node",
+    "spin_until",
     "write_stats_file",
 ]
 
@@ -128,6 +133,58 @@ def _wait_for_acknowledgements(node: Node) -> None:
 _STOP_POLL = 0.1  # s: the longest a stop request waits for the executor to look at it
 
 
+def _declare_executor(node: Node) -> str:
+    """The node's ``executor`` parameter (read-only), validated against what the node uses.
+
+    rclpy 7.1.6's EventsExecutor refuses guard conditions (``RuntimeError: Guard conditions not
+    supported`` at the first spin): a node that has one (the hardware driver's error path)
+    defaults to ``single_threaded`` and is refused ``events``.
+    """
+    guarded = bool(list(node.guards))
+    default = "single_threaded" if guarded else EXECUTORS[0]
+    descriptor = ParameterDescriptor(description=EXECUTOR_DESCRIPTION, read_only=True)
+    kind = str(node.declare_parameter(EXECUTOR_PARAMETER, default, descriptor).value)
+    if kind not in EXECUTORS:
+        msg = f"{EXECUTOR_PARAMETER} must be one of {', '.join(EXECUTORS)}, got {kind!r}"
+        raise NodeStartError(msg)
+    if kind == "events" and guarded:
+        msg = (
+            f"{EXECUTOR_PARAMETER} events: this node uses a guard condition, which rclpy's "
+            "EventsExecutor does not support; use single_threaded"
+        )
+        raise NodeStartError(msg)
+    return kind
+
+
+def spin_until(node: Node, kind: str, stopped: Callable[[], bool]) -> None:
+    """Run ``node``'s callbacks on the ``kind`` executor until ``stopped()``.
+
+    ``EventsExecutor`` (rclpy.experimental, a C++ executor) does the wait and the dispatch
+    without rebuilding a wait set per callback; measured here, a bare ping-pong makes 40-60 %
+    more round trips per second on it. It is driven by ``spin_once`` with a timeout only: in
+    rclpy 7.1.6, its ``spin_once()`` without one never returns (even with a timer firing),
+    and its ``spin()`` does not return once the context is shut down (it loops at 100 % CPU),
+    so a node spun either way could not be stopped. With a timeout it returns after each
+    callback, or after the timeout, and the stop request is seen within ``_STOP_POLL`` s.
+    """
+    if kind == "events":
+        events = EventsExecutor(context=node.context)
+        events.add_node(node)
+        while not stopped():
+            events.spin_once(timeout_sec=_STOP_POLL)
+        events.shutdown()
+        return
+    # One steady timer wakes the executor every _STOP_POLL s, so that a signal's handler
+    # runs even in an idle node (it runs only when the wait returns). Not spin_once with a
+    # timeout: SingleThreadedExecutor creates a timer for every such call, i.e. for every
+    # message.
+    node.create_timer(_STOP_POLL, lambda: None, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    while not stopped():
+        executor.spin_once()
+
+
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     """Init rclpy, build the node, spin it until SIGINT/SIGTERM; return the exit status.
 
@@ -159,19 +216,17 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
     try:
         try:
             node = make_node()
+            kind = _declare_executor(node)
             apply_realtime_priority(node)
         except (ValueError, NodeStartError, ParameterException) as error:
             # only start-up refusals: an exception in a callback is a bug and shows its trace
             print(f"[FATAL] {error}", file=sys.stderr)
             return 2
-        # One steady timer wakes the executor every _STOP_POLL s, so that a signal's handler
-        # runs even in an idle node (it runs only when the wait returns). Not spin_once with a
-        # timeout: that creates a timer for every call, i.e. for every message.
-        node.create_timer(_STOP_POLL, lambda: None, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while not stop.is_set() and rclpy.ok() and not getattr(node, "finished", False):
-            executor.spin_once()
+        spin_until(
+            node,
+            kind,
+            lambda: stop.is_set() or not rclpy.ok() or bool(getattr(node, "finished", False)),
+        )
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

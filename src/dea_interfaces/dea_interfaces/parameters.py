@@ -13,6 +13,12 @@ REALTIME_PRIORITY_DESCRIPTION = (
     "1-99: run the node's threads under SCHED_FIFO at this priority (needs "
     "CAP_SYS_NICE or an rtprio limit); 0 = leave the scheduler alone"
 )
+EXECUTOR_PARAMETER = "executor"
+EXECUTORS = ("events", "single_threaded")
+EXECUTOR_DESCRIPTION = (
+    "events: rclpy's EventsExecutor (the default, but for a node with a guard condition); "
+    "single_threaded: rclpy's SingleThreadedExecutor"
+)
 STATS_FILE_PARAMETER = "stats_file"
 STATS_FILE_DESCRIPTION = "path; at exit, the node's counts and statistics as JSON (empty: none)"
 

@@ -83,6 +83,7 @@ class ControllerNode(Node):
         super().__init__(node_name or f"{law.kind}_controller")
         self._law = law
         self._specs = (*COMMON_PARAMETERS, *law.parameters)
+        self._names = frozenset(spec.name for spec in self._specs)
         values = declare_parameters(self, self._specs)
         limits = self._input_limits(values)
         voltage_map = self._make_voltage_map(values)
@@ -135,6 +136,8 @@ class ControllerNode(Node):
         )
 
     def _on_set_parameters(self, changes: list[Parameter]) -> SetParametersResult:
+        if not any(p.name in self._names for p in changes):
+            return SetParametersResult(successful=True)  # another's (a declaration, run_node's)
         values = self._values(changes)
         try:
             limits = self._input_limits(values)
