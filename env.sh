@@ -28,6 +28,9 @@ if [ -z "${_ROS_WHEELS_BOOTSTRAP_COMPLETE:-}" ] || [ "${_DEA_LIBRARIES_OF:-}" !=
 fi
 # Stay on this machine unless the user asked for more (ROS 2 Jazzy's discovery range setting).
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+# The suite's Fast DDS profile (src/dea_interfaces/config/fastdds_profile.xml), unless the user
+# chose one: late joiners are matched within 0.5 s instead of up to 3 s.
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_dea_repo/install/dea_interfaces/share/dea_interfaces/config/fastdds_profile.xml}"
 # shellcheck disable=SC1091
 . "$_dea_repo/install/setup.bash"
 # No ros2cli wheel exists: where no real `ros2` is on PATH, put the run-only stand-in there.

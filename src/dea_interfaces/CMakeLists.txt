@@ -22,5 +22,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
 file(GLOB _python_modules CONFIGURE_DEPENDS "${PROJECT_NAME}/*.py")
 install(FILES ${_python_modules} DESTINATION "${PYTHON_INSTALL_DIR}/${PROJECT_NAME}")
 
+# The middleware profile the nodes run with (FASTRTPS_DEFAULT_PROFILES_FILE)
+install(FILES config/fastdds_profile.xml DESTINATION share/${PROJECT_NAME}/config)
+
 ament_export_dependencies(rosidl_default_runtime)
 ament_package()

@@ -44,6 +44,24 @@ def find_share(package: str) -> Path:
     raise ExecutableNotFoundError(msg)
 
 
+FASTDDS_PROFILE_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"  # Fast DDS 2.x (Jazzy)
+
+
+def middleware_environment() -> dict[str, str]:
+    """The suite's Fast DDS profile for a child process, unless the user chose one.
+
+    ``share/dea_interfaces/config/fastdds_profile.xml`` (why: the file's comment); empty if the
+    variable is set already or the package is not on AMENT_PREFIX_PATH.
+    """
+    if FASTDDS_PROFILE_VARIABLE in os.environ:
+        return {}
+    try:
+        profile = find_share("dea_interfaces") / "config" / "fastdds_profile.xml"
+    except ExecutableNotFoundError:
+        return {}
+    return {FASTDDS_PROFILE_VARIABLE: str(profile)} if profile.is_file() else {}
+
+
 def ros_arguments(parameters: Mapping[str, object], params_file: Path | None = None) -> list[str]:
     """``--ros-args`` with ``-p name:=value`` per parameter (YAML literals) and a params file."""
     args = ["--ros-args"]
@@ -81,7 +99,7 @@ class NodeProcess:
             stdout=self._log,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
-            env={**os.environ, **(env or {})},
+            env={**os.environ, **middleware_environment(), **(env or {})},
         )
 
     @property
