@@ -67,7 +67,7 @@ def ping(args: argparse.Namespace) -> None:
     steady = Clock(clock_type=ClockType.STEADY_TIME)
     sent: dict[int, float] = {}
     rtts: list[float] = []
-    state = {"sent": 0, "ready": False, "start": 0.0, "end": 0.0}
+    state = {"sent": 0, "ready": False, "start": 0.0, "end": 0.0, "last": 0.0}
 
     def send() -> None:
         if state["sent"] >= args.count + _WARM_UP:
@@ -77,6 +77,7 @@ def ping(args: argparse.Namespace) -> None:
         stamp = steady.now().nanoseconds
         set_stamp(msg.header.stamp, stamp)
         sent[stamp] = now
+        state["last"] = now
         state["sent"] += 1
         if state["sent"] == _WARM_UP + 1:
             state["start"] = now
@@ -111,11 +112,16 @@ def ping(args: argparse.Namespace) -> None:
     pong = node.create_subscription(VoltageCommand, "bench/pong", on_pong, LATEST_QOS)
     node.create_timer(1.0 / args.rate if args.rate else _RESEND_AFTER / 2, tick, clock=steady)
     deadline = time.monotonic() + 60.0
-    spin_until(
-        node,
-        args.executor,
-        lambda: len(rtts) >= args.count + _WARM_UP or time.monotonic() > deadline,
-    )
+    total = args.count + _WARM_UP
+
+    def done() -> bool:
+        now = time.monotonic()
+        # paced, a pong may never come (keep-last-1, as in the loop): the last ping's period
+        # and _RESEND_AFTER more, then it counts as late
+        all_sent = state["sent"] >= total and now - state["last"] > _RESEND_AFTER
+        return len(rtts) >= total or all_sent or now > deadline
+
+    spin_until(node, args.executor, done)
     r = np.asarray(rtts[_WARM_UP:])
     if r.size == 0:
         sys.exit("ping: no pong came back (is the echo running on this ROS_DOMAIN_ID?)")

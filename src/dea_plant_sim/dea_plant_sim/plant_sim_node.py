@@ -177,13 +177,15 @@ class PlantSimNode(Node):
         # The sample first: it is the loop's critical path; the controller takes dt and time
         # from the sample's stamp, not from its clock. A re-sent sample re-sends the clock too:
         # a node that missed it (late discovery) may be what the loop is waiting for.
+        # sent from the instant before the publish, as the ping-pong measures its floor: a
+        # publish that blocks, or a preemption right after it, is the loop's latency too
+        self._sent_at = time.monotonic()
+        self._timing.sent(self._step * self._period_ns, self._sent_at)
         self._displacement_pub.publish(self._sample)
         if resend or self._step % self._clock_every == 0:
             clock = ClockMsg()
             clock.clock = self._sample.header.stamp
             self._clock_pub.publish(clock)
-        self._sent_at = time.monotonic()
-        self._timing.sent(self._step * self._period_ns, self._sent_at)
 
     def _subscribed(self) -> bool:
         # Matched endpoints, not the graph's count: a subscriber the graph shows may not be
@@ -225,9 +227,10 @@ class PlantSimNode(Node):
             return
         self._enforce_watchdog(now_ns)
         self._advance_to(now_ns)
-        self._displacement_pub.publish(self._make_sample(now_ns))
+        sample = self._make_sample(now_ns)
         self._gate.published(now_ns)
-        self._timing.sent(now_ns, time.monotonic())
+        self._timing.sent(now_ns, time.monotonic())  # before the publish (lockstep says why)
+        self._displacement_pub.publish(sample)
 
     def _enforce_watchdog(self, now_ns: int) -> None:
         """0 V if no fresh command came for command_timeout (or none yet) before ``now_ns``."""
