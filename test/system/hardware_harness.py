@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSProfile
 
@@ -176,16 +177,26 @@ class DriverSide(BackgroundNode):
                     self.seen.levels.append(int.from_bytes(status.level, "little"))
                     self.seen.changed.notify_all()
 
-    def call(self, srv_type: Any, name: str, request: Any, timeout: float = 10.0) -> Any:
-        """Call a service of the driver and wait for the answer."""
+    def call(
+        self, srv_type: Any, name: str, request: Any, timeout: float = 10.0, *, asks: int = 1
+    ) -> Any:
+        """Call a service of the driver and wait for the answer.
+
+        ``asks`` > 1 only for a query (``get_state``): a new client's first request can lose
+        its answer when the server's reply writer has not matched the client's reader yet
+        (``wait_for_service`` sees only the request side), which a loaded machine makes likely;
+        a query may be asked again, a transition may not.
+        """
         client = self.node.create_client(srv_type, name)
         try:
             assert client.wait_for_service(timeout_sec=timeout), f"no service {name}"
-            future = client.call_async(request)
-            done = threading.Event()
-            future.add_done_callback(lambda _f: done.set())
-            assert done.wait(timeout), f"{name} did not answer"
-            return future.result()
+            for _ in range(asks):
+                future = client.call_async(request)
+                done = threading.Event()
+                future.add_done_callback(lambda _f, done=done: done.set())
+                if done.wait(timeout / asks):
+                    return future.result()
+            pytest.fail(f"{name} did not answer {asks} request(s) within {timeout:g} s")
         finally:
             self.node.destroy_client(client)
 

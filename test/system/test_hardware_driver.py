@@ -509,7 +509,7 @@ def lifecycle(run: HardwareRun, transition: int) -> None:
 
 
 def state(run: HardwareRun) -> str:
-    answer = run.side.call(GetState, f"/{DRIVER}/get_state", GetState.Request())
+    answer = run.side.call(GetState, f"/{DRIVER}/get_state", GetState.Request(), asks=3)
     return str(answer.current_state.label)
 
 

@@ -364,6 +364,8 @@ def test_an_exception_in_the_driver_is_zero_volts_error_processing_and_the_proce
         assert seen.wait(faulted, 10.0), run.logs()
         assert seen.wait(lambda s: s.diagnostics[-1]["state"] == "unconfigured", 10.0)
         assert not trigger.exists()  # it did strike
+        # the 0 V applied comes on its own topic: no order with /diagnostics to rely on
+        assert seen.wait(lambda s: any(st > struck and v == 0.0 for st, v in s.applied), 10.0)
         with seen.changed:
             after = [(st, v) for st, v in seen.applied if st > struck]
             level = seen.levels[-1]

@@ -6,11 +6,16 @@ import subprocess
 from pathlib import Path
 
 import pytest
+import rclpy
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter as RosParameter
 
 from dea_controller.experiments.processes import NodeProcess, find_executable, ros_arguments
 from dea_controller.laws.pbsmc import DEFAULT_PBSMC_GAINS
+from dea_interfaces.node_runtime import NodeStartError, declare_executor
 
 from .harness import env_for, new_domain_id, ros_side
 
@@ -43,8 +48,7 @@ REPO = Path(__file__).resolve().parents[2]
         ("dea_controller", "recorder", {"queue_depth": 0}, "queue_depth must be >= 1"),
         ("dea_plant_sim", "plant_sim", {"executor": "fast"}, "executor must be one of"),
         ("dea_controller", "recorder", {"executor": "multi"}, "executor must be one of"),
-        # rclpy's EventsExecutor has no guard conditions; the driver's error path uses one
-        ("dea_hardware", "hardware_driver", {"executor": "events"}, "guard condition"),
+        ("dea_hardware", "hardware_driver", {"executor": "events_only"}, "executor must be one"),
     ],
 )
 def test_bad_start_up_parameters_are_refused_with_a_reason(
@@ -126,3 +130,25 @@ def test_ros2_run_stand_in_resolves_executables_and_explains_the_rest() -> None:
     )
     assert missing.returncode == 1
     assert "has no executable 'no_such_node'" in missing.stderr
+
+
+def test_a_node_with_a_guard_condition_defaults_to_single_threaded_and_is_refused_events() -> None:
+    """rclpy's EventsExecutor raises on guard conditions at its first spin: refused at start."""
+    context = Context()
+    rclpy.init(context=context, domain_id=new_domain_id())
+    try:
+        plain = Node("plain", context=context)
+        assert declare_executor(plain) == "events"
+        guarded = Node("guarded", context=context)
+        guarded.create_guard_condition(lambda: None)
+        assert declare_executor(guarded) == "single_threaded"
+        refused = Node(
+            "refused",
+            context=context,
+            parameter_overrides=[RosParameter("executor", value="events")],
+        )
+        refused.create_guard_condition(lambda: None)
+        with pytest.raises(NodeStartError, match="guard condition"):
+            declare_executor(refused)
+    finally:
+        rclpy.try_shutdown(context=context)

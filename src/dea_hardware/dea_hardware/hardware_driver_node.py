@@ -184,6 +184,9 @@ def fault_names(faults: Fault) -> str:
     return "|".join(names) if names else "none"
 
 
+_ERROR_POLL = 0.01  # s: how soon an internal error's transition runs on the executor
+
+
 class HardwareDriverNode(LifecycleNode):
     """The device link behind the loop's topics, through the safety layer."""
 
@@ -225,8 +228,11 @@ class HardwareDriverNode(LifecycleNode):
         self._error_lock = threading.Lock()
         self._error: str | None = None  # the last internal error, until ~/reset
         self._fail_next_transition = False  # the ErrorProcessing path after an internal error
-        # the I/O thread cannot run a transition itself (the executor owns the state machine)
-        self._error_guard = self.create_guard_condition(self._on_error_scheduled)
+        # The I/O thread cannot run a transition itself (the executor owns the state machine):
+        # it sets this, and a steady timer runs the transition on the executor within
+        # _ERROR_POLL s. Not a guard condition: rclpy's EventsExecutor, the nodes' executor,
+        # refuses them. 0 V does not wait for it (internal_error applies it at once).
+        self._error_scheduled = threading.Event()
         self._refuse_invalid_transitions()
 
         # the I/O thread never publishes itself: a DDS write can block it (see outbox.py), and
@@ -250,6 +256,7 @@ class HardwareDriverNode(LifecycleNode):
         self.create_service(Trigger, "~/reset", self._on_reset)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(status_period, self._publish_diagnostics, clock=steady)
+        self.create_timer(_ERROR_POLL, self._run_scheduled_error, clock=steady)
         self.get_logger().info(
             f"hardware_driver up: {self.settings.device}, output 0..{limits.max_voltage:g} V, "
             f"slew {limits.slew_rate:g} V/s, command timeout {limits.command_timeout * 1e3:g} ms, "
@@ -397,7 +404,12 @@ class HardwareDriverNode(LifecycleNode):
         with contextlib.suppress(Exception):
             trace = "".join(traceback.format_exception(error))
             self.get_logger().error(f"INTERNAL ERROR in {reason}; 0 V until ~/reset\n{trace}")
-        self._error_guard.trigger()
+        self._error_scheduled.set()
+
+    def _run_scheduled_error(self) -> None:
+        if self._error_scheduled.is_set():
+            self._error_scheduled.clear()
+            self._on_error_scheduled()
 
     def _on_error_scheduled(self) -> None:
         """On the executor: the transition whose callback fails, so that on_error runs."""

@@ -45,6 +45,7 @@ __all__ = [
     "STATS_FILE_PARAMETER",
     "NodeStartError",
     "apply_realtime_priority",
+    "declare_executor",
     "declare_parameters",
     "run_node",
     "spin_until",
@@ -133,15 +134,16 @@ def _wait_for_acknowledgements(node: Node) -> None:
 _STOP_POLL = 0.1  # s: the longest a stop request waits for the executor to look at it
 
 
-def _declare_executor(node: Node) -> str:
+def declare_executor(node: Node) -> str:
     """The node's ``executor`` parameter (read-only), validated against what the node uses.
 
     rclpy 7.1.6's EventsExecutor refuses guard conditions (``RuntimeError: Guard conditions not
     supported`` at the first spin): a node that has one (the hardware driver's error path)
-    defaults to ``single_threaded`` and is refused ``events``.
+    defaults to ``single_threaded`` and is refused ``events``. A node may name its own default
+    (``default_executor``).
     """
     guarded = bool(list(node.guards))
-    default = "single_threaded" if guarded else EXECUTORS[0]
+    default = "single_threaded" if guarded else getattr(node, "default_executor", EXECUTORS[0])
     descriptor = ParameterDescriptor(description=EXECUTOR_DESCRIPTION, read_only=True)
     kind = str(node.declare_parameter(EXECUTOR_PARAMETER, default, descriptor).value)
     if kind not in EXECUTORS:
@@ -216,7 +218,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
     try:
         try:
             node = make_node()
-            kind = _declare_executor(node)
+            kind = declare_executor(node)
             apply_realtime_priority(node)
         except (ValueError, NodeStartError, ParameterException) as error:
             # only start-up refusals: an exception in a callback is a bug and shows its trace

@@ -16,8 +16,8 @@ REALTIME_PRIORITY_DESCRIPTION = (
 EXECUTOR_PARAMETER = "executor"
 EXECUTORS = ("events", "single_threaded")
 EXECUTOR_DESCRIPTION = (
-    "events: rclpy's EventsExecutor (the default, but for a node with a guard condition); "
-    "single_threaded: rclpy's SingleThreadedExecutor"
+    "events: rclpy's EventsExecutor (the default, but for the recorder and a node with a "
+    "guard condition); single_threaded: rclpy's SingleThreadedExecutor"
 )
 STATS_FILE_PARAMETER = "stats_file"
 STATS_FILE_DESCRIPTION = "path; at exit, the node's counts and statistics as JSON (empty: none)"

@@ -101,6 +101,8 @@ class ControllerNode(Node):
         self._commands_published = 0
         self._states_published = 0
 
+        self._command = VoltageCommand()
+        self._state_msg = ControllerState(controller=law.kind)
         self._command_pub = self.create_publisher(VoltageCommand, VOLTAGE_COMMAND_TOPIC, LOOP_QOS)
         self._state_pub = self.create_publisher(ControllerState, CONTROLLER_STATE_TOPIC, LOOP_QOS)
         self.create_subscription(Reference, REFERENCE_TOPIC, self._on_reference, REFERENCE_QOS)
@@ -207,20 +209,22 @@ class ControllerNode(Node):
         answer = self._answerer.answer(self._stamp_of(msg), msg.position)
         if answer is None:
             return
-        command = VoltageCommand()
+        # One command and one state message, refilled for every answer: publish() serializes
+        # at once, and building a message costs more than filling it (the command goes out
+        # first: it is the loop's critical path)
+        command = self._command
         command.header = msg.header
         command.voltage = answer.voltage
         self._command_pub.publish(command)
         self._commands_published += 1
         self._last_command = command
-        self._state_pub.publish(self._state(msg, answer))
+        self._state_pub.publish(self._fill_state(msg, answer))
         self._states_published += 1
 
-    def _state(self, msg: Displacement, answer: Answer) -> ControllerState:
+    def _fill_state(self, msg: Displacement, answer: Answer) -> ControllerState:
         terms = answer.terms
-        state = ControllerState()
+        state = self._state_msg
         state.header = msg.header
-        state.controller = self._law.kind
         state.reference = answer.reference
         state.measurement = answer.measurement
         state.error = answer.reference - answer.measurement

@@ -167,6 +167,12 @@ def _plain(value: Any) -> Any:  # noqa: ANN401 (any parameter value)
 class RecorderNode(Node):
     """Subscribes to ``topics`` (raw) and writes every message to one bag."""
 
+    # Its timers (status, flush, reading new nodes' parameters) must run while it is behind on
+    # messages: SingleThreadedExecutor takes ready timers first, EventsExecutor in arrival
+    # order, behind every queued message (a recorder starved beside a CPU hog then missed a
+    # 4 s run's driver parameters).
+    default_executor = "single_threaded"
+
     def __init__(self) -> None:
         """Declare and validate the parameters, create the bag and the known subscriptions."""
         super().__init__("recorder")
