@@ -542,15 +542,24 @@ def _new_report(side: Side, seen: int) -> bool:
     return side.diagnostics_seen > seen
 
 
-def _settled_driver_drops(side: Side, reports: int = 3, timeout: float = 30.0) -> dict[str, int]:
-    """The driver's drops once ``reports`` new /diagnostics reports in a row agree.
+def _settled_driver_drops(
+    side: Side, before: dict[str, int], at_least: int = 0, reports: int = 3, timeout: float = 30.0
+) -> dict[str, int]:
+    """The driver's drops, once counted and reported in full (or after ``timeout`` s).
 
-    A loaded machine delays the driver's reading of a burst and its reports: a fixed wait
-    once read the counts before the last few hundred frames had been taken.
+    In full: at least ``at_least`` more than ``before``, and ``reports`` new /diagnostics
+    reports in a row agree. A loaded machine delays the driver's reading of a burst and its
+    reports: a fixed wait once read the counts before the last few hundred frames had been
+    taken, and so did three agreeing reports alone (855 of 1000 frames counted in one run,
+    1107-1158 in the next two).
     """
     drops, same = _driver_drops(side), 0
     deadline = time.monotonic() + timeout
-    while same < reports and time.monotonic() < deadline:
+
+    def counted(now: dict[str, int]) -> int:
+        return sum(now.values()) - sum(before.values())
+
+    while (same < reports or counted(drops) < at_least) and time.monotonic() < deadline:
         if not side.wait(
             functools.partial(_new_report, side, side.diagnostics_seen), deadline - time.monotonic()
         ):
@@ -560,8 +569,15 @@ def _settled_driver_drops(side: Side, reports: int = 3, timeout: float = 30.0) -
     return drops
 
 
-def fuzz(workdir: Path, target: str, backend: str, count: int, seed: int = 2) -> FuzzResult:
-    """``count`` fuzzed frames into ``target`` (driver or device) over ``backend``."""
+def fuzz(
+    workdir: Path, target: str, backend: str, count: int, seed: int = 2, expect_drops: int = 0
+) -> FuzzResult:
+    """``count`` fuzzed frames into ``target`` (driver or device) over ``backend``.
+
+    The driver's drops are read once ``expect_drops`` are counted and its reports agree (or
+    after 30 s): the drops of a burst are counted by the driver's I/O thread, and reported,
+    later than the burst is sent, by how much depends on the machine's load.
+    """
     rng = random.Random(seed)
     result = FuzzResult(target, backend)
     direction: Direction = "to_host" if target == "driver" else "to_device"
@@ -600,7 +616,9 @@ def fuzz(workdir: Path, target: str, backend: str, count: int, seed: int = 2) ->
                     tap.inject(direction, rng.randbytes(rng.randrange(1, 200)), raw=True)
             samples = side.samples
             result.still_working = side.wait(lambda: side.samples > samples + 500, 10.0)
-            result.dropped_after = _settled_driver_drops(side)
+            result.dropped_after = _settled_driver_drops(
+                side, result.dropped_before, expect_drops if target == "driver" else 0
+            )
             if driver_port and target == "driver":
                 result.kernel_dropped = udp_kernel_drops(driver_port) - kernel_before
             result.alive = b.nodes[DRIVER].returncode is None and all(

@@ -77,7 +77,8 @@ def test_fuzzed_frames_crash_neither_end_and_are_dropped_and_counted(
 ) -> None:
     """1000 fuzzed frames (random, bad checksum, valid checksum over extreme fields, replays)
     into one end over one link: both ends keep running, the loop goes on, drops are counted."""
-    result = reliability.fuzz(tmp_path, target, backend, 1000)
+    injected = 1000
+    result = reliability.fuzz(tmp_path, target, backend, injected, expect_drops=injected * 9 // 10)
     report.append(
         f"fuzz {target}/{backend}: {result.injected} frames, dropped {result.dropped} "
         f"(total {sum(result.dropped.values())}), {result.kernel_dropped} lost in the kernel's "
