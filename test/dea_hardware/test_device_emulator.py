@@ -158,11 +158,14 @@ class Host:
         raise AssertionError(f"no sample with the output {enabled} in {limit}")
 
 
-def drive(host: Host, voltage: float, seconds: float) -> list[float]:
-    """Command ``voltage`` once per received sample for ``seconds``; the positions, m."""
+def drive(host: Host, voltage: float, samples: int) -> list[float]:
+    """Command ``voltage`` once per received sample for ``samples`` samples; the positions, m.
+
+    Counted in samples, not seconds: a test process starved of the CPU (nice 19 beside a
+    whole suite) once answered so few samples in 0.5 s that the step barely began.
+    """
     positions: list[float] = []
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
+    for _ in range(samples):
         positions.append(RIG.position(host.sample().adc_code))
         host.command(RIG.dac_code(voltage))
     return positions
@@ -170,9 +173,9 @@ def drive(host: Host, voltage: float, seconds: float) -> list[float]:
 
 def check_tracks(host: Host) -> None:
     """At rest at 0 V; at 2 kV it extends by tens of micrometres (eq. 15, Table 1)."""
-    rest = drive(host, 0.0, 0.2)
+    rest = drive(host, 0.0, 200)
     assert max(abs(p) for p in rest) < 2e-6
-    extended = drive(host, 2000.0, 0.5)
+    extended = drive(host, 2000.0, 500)
     assert 20e-6 < extended[-1] < 200e-6
     assert extended[-1] > extended[len(extended) // 4]  # still moving up under the step
 
