@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from dea_controller.analysis.bag_metrics import bag_metrics
 from dea_controller.analysis.metrics_cli import metrics_main
 from dea_controller.experiments.run_monitor import RunMonitor
 from dea_controller.experiments.sweep import (
@@ -160,3 +161,52 @@ def test_realtime_sweep_run(tmp_path: Path, report: list[str]) -> None:
         f"sweep --realtime, pbsmc 1 Hz: e_m {result.e_m:.2f} %, e_rms {result.e_rms:.2f} %, "
         f"{result.samples} samples; published {result.published}, written {result.written}"
     )
+
+
+def test_a_repeated_realtime_sweep_is_summarised_against_its_lockstep_run(
+    tmp_path: Path, report: list[str]
+) -> None:
+    """``--realtime --repeat 2``: the run once in lockstep (in lockstep/), then twice on the
+    wall clock (bags named for their repetition); summary.json gives the median and worst
+    against the lockstep figure, which is that bag's own metrics, and every run its ringing
+    score, as ``metrics --ringing`` computes it from the bag."""
+    out = tmp_path / "sweep"
+    done = sweep_cli(
+        *("--realtime", "--repeat", "2", "--controllers", "pbsmc", "--frequencies", "4"),
+        *("--output", str(out)),
+    )
+    summary = json.loads((out / "summary.json").read_text())
+    lockstep = summary["lockstep_runs"]
+    assert [Path(r["bag"]).name for r in lockstep] == ["pbsmc_sine_4hz"], done.stdout
+    assert Path(lockstep[0]["bag"]).parent == out / "lockstep"
+    assert [Path(r["bag"]).name for r in summary["runs"]] == [
+        "pbsmc_sine_4hz_rep01",
+        "pbsmc_sine_4hz_rep02",
+    ]
+    (row,) = summary["repetitions"]
+    finished = [r for r in summary["runs"] if r["error"] is None]
+    assert row["runs"] == len(finished)
+    assert row["failed"] == 2 - len(finished)
+    assert finished, done.stdout + done.stderr  # a wall-clock run may fail, not both
+    assert row["worst_e_m"] == max(r["e_m"] for r in finished)
+    assert row["lockstep_e_m"] == lockstep[0]["e_m"]
+    assert row["rang"] == sum(1 for r in finished if r["rings"])
+    assert "repeated" in (out / "summary.md").read_text()
+    for run in [*lockstep, *finished]:
+        measured = bag_metrics(Path(run["bag"]), with_ringing=True)
+        assert measured.e_m == run["e_m"]
+        assert measured.ringing is not None
+        assert measured.ringing.score == run["ringing"]
+    report.append(
+        f"sweep --realtime --repeat 2, pbsmc 4 Hz: worst {row['worst_e_m']:.2f} / "
+        f"{row['worst_e_rms']:.2f} % against lockstep {row['lockstep_e_m']:.2f} / "
+        f"{row['lockstep_e_rms']:.2f} %, ringing up to {row['worst_ringing']:.2f} %, "
+        f"{row['rang']} of {row['runs']} rang"
+    )
+
+
+def test_repeating_lockstep_runs_is_refused() -> None:
+    """Lockstep is deterministic: ``--repeat`` without the wall clock is refused with why."""
+    done = sweep_cli("--repeat", "3", "--frequencies", "4", "--output", "/nonexistent/sweep")
+    assert done.returncode == 2
+    assert "--repeat is for the wall clock" in done.stderr

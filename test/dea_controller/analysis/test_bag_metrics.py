@@ -32,8 +32,10 @@ def loop_bag(
     start: float = 0.0,
     with_parameters: bool = True,
     reference_rate: float = 100.0,
+    voltage: np.ndarray | None = None,
 ) -> Path:
-    """A 1 kHz displacement = reference + ``error`` (m, per sample) from ``start`` s."""
+    """A 1 kHz displacement = reference + ``error`` (m, per sample) from ``start`` s, and the
+    ``voltage`` commands (V, per sample) answering the samples, if given."""
     t_ns = np.arange(round(start * 1000), round(seconds * 1000) + 1, dtype=np.int64) * 1_000_000
     t = t_ns * 1e-9
     step = round(1e9 / reference_rate)
@@ -49,6 +51,7 @@ def loop_bag(
         displacement=(t_ns, measured),
         reference=(t_ref_ns, position, velocity),
         node_parameters=params if with_parameters else None,
+        voltage=None if voltage is None else (t_ns, voltage),
     )
     return path
 
@@ -202,3 +205,44 @@ def test_non_finite_samples_are_refused_not_measured(tmp_path: Path, topic: str)
     )
     with pytest.raises(BagError, match=f"1 non-finite values on /dea/{topic}"):
         bag_metrics(tmp_path / "run", period=1.0)
+
+
+def test_ringing_is_scored_from_the_voltage_commands_in_the_bag(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The commands' ringing, from the bag: a 30 Hz burst at 1.5-1.8 s rings and is placed
+    there (``metrics --ringing`` says RINGS), the same run without it does not, and a bag
+    without commands cannot be scored (the reason, no number)."""
+    t = np.arange(0, 3001) * 1e-3
+    smooth = 2000.0 + 900.0 * np.sin(2 * math.pi * t)
+    burst = np.where((t >= 1.5) & (t < 1.8), 400.0 * np.sin(2 * math.pi * 30.0 * t), 0.0)
+    calm = bag_metrics(loop_bag(tmp_path / "calm", voltage=smooth), with_ringing=True)
+    rang = bag_metrics(loop_bag(tmp_path / "rang", voltage=smooth + burst), with_ringing=True)
+    assert calm.ringing is not None
+    assert not calm.ringing.rings
+    assert rang.ringing is not None
+    assert rang.ringing.rings
+    assert 1.4 <= rang.ringing.at < 1.8
+    assert bag_metrics(tmp_path / "rang").ringing is None  # only when asked for
+    assert metrics_main([str(tmp_path / "rang"), "--ringing"]) == 0
+    assert "RINGS at 1." in capsys.readouterr().out
+    with pytest.raises(BagError, match="no ringing score"):
+        bag_metrics(loop_bag(tmp_path / "none"), with_ringing=True)
+
+
+def test_a_window_that_the_samples_do_not_reach_is_refused_with_the_reason(
+    tmp_path: Path,
+) -> None:
+    """Samples before and after the whole periods, none in them (the recorder got nothing in
+    between): a BagError that says so, which a sweep reports as that run's failure."""
+    t_ns = np.r_[np.arange(0, 990), np.arange(3000, 3500)].astype(np.int64) * 1_000_000
+    t_ref_ns = np.arange(0, 3501, 10, dtype=np.int64) * 1_000_000
+    position, velocity = reference_at(t_ref_ns * 1e-9, 1.0)
+    write_loop_bag(
+        tmp_path / "gap",
+        displacement=(t_ns, reference_at(t_ns * 1e-9, 1.0)[0]),
+        reference=(t_ref_ns, position, velocity),
+        node_parameters={"reference_generator": {"waveform": "sine", "frequency": 1.0}},
+    )
+    with pytest.raises(BagError, match=r"no samples .* \(window of 0 samples\)"):
+        bag_metrics(tmp_path / "gap")

@@ -5,13 +5,17 @@ from __future__ import annotations
 import pytest
 
 from dea_controller.analysis.paper import PAPER_TABLE_3
+from dea_controller.analysis.ringing import RING_THRESHOLD
 from dea_controller.experiments.sweep_plan import (
+    COUNTED_TOPICS,
     RunResult,
     RunSpec,
     default_duration,
     pbsmc_verdict,
     plan,
     recorded,
+    repetition_markdown,
+    repetition_rows,
     summary_json,
     summary_markdown,
 )
@@ -62,6 +66,7 @@ def test_triangle_sweep_uses_the_papers_periods() -> None:
         ({"frequencies": [1.0], "duration": 1.5}, "no whole period after the first"),
         ({"duration": -1.0}, "duration must be positive"),
         ({"frequencies": [1.0, 1.0]}, "frequencies must differ"),
+        ({"repetitions": 0}, "repetitions must be at least 1"),
     ],
 )
 def test_bad_sweep_choices_are_refused(kwargs: dict[str, object], match: str) -> None:
@@ -118,3 +123,78 @@ def test_recorded_compares_published_and_written_per_topic() -> None:
     assert "/dea/controller_state 12 missing" in recorded(short)
     assert "/dea/reference published count unknown" in recorded(short)
     assert "- pid_sine_1hz: the bag differs" in summary_markdown([complete, short], "T")
+
+
+def test_repetitions_run_the_whole_set_over_each_named_for_its_turn() -> None:
+    """N repetitions: the set N times in turn (not each run N times in a row), distinct bag
+    names; one repetition is the plain sweep, names unchanged."""
+    once = plan(["pid", "pbsmc"], frequencies=[1.0, 4.0])
+    runs = plan(["pid", "pbsmc"], frequencies=[1.0, 4.0], repetitions=3)
+    assert len(runs) == 12
+    assert [r.repetition for r in runs[:5]] == [1, 1, 1, 1, 2]
+    assert [(r.controller, r.period) for r in runs[:4]] == [(r.controller, r.period) for r in once]
+    assert runs[0].name == "pid_sine_1hz_rep01"
+    assert len({r.name for r in runs}) == 12
+    assert plan(["pid"], frequencies=[1.0], repetitions=1)[0].name == "pid_sine_1hz"
+
+
+def repeated(
+    controller: str,
+    frequency: float,
+    repetition: int,
+    e_m: float | None,
+    e_rms: float | None,
+    ringing: float | None = 1.0,
+    lost: int = 0,
+) -> RunResult:
+    """A repetition's result; its bag short of ``lost`` displacement samples."""
+    spec = RunSpec(controller, "sine", 1.0 / frequency, 3.0 / frequency, repetition)
+    error = None if e_m is not None else "hardware_driver exited with status 1"
+    published = dict.fromkeys(COUNTED_TOPICS, 1000)
+    written = {**published, COUNTED_TOPICS[0]: 1000 - lost}
+    return RunResult(
+        spec=spec,
+        bag=f"bags/{spec.name}",
+        e_m=e_m,
+        e_rms=e_rms,
+        error=error,
+        ringing=ringing,
+        rings=None if ringing is None else ringing > RING_THRESHOLD,
+        published=published,
+        written=written,
+    )
+
+
+def test_repetitions_are_summarised_by_median_and_worst_against_lockstep() -> None:
+    """Median and worst of the finished repetitions, the worst's ratio to lockstep (the larger
+    of e_m's and e_rms's), the rings counted, runs with incomplete bags counted, failed runs
+    counted apart; the verdicts."""
+    results = [
+        repeated("pbsmc", 1.0, 1, 0.70, 0.30),
+        repeated("pbsmc", 1.0, 2, 0.60, 0.28, ringing=7.5),
+        repeated("pbsmc", 1.0, 3, 1.20, 0.29, lost=12),
+        repeated("pbsmc", 1.0, 4, None, None, ringing=None),
+        repeated("pid", 1.0, 1, 0.40, 0.14),
+    ]
+    lockstep = [result("pbsmc", 1.0, 0.64, 0.27), result("pid", 1.0, 0.39, 0.14)]
+    lockstep[0].ringing = 0.5
+    rows = repetition_rows(results, lockstep)
+    assert [(r.controller, r.frequency) for r in rows] == [("pid", 1.0), ("pbsmc", 1.0)]
+    pbsmc = rows[1]
+    assert (pbsmc.runs, pbsmc.failed, pbsmc.incomplete, pbsmc.rang) == (3, 1, 1, 1)
+    assert (pbsmc.median_e_m, pbsmc.median_e_rms) == (0.70, 0.29)
+    assert (pbsmc.worst_e_m, pbsmc.worst_e_rms) == (1.20, 0.30)
+    assert pbsmc.worst_ratio == pytest.approx(1.20 / 0.64)
+    assert (pbsmc.worst_ringing, pbsmc.lockstep_ringing) == (7.5, 0.5)
+    assert rows[0].worst_ratio == pytest.approx(0.40 / 0.39)
+    text = repetition_markdown(rows, "repeated")
+    assert (
+        "| PBSMC | 1 | 3 (1 incomplete, +1 failed) | 0.70 / 0.29 | 1.20 / 0.30 | 0.64 / 0.27 "
+        "| 1.88 |" in text
+    )
+    assert "NOT met at pbsmc 1 Hz (x1.88)" in text
+    assert "Closed-loop runs that rang: 1 of 4." in text
+    assert rows[0].as_dict()["worst_ratio"] == pytest.approx(0.40 / 0.39)
+    calm = repetition_rows(results[:2], lockstep)
+    assert "met wherever measured" in repetition_markdown(calm, "repeated")
+    assert repetition_rows(results[:1])[0].worst_ratio is None  # no lockstep run to compare

@@ -25,6 +25,7 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
 from dea_controller.analysis.metrics import TrackingErrors, tracking_errors, whole_periods
+from dea_controller.analysis.ringing import Ringing, ringing
 from dea_controller.laws.catalogue import CONTROLLER_OF_EXECUTABLE
 from dea_controller.recording.bag_reader import BagContents, BagError, node_parameters, read_bag
 from dea_interfaces.contract import (
@@ -60,6 +61,7 @@ class BagMetrics:
     e_rms: float  # %
     samples: int  # displacement samples in the window
     messages: dict[str, int]  # topic -> messages in the bag
+    ringing: Ringing | None = None  # of the voltage commands in the window, if asked for
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready fields."""
@@ -250,16 +252,38 @@ def run_series(
     )
 
 
-def bag_metrics(path: Path, period: float | None = None, skip: int = 1) -> BagMetrics:
+def run_ringing(run: RunSeries) -> Ringing:
+    """The ringing of a run's voltage commands over eq. (17)'s window (see ``ringing``).
+
+    Raises BagError for a run read without its voltage, or whose window cannot be scored (no
+    command answered a sample in it, too few samples).
+    """
+    if run.voltage is None:
+        msg = f"{run.bag}: read without its voltage commands (with_voltage=True)"
+        raise BagError(msg)
+    window = run.window
+    try:
+        return ringing(run.time[window], run.voltage[window], run.frequency)
+    except ValueError as error:
+        raise BagError(f"{run.bag}: no ringing score: {error}") from error
+
+
+def bag_metrics(
+    path: Path, period: float | None = None, skip: int = 1, *, with_ringing: bool = False
+) -> BagMetrics:
     """e_m and e_rms (eq. 17) of the run recorded in the bag at ``path`` (see :func:`run_series`).
 
-    ``period`` (s) overrides the reference period recorded in the bag. Raises
+    ``period`` (s) overrides the reference period recorded in the bag; ``with_ringing`` also
+    scores the voltage commands for ringing (:func:`run_ringing`). Raises
     :class:`~dea_controller.recording.bag_reader.BagError` (a ValueError) with the reason for a
     bag that cannot be measured.
     """
-    run = run_series(path, period, skip)
+    run = run_series(path, period, skip, with_voltage=with_ringing)
     window = run.window
-    errors: TrackingErrors = tracking_errors(run.displacement[window], run.reference[window])
+    try:
+        errors: TrackingErrors = tracking_errors(run.displacement[window], run.reference[window])
+    except ValueError as error:  # e.g. a window the recorded samples do not reach
+        raise BagError(f"{path}: {error} (window of {np.count_nonzero(window)} samples)") from error
     return BagMetrics(
         bag=run.bag,
         controller=run.controller,
@@ -272,4 +296,5 @@ def bag_metrics(path: Path, period: float | None = None, skip: int = 1) -> BagMe
         e_rms=errors.rms_error_percent,
         samples=errors.samples,
         messages=run.messages,
+        ringing=run_ringing(run) if with_ringing else None,
     )

@@ -1,8 +1,9 @@
-"""``ros2 run dea_controller metrics BAG [BAG ...] [--json] [--period S]``: eq. 17 from bags.
+"""``ros2 run dea_controller metrics BAG [BAG ...] [--json] [--period S] [--ringing]``: eq. 17.
 
 Prints e_m and e_rms of each bag (a folder of bags, such as a sweep's, stands for every bag in
 it). A bag that cannot be measured is named on stderr with the reason, no number is printed for
-it, and the exit status is 1. ROS-free.
+it, and the exit status is 1. With ``--ringing`` each bag's voltage commands are scored for
+ringing too (:mod:`dea_controller.analysis.ringing`). ROS-free.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from dea_controller.analysis.bag_metrics import BagMetrics, bag_metrics
+from dea_controller.analysis.ringing import RING_THRESHOLD
 from dea_controller.recording.bag_reader import BagError, expand_bags
 
 
@@ -23,13 +25,20 @@ def format_table(rows: Sequence[BagMetrics]) -> str:
         f"{'bag':<40} {'controller':<10} {'waveform':<8} {'f (Hz)':>7} {'e_m (%)':>8} "
         f"{'e_rms (%)':>9} {'samples':>8}  window (s)"
     )
+    scored = any(m.ringing is not None for m in rows)
+    if scored:
+        header += "  ringing (%)"
     lines = [header, "-" * len(header)]
     for m in rows:
-        lines.append(
+        line = (
             f"{Path(m.bag).name:<40} {m.controller:<10} {m.waveform:<8} {1.0 / m.period:7.3f} "
             f"{m.e_m:8.2f} {m.e_rms:9.2f} {m.samples:8d}  "
             f"{m.window_start:.3f}-{m.window_end:.3f}"
         )
+        if m.ringing is not None:
+            rings = f" RINGS at {m.ringing.at:.2f} s" if m.ringing.rings else ""
+            line += f"  {m.ringing.score:11.2f}{rings}"
+        lines.append(line)
     return "\n".join(lines)
 
 
@@ -51,12 +60,20 @@ def metrics_main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--skip", type=int, default=1, help="whole periods skipped at the start (default 1)"
     )
+    parser.add_argument(
+        "--ringing",
+        action="store_true",
+        help="also score the voltage commands for ringing (%% of their span; rings above "
+        f"{RING_THRESHOLD:g})",
+    )
     args = parser.parse_args(argv)
     rows: list[BagMetrics] = []
     failed = 0
     for bag in expand_bags(args.bags):
         try:
-            rows.append(bag_metrics(bag, period=args.period, skip=args.skip))
+            rows.append(
+                bag_metrics(bag, period=args.period, skip=args.skip, with_ringing=args.ringing)
+            )
         except BagError as error:
             failed += 1
             print(f"metrics: refused: {error}", file=sys.stderr)

@@ -8,6 +8,11 @@ bag; e_m and e_rms come from that bag afterwards, as ``ros2 run dea_controller m
 computes them. The sweep prints our Table 3 beside the
 paper's and writes ``summary.md`` and ``summary.json`` in its folder under ``bags/``, and the
 report (:mod:`dea_controller.analysis.report`: the paper's figures and ``report.md``) beside them.
+Each run's voltage commands are scored for ringing (:mod:`dea_controller.analysis.ringing`).
+
+``--repeat N`` on the wall clock runs the whole set N times over and first each run once in
+lockstep (in ``lockstep/``): the summary gives each controller's median and worst e_m / e_rms
+per frequency against its lockstep figure, and how many repetitions rang.
 
 A run whose node fails to start, exits, or stops publishing ends with an error naming the node;
 the sweep goes on with the next run, and every process of a run is stopped before the next
@@ -23,7 +28,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -45,6 +50,8 @@ from dea_controller.experiments.sweep_plan import (
     pbsmc_verdict,
     plan,
     recorded,
+    repetition_markdown,
+    repetition_rows,
     summary_json,
     summary_markdown,
 )
@@ -430,6 +437,7 @@ def run_sweep(
     results: list[RunResult] = []
     for index, spec in enumerate(runs):
         label = f"[{index + 1}/{len(runs)}] {spec.controller} {spec.waveform} {spec.frequency:g} Hz"
+        label += f" #{spec.repetition}" if spec.repetition else ""
 
         def progress(fraction: float, label: str = label) -> None:
             if interactive:
@@ -460,12 +468,14 @@ def run_sweep(
         result.published = run.published()
         if result.error is None:
             try:
-                metrics = bag_metrics(bag)
+                metrics = bag_metrics(bag, with_ringing=True)
             except BagError as error:
                 result.error = f"metrics: {error}"
             else:
                 result.e_m, result.e_rms = metrics.e_m, metrics.e_rms
                 result.samples = metrics.samples
+                if metrics.ringing is not None:
+                    result.ringing, result.rings = metrics.ringing.score, metrics.ringing.rings
                 # topics the recorder subscribed that nobody published on are left out
                 result.written = {t: n for t, n in metrics.messages.items() if n}
         result.wall_time = time.monotonic() - start
@@ -476,10 +486,12 @@ def run_sweep(
         if result.error:
             out.write(f"{label}: FAILED after {result.wall_time:.1f} s: {result.error}\n")
         else:
+            rings = " (RINGS)" if result.rings else ""
             out.write(
                 f"{label}: e_m {result.e_m:.2f} %, e_rms {result.e_rms:.2f} %"
                 + (f" (paper {paper[0]:.2f} / {paper[1]:.2f})" if paper else "")
-                + f", {result.samples} samples, {result.wall_time:.1f} s; {recorded(result)}\n"
+                + f", ringing {result.ringing:.2f} %{rings}, {result.samples} samples, "
+                + f"{result.wall_time:.1f} s; {recorded(result)}\n"
             )
         out.flush()
     return results
@@ -514,6 +526,14 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--realtime", action="store_true", help="run on the wall clock instead of lockstep"
+    )
+    parser.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        metavar="N",
+        help="run every run N times (on the wall clock; each run once in lockstep first, to "
+        "compare against)",
     )
     parser.add_argument(
         "--plant",
@@ -557,12 +577,26 @@ def _write_up(
     options: SweepOptions,
     waveform: str,
     elapsed: float,
+    lockstep: Sequence[RunResult] = (),
 ) -> int:
-    """summary.md, summary.json and the report; printed too. The exit status of the sweep."""
+    """summary.md, summary.json and the report; printed too. The exit status of the sweep.
+
+    A sweep with repetitions is summarised by :func:`repetition_markdown` against its
+    ``lockstep`` runs, whose own Table 3 follows it.
+    """
     where = "in simulation" if options.plant == "sim" else "on the hardware driver"
     title = f"Table 3 {where} ({options.mode}, {waveform})"
-    markdown = summary_markdown(results, title)
-    verdict = pbsmc_verdict(results)
+    repeated = any(r.spec.repetition for r in results)
+    rows = repetition_rows(results, lockstep) if repeated else []
+    if repeated:
+        markdown = repetition_markdown(rows, f"{title}, repeated")
+        if lockstep:
+            markdown += "\n" + summary_markdown(
+                lockstep, f"Table 3 in simulation (lockstep, {waveform})"
+            )
+    else:
+        markdown = summary_markdown(results, title)
+    verdict = pbsmc_verdict(lockstep if repeated else results)
     footer = (f"\n{verdict}\n" if verdict else "") + (
         f"\n{len(results)} runs in {elapsed:.0f} s; bags and node logs in {sweep_dir}; recompute "
         f"with `ros2 run dea_controller metrics {sweep_dir}`.\n"
@@ -576,9 +610,11 @@ def _write_up(
         "git_commit": git_commit(Path.cwd()),
         "wall_time": elapsed,
     }
-    (sweep_dir / "summary.json").write_text(
-        json.dumps(summary_json(results, info), indent=2) + "\n", encoding="utf-8"
-    )
+    summary = summary_json(results, info)
+    if repeated:
+        summary["repetitions"] = [row.as_dict() for row in rows]
+        summary["lockstep_runs"] = [r.as_dict() for r in lockstep]
+    (sweep_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     print()
     print(markdown + footer, end="")
     finished = [Path(r.bag) for r in results if r.error is None]
@@ -589,7 +625,7 @@ def _write_up(
             print(f"no report: {error}", file=sys.stderr)
             return 1
         print(f"figures and {report.name} (the paper's Figs. 3B, 7-10): {report}")
-    return 1 if any(r.error for r in results) else 0
+    return 1 if any(r.error for r in (*results, *lockstep)) else 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -597,13 +633,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
     try:
-        runs = plan(args.controllers, args.waveform, args.frequencies, args.duration)
+        runs = plan(args.controllers, args.waveform, args.frequencies, args.duration, args.repeat)
     except ValueError as error:
         parser.error(str(error))
+    realtime = args.realtime or args.plant == "hardware"
+    if args.repeat > 1 and not realtime:
+        parser.error(
+            "--repeat is for the wall clock (--realtime or --plant hardware): lockstep "
+            "runs are deterministic"
+        )
     if args.params_file is not None and not args.params_file.is_file():
         parser.error(f"--params-file {args.params_file}: no such file")
     options = SweepOptions(
-        mode="realtime" if args.realtime or args.plant == "hardware" else "lockstep",
+        mode="realtime" if realtime else "lockstep",
         plant=args.plant,
         params_file=args.params_file.absolute() if args.params_file else None,
         stall_timeout=args.stall_timeout,
@@ -612,10 +654,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     sweep_dir = args.output or Path("bags", time.strftime("sweep_%Y%m%d-%H%M%S"))
     if sweep_dir.exists() and any(sweep_dir.iterdir()):
         parser.error(f"--output {sweep_dir} exists and is not empty")
-    print(f"sweep: {len(runs)} runs, {options.mode}, bags in {sweep_dir}")
     start = time.monotonic()
-    results = run_sweep(runs, sweep_dir, options, domain_base=args.domain_base)
-    return _write_up(results, sweep_dir, options, args.waveform, time.monotonic() - start)
+    lockstep: list[RunResult] = []
+    if args.repeat > 1:
+        once = plan(args.controllers, args.waveform, args.frequencies, args.duration)
+        print(f"sweep: {len(once)} runs in lockstep first, bags in {sweep_dir / 'lockstep'}")
+        baseline = replace(options, mode="lockstep", plant="sim", realtime_priority=0)
+        lockstep = run_sweep(once, sweep_dir / "lockstep", baseline, domain_base=args.domain_base)
+    print(f"sweep: {len(runs)} runs, {options.mode}, bags in {sweep_dir}")
+    base = None if args.domain_base is None else args.domain_base + len(lockstep)
+    results = run_sweep(runs, sweep_dir, options, domain_base=base)
+    elapsed = time.monotonic() - start
+    return _write_up(results, sweep_dir, options, args.waveform, elapsed, lockstep)
 
 
 if __name__ == "__main__":

@@ -5,13 +5,18 @@ A sweep is every controller at every frequency of the reference: by default the 
 triangles of period 12 s and 1.2 s (Fig. 10). Each run lasts long enough for the errors to be
 measured over whole periods after the first: two periods at 0.1 Hz, three at 0.5 and 1 Hz, and
 in any case at least 2 s of samples after the first period (nine periods at 4 Hz).
+
+On the wall clock a sweep can repeat every run (``repetitions``): the repetitions are
+summarised per controller and frequency, median and worst, against the same run in lockstep
+(:func:`repetition_rows`), with how many of them rang (:mod:`dea_controller.analysis.ringing`).
 """
 
 from __future__ import annotations
 
 import math
+import statistics
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
 from dea_controller.analysis.bag_metrics import (
@@ -36,6 +41,7 @@ class RunSpec:
     waveform: str  # "sine" or "triangle"
     period: float  # s, of the reference
     duration: float  # s of samples (trajectory time in lockstep)
+    repetition: int = 0  # 1..N in a sweep that repeats its runs, 0 in one that does not
 
     @property
     def frequency(self) -> float:
@@ -44,8 +50,9 @@ class RunSpec:
 
     @property
     def name(self) -> str:
-        """The run's bag name, e.g. ``pbsmc_sine_0.5hz``."""
-        return f"{self.controller}_{self.waveform}_{self.frequency:g}hz"
+        """The run's bag name, e.g. ``pbsmc_sine_0.5hz`` (``..._rep03`` for a repetition)."""
+        name = f"{self.controller}_{self.waveform}_{self.frequency:g}hz"
+        return f"{name}_rep{self.repetition:02d}" if self.repetition else name
 
     def paper(self) -> tuple[float, float] | None:
         """The paper's (e_m, e_rms) for this run, if it reports them."""
@@ -63,8 +70,16 @@ def plan(
     waveform: str = "sine",
     frequencies: Sequence[float] | None = None,
     duration: float | None = None,
+    repetitions: int = 1,
 ) -> list[RunSpec]:
-    """The runs of a sweep, by frequency then controller; raises ValueError for bad choices."""
+    """The runs of a sweep, by frequency then controller; raises ValueError for bad choices.
+
+    With ``repetitions`` N > 1 the whole set is run N times over (so that a slow spell of the
+    machine is spread over every run, not spent on one), each run named for its repetition.
+    """
+    if repetitions < 1:
+        msg = f"repetitions must be at least 1, got {repetitions}"
+        raise ValueError(msg)
     if not controllers:
         msg = f"controllers must be some of {', '.join(CONTROLLERS)}, got none"
         raise ValueError(msg)
@@ -96,7 +111,13 @@ def plan(
             )
             raise ValueError(msg)
         runs.extend(RunSpec(c, waveform, period, length) for c in controllers)
-    return runs
+    if repetitions == 1:
+        return runs
+    return [
+        RunSpec(r.controller, r.waveform, r.period, r.duration, repetition)
+        for repetition in range(1, repetitions + 1)
+        for r in runs
+    ]
 
 
 @dataclass
@@ -112,6 +133,8 @@ class RunResult:
     wall_time: float = 0.0  # s
     published: dict[str, int] | None = None  # topic -> messages the nodes published
     written: dict[str, int] | None = None  # topic -> messages in the bag
+    ringing: float | None = None  # %: the ringing score of the voltage commands
+    rings: bool | None = None  # the score above the ringing threshold
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready fields, with the paper's figures for the run."""
@@ -122,6 +145,7 @@ class RunResult:
             "frequency": self.spec.frequency,
             "period": self.spec.period,
             "duration": self.spec.duration,
+            "repetition": self.spec.repetition,
             "bag": self.bag,
             "e_m": self.e_m,
             "e_rms": self.e_rms,
@@ -132,25 +156,40 @@ class RunResult:
             "wall_time": self.wall_time,
             "published": self.published,
             "written": self.written,
+            "ringing": self.ringing,
+            "rings": self.rings,
         }
 
 
 COUNTED_TOPICS = (DISPLACEMENT, VOLTAGE_COMMAND, CONTROLLER_STATE, REFERENCE)
 
 
-def recorded(result: RunResult) -> str:
-    """Whether the bag holds every message the nodes published, or what differs, per topic.
-
-    Every loop topic is compared: one whose published count is unknown (its node's report
-    missing) is said to be so, never counted as complete.
-    """
+def _recording_gaps(result: RunResult) -> list[str]:
+    """What the bag lacks (or has more of) against what the nodes published, per topic."""
     published, written = result.published or {}, result.written or {}
     unknown = [t for t in COUNTED_TOPICS if t not in published]
     differ = {t: n - written.get(t, 0) for t, n in published.items() if written.get(t, 0) != n}
     notes = [f"{t} {n} missing" if n > 0 else f"{t} {-n} more" for t, n in differ.items()]
-    notes += [f"{t} published count unknown" for t in unknown]
+    return notes + [f"{t} published count unknown" for t in unknown]
+
+
+def complete(result: RunResult) -> bool:
+    """Whether the run's bag holds every message its nodes say they published.
+
+    Every loop topic is compared: one whose published count is unknown (its node's report
+    missing) is never counted as complete.
+    """
+    return not _recording_gaps(result)
+
+
+def recorded(result: RunResult) -> str:
+    """Whether the bag holds every message the nodes published, or what differs, per topic.
+
+    See :func:`complete`.
+    """
+    notes = _recording_gaps(result)
     if not notes:
-        return f"the bag holds all {sum(published.values())} messages published"
+        return f"the bag holds all {sum((result.published or {}).values())} messages published"
     return "the bag differs from what was published: " + ", ".join(notes)
 
 
@@ -188,7 +227,7 @@ def summary_markdown(results: Iterable[RunResult], title: str) -> str:
             paper.append(f"{figures[0]:.2f} / {figures[1]:.2f}" if figures else "—")
         if any(p != "—" for p in paper):
             lines.append(f"| {CONTROLLER_LABELS[controller]} (paper) | " + " | ".join(paper) + " |")
-    incomplete = [r for r in results if not r.error and recorded(r).startswith("the bag differs")]
+    incomplete = [r for r in results if not r.error and not complete(r)]
     if incomplete:
         lines += ["", "Bags that differ from what was published:", ""]
         lines += [f"- {r.spec.name}: {recorded(r)}" for r in incomplete]
@@ -216,3 +255,135 @@ def pbsmc_verdict(results: Sequence[RunResult]) -> str | None:
     )
     verdict = "at or below" if ok else "NOT at or below"
     return f"PBSMC is {verdict} the paper's PBSMC row at every frequency run."
+
+
+WORST_TO_LOCKSTEP_GOAL = 1.5  # issue 13: the worst wall-clock run within 1.5x lockstep's errors
+
+
+@dataclass(frozen=True)
+class RepetitionRow:
+    """One controller at one frequency over a sweep's repetitions, against its lockstep run."""
+
+    controller: str
+    frequency: float  # Hz
+    runs: int  # repetitions with figures
+    failed: int  # repetitions without (the reasons are in their results)
+    incomplete: int  # repetitions with figures whose bag lacks messages that were published
+    median_e_m: float | None  # %
+    median_e_rms: float | None
+    worst_e_m: float | None
+    worst_e_rms: float | None
+    lockstep_e_m: float | None  # %, None without a lockstep run
+    lockstep_e_rms: float | None
+    rang: int  # repetitions whose commands rang
+    worst_ringing: float | None  # %: the largest ringing score of the repetitions
+    lockstep_ringing: float | None
+
+    @property
+    def worst_ratio(self) -> float | None:
+        """The worst repetition's e_m and e_rms over lockstep's, whichever is larger."""
+        if None in (self.worst_e_m, self.worst_e_rms, self.lockstep_e_m, self.lockstep_e_rms):
+            return None
+        assert self.worst_e_m is not None
+        assert self.worst_e_rms is not None
+        assert self.lockstep_e_m is not None
+        assert self.lockstep_e_rms is not None
+        if self.lockstep_e_m <= 0.0 or self.lockstep_e_rms <= 0.0:
+            return None
+        return max(self.worst_e_m / self.lockstep_e_m, self.worst_e_rms / self.lockstep_e_rms)
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready fields, with the ratio."""
+        return {**asdict(self), "worst_ratio": self.worst_ratio}
+
+
+def repetition_rows(
+    results: Sequence[RunResult], lockstep: Sequence[RunResult] = ()
+) -> list[RepetitionRow]:
+    """Median and worst e_m / e_rms per controller and frequency, against the lockstep runs."""
+    baseline = {(r.spec.controller, r.spec.frequency): r for r in lockstep if r.error is None}
+    keys = sorted(
+        {(r.spec.controller, r.spec.frequency) for r in results},
+        key=lambda k: (k[1], CONTROLLERS.index(k[0])),
+    )
+    rows = []
+    for key in keys:
+        runs = [r for r in results if (r.spec.controller, r.spec.frequency) == key]
+        done = [r for r in runs if r.error is None and r.e_m is not None and r.e_rms is not None]
+        e_m = [r.e_m for r in done if r.e_m is not None]
+        e_rms = [r.e_rms for r in done if r.e_rms is not None]
+        scores = [r.ringing for r in done if r.ringing is not None]
+        base = baseline.get(key)
+        rows.append(
+            RepetitionRow(
+                controller=key[0],
+                frequency=key[1],
+                runs=len(done),
+                failed=len(runs) - len(done),
+                incomplete=sum(1 for r in done if not complete(r)),
+                median_e_m=statistics.median(e_m) if e_m else None,
+                median_e_rms=statistics.median(e_rms) if e_rms else None,
+                worst_e_m=max(e_m, default=None),
+                worst_e_rms=max(e_rms, default=None),
+                lockstep_e_m=base.e_m if base else None,
+                lockstep_e_rms=base.e_rms if base else None,
+                rang=sum(1 for r in done if r.rings),
+                worst_ringing=max(scores, default=None),
+                lockstep_ringing=base.ringing if base else None,
+            )
+        )
+    return rows
+
+
+def _pair(e_m: float | None, e_rms: float | None) -> str:
+    return "—" if e_m is None or e_rms is None else f"{e_m:.2f} / {e_rms:.2f}"
+
+
+def repetition_markdown(rows: Sequence[RepetitionRow], title: str) -> str:
+    """The repetitions' table and the verdicts on the worst-run and ringing goals."""
+    lines = [
+        f"# {title}",
+        "",
+        "e_m / e_rms in % (eq. 17) over each controller's repetitions at each frequency; the "
+        "lockstep column is the same run in lockstep; worst / lockstep is the larger of the two "
+        f"ratios (goal <= {WORST_TO_LOCKSTEP_GOAL:g}); rang counts the repetitions whose "
+        "commands rang (ringing score in % of the voltage's span); an incomplete run's bag lacks "
+        "messages that were published, and its figures are those of what the bag holds.",
+        "",
+        "| Controller | f (Hz) | runs | median | worst | lockstep | worst / lockstep | rang | "
+        "worst ringing (lockstep) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        ratio = row.worst_ratio
+        ringing = "—" if row.worst_ringing is None else f"{row.worst_ringing:.2f}"
+        if row.lockstep_ringing is not None:
+            ringing += f" ({row.lockstep_ringing:.2f})"
+        notes = [f"{row.incomplete} incomplete"] if row.incomplete else []
+        notes += [f"+{row.failed} failed"] if row.failed else []
+        runs = f"{row.runs}" + (f" ({', '.join(notes)})" if notes else "")
+        lines.append(
+            f"| {CONTROLLER_LABELS[row.controller]} | {row.frequency:g} | {runs} | "
+            f"{_pair(row.median_e_m, row.median_e_rms)} | {_pair(row.worst_e_m, row.worst_e_rms)} "
+            f"| {_pair(row.lockstep_e_m, row.lockstep_e_rms)} | "
+            f"{'—' if ratio is None else f'{ratio:.2f}'} | {row.rang} of {row.runs} | {ringing} |"
+        )
+    ratios = [(row, row.worst_ratio) for row in rows]
+    over = [
+        f"{r.controller} {r.frequency:g} Hz (x{q:.2f})"
+        for r, q in ratios
+        if q is not None and q > WORST_TO_LOCKSTEP_GOAL
+    ]
+    closed = [r for r in rows if r.controller != "open_loop"]
+    rang = sum(r.rang for r in closed)
+    total = sum(r.runs for r in closed)
+    lines += [
+        "",
+        (
+            f"Worst run within {WORST_TO_LOCKSTEP_GOAL:g}x lockstep: "
+            + ("NOT met at " + ", ".join(over) if over else "met wherever measured")
+            + "."
+        ),
+        f"Closed-loop runs that rang: {rang} of {total}.",
+    ]
+    return "\n".join(lines) + "\n"

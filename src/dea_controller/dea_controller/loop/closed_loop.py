@@ -11,6 +11,7 @@ reproduce.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,7 +32,7 @@ class LoopRecord:
     reference: NDArray[np.float64]  # x_d(t_k), m
     measurement: NDArray[np.float64]  # sensor reading at t_k, m
     output: NDArray[np.float64]  # controller output for sample k, N
-    voltage: NDArray[np.float64]  # command held over [t_k, t_k+1), V
+    voltage: NDArray[np.float64]  # V: the command answering sample k (see command_delay)
     saturated: NDArray[np.bool_]  # bound or voltage limit active at sample k
 
 
@@ -44,14 +45,21 @@ def simulate(
     plant: DeaPlant | None = None,
     voltage_map: VoltageMap | None = None,
     limits: InputLimits | None = None,
+    command_delay: int = 0,
 ) -> LoopRecord:
     """Run the loop for ``duration`` s at ``sample_rate`` Hz from rest; return every sample.
 
     Each sample is answered by a :class:`~dea_controller.loop.answer.SampleAnswerer`, as in a
-    controller node, against the reference sampled at the same instant.
+    controller node, against the reference sampled at the same instant. The command of sample
+    k is held over [t_k, t_k+1), or with ``command_delay`` d > 0 over [t_k+d, t_k+d+1) (0 V
+    before the first): a loop whose commands arrive d samples late, as a slow transport makes
+    them.
     """
     if not (duration > 0.0 and sample_rate > 0.0):
         msg = f"duration and sample_rate must be positive, got {duration}, {sample_rate}"
+        raise ValueError(msg)
+    if command_delay < 0:
+        msg = f"command_delay must be >= 0 samples, got {command_delay}"
         raise ValueError(msg)
     plant = plant if plant is not None else DeaPlant()
     answerer = SampleAnswerer(
@@ -66,6 +74,7 @@ def simulate(
         name: np.zeros(n) for name in ("time", "reference", "measurement", "output", "voltage")
     }
     saturated = np.zeros(n, dtype=bool)
+    in_flight = deque([0.0] * command_delay)  # V: commands not yet in force, oldest first
     for k in range(n):
         stamp = k * period_ns
         answerer.add_reference(stamp, trajectory.sample(stamp * 1e-9))
@@ -77,5 +86,6 @@ def simulate(
         record["output"][k] = answer.output
         record["voltage"][k] = answer.voltage
         saturated[k] = answer.saturated
-        plant.step(answer.voltage, dt)
+        in_flight.append(answer.voltage)
+        plant.step(in_flight.popleft(), dt)
     return LoopRecord(saturated=saturated, **record)

@@ -35,10 +35,11 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.srv import GetParameters, ListParameters
+from rclpy.client import Client
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
-from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.task import Future
@@ -217,7 +218,9 @@ class RecorderNode(Node):
         self._raw_subscriptions: dict[str, Any] = {}
         self._refused_topics: set[str] = set()  # found, but of a type this recorder cannot load
         self._record_parameters = bool(values["record_parameters"])
-        self._parameter_clients: dict[str, AsyncParameterClient] = {}  # by node
+        # by node: list_parameters and get_parameters clients, destroyed once answered (every
+        # entity is in the wait set SingleThreadedExecutor rebuilds for each message)
+        self._parameter_clients: dict[str, tuple[Client, Client]] = {}
         self._parameters_asked: set[str] = set()  # nodes whose services answered a request
         for topic in self._wanted:
             if topic in self._known:
@@ -361,19 +364,29 @@ class RecorderNode(Node):
                 services = self.get_service_names_and_types_by_node(name, namespace)
                 if f"{fqn}/list_parameters" not in {s for s, _ in services}:
                     continue
-                self._parameter_clients[fqn] = AsyncParameterClient(self, fqn)
-            client = self._parameter_clients[fqn]
+                self._parameter_clients[fqn] = (
+                    self.create_client(ListParameters, f"{fqn}/list_parameters"),
+                    self.create_client(GetParameters, f"{fqn}/get_parameters"),
+                )
+            lister, getter = self._parameter_clients[fqn]
             # a request sent before the client is matched with the service would be lost
-            if not client.services_are_ready():
+            if not (lister.service_is_ready() and getter.service_is_ready()):
                 continue
             self._parameters_asked.add(fqn)
-            client.list_parameters(callback=lambda f, c=client, n=fqn: self._on_list(f, c, n))
+            lister.call_async(ListParameters.Request()).add_done_callback(
+                lambda f, n=fqn: self._on_list(f, n)
+            )
 
-    def _on_list(self, future: Future, client: AsyncParameterClient, node: str) -> None:
+    def _on_list(self, future: Future, node: str) -> None:
         names = list(future.result().result.names)
-        client.get_parameters(names, callback=lambda f, n=node, ns=names: self._on_values(f, n, ns))
+        getter = self._parameter_clients[node][1]
+        getter.call_async(GetParameters.Request(names=names)).add_done_callback(
+            lambda f, n=node, ns=names: self._on_values(f, n, ns)
+        )
 
     def _on_values(self, future: Future, node: str, names: list[str]) -> None:
+        for client in self._parameter_clients.pop(node):
+            self.destroy_client(client)
         if self.failure is not None:
             return
         values = [_plain(parameter_value_to_python(v)) for v in future.result().values]
