@@ -38,6 +38,16 @@ def test_a_periodic_voltage_with_sample_by_sample_chatter_does_not_ring(frequenc
     assert result.span == pytest.approx(2 * 900.0, rel=0.15)
 
 
+def test_the_references_harmonics_next_to_the_band_are_fitted_away() -> None:
+    """A 4 Hz reference's third harmonic (12 Hz, 300 V) is just below the band, where the
+    filter alone would pass much of it: the periodic fit takes it out, so it does not ring."""
+    t = np.arange(2000) / RATE
+    phase = 2 * math.pi * 4.0 * t
+    result = ringing(t, 2000.0 - 900.0 * np.cos(phase) + 300.0 * np.cos(3 * phase), 4.0)
+    assert result.harmonics == 3
+    assert result.score < 0.1
+
+
 def test_a_burst_of_oscillation_rings_and_is_located() -> None:
     """30 Hz at 20 % of the span (RMS 14 %) for 0.3 s, 1.2 s into a 1 Hz run: it rings, and
     the worst segment is found there."""
