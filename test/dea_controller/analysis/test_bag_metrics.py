@@ -212,7 +212,7 @@ def test_ringing_is_scored_from_the_voltage_commands_in_the_bag(
 ) -> None:
     """The commands' ringing, from the bag: a 30 Hz burst at 1.5-1.8 s rings and is placed
     there (``metrics --ringing`` says RINGS), the same run without it does not, and a bag
-    without commands cannot be scored (the reason, no number)."""
+    without commands cannot be scored (the reason, no number; its e_m and e_rms stand)."""
     t = np.arange(0, 3001) * 1e-3
     smooth = 2000.0 + 900.0 * np.sin(2 * math.pi * t)
     burst = np.where((t >= 1.5) & (t < 1.8), 400.0 * np.sin(2 * math.pi * 30.0 * t), 0.0)
@@ -226,8 +226,12 @@ def test_ringing_is_scored_from_the_voltage_commands_in_the_bag(
     assert bag_metrics(tmp_path / "rang").ringing is None  # only when asked for
     assert metrics_main([str(tmp_path / "rang"), "--ringing"]) == 0
     assert "RINGS at 1." in capsys.readouterr().out
-    with pytest.raises(BagError, match="no ringing score"):
-        bag_metrics(loop_bag(tmp_path / "none"), with_ringing=True)
+    unscored = bag_metrics(loop_bag(tmp_path / "none"), with_ringing=True)
+    assert unscored.ringing is None
+    assert "no ringing score: no sample was answered" in str(unscored.ringing_error)
+    assert unscored.e_m == pytest.approx(0.0, abs=1e-3)  # its errors are still measured
+    assert metrics_main([str(tmp_path / "none"), "--ringing"]) == 0
+    assert "(no sample was answered" in capsys.readouterr().out
 
 
 def test_a_window_that_the_samples_do_not_reach_is_refused_with_the_reason(

@@ -73,6 +73,17 @@ def test_unanswered_samples_hold_the_last_command() -> None:
     assert ringing(t, gaps, 1.0).score == pytest.approx(ringing(t, voltage, 1.0).score, abs=0.5)
 
 
+def test_a_stretch_that_was_not_recorded_is_cut_out_not_held_across() -> None:
+    """A 1 Hz run whose recording misses 0.8-1.9 s (a recorder that fell behind): the command
+    before the gap is not held across it (which would be a step the loop never made), the two
+    pieces score as the whole run does."""
+    t = np.arange(3000) / RATE
+    voltage = periodic_voltage(t, 1.0)
+    kept = (t < 0.8) | (t >= 1.9)
+    assert ringing(t[kept], voltage[kept], 1.0).score < 0.1
+    assert ringing(t, voltage, 1.0).score < 0.1
+
+
 def loop_ringing(controller, command_delay: int, frequency: float = 1.0):  # type: ignore[no-untyped-def]
     """The score of the simulated loop (the paper's plant and sensor) over eq. (17)'s window."""
     trajectory = SineTrajectory(1e-4, 1.5e-4, frequency)
@@ -130,6 +141,14 @@ def test_the_command_delay_holds_commands_that_many_samples() -> None:
         ({"voltage": np.full(100, math.nan)}, "answered"),
         ({"time": np.arange(100) / 20.0}, "sampling"),
         ({"voltage": np.ones(5), "time": np.arange(5) / RATE}, "too few"),
+        (
+            {
+                "time": np.concatenate([np.arange(60) + 80 * k for k in range(4)]) / RATE,
+                "voltage": np.ones(240),
+                "frequency": 4.0,
+            },
+            "gap-free stretch",
+        ),
     ],
 )
 def test_what_cannot_be_scored_is_refused(kwargs: dict, match: str) -> None:  # type: ignore[type-arg]

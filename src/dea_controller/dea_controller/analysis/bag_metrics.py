@@ -62,6 +62,7 @@ class BagMetrics:
     samples: int  # displacement samples in the window
     messages: dict[str, int]  # topic -> messages in the bag
     ringing: Ringing | None = None  # of the voltage commands in the window, if asked for
+    ringing_error: str | None = None  # why they could not be scored, if asked for
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready fields."""
@@ -274,7 +275,8 @@ def bag_metrics(
     """e_m and e_rms (eq. 17) of the run recorded in the bag at ``path`` (see :func:`run_series`).
 
     ``period`` (s) overrides the reference period recorded in the bag; ``with_ringing`` also
-    scores the voltage commands for ringing (:func:`run_ringing`). Raises
+    scores the voltage commands for ringing (:func:`run_ringing`; a run whose commands cannot be
+    scored keeps its e_m and e_rms, with the reason in ``ringing_error``). Raises
     :class:`~dea_controller.recording.bag_reader.BagError` (a ValueError) with the reason for a
     bag that cannot be measured.
     """
@@ -284,6 +286,12 @@ def bag_metrics(
         errors: TrackingErrors = tracking_errors(run.displacement[window], run.reference[window])
     except ValueError as error:  # e.g. a window the recorded samples do not reach
         raise BagError(f"{path}: {error} (window of {np.count_nonzero(window)} samples)") from error
+    ringing, ringing_error = None, None
+    if with_ringing:
+        try:
+            ringing = run_ringing(run)
+        except BagError as error:
+            ringing_error = str(error)
     return BagMetrics(
         bag=run.bag,
         controller=run.controller,
@@ -296,5 +304,6 @@ def bag_metrics(
         e_rms=errors.rms_error_percent,
         samples=errors.samples,
         messages=run.messages,
-        ringing=run_ringing(run) if with_ringing else None,
+        ringing=ringing,
+        ringing_error=ringing_error,
     )

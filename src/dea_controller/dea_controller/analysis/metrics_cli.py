@@ -25,7 +25,7 @@ def format_table(rows: Sequence[BagMetrics]) -> str:
         f"{'bag':<40} {'controller':<10} {'waveform':<8} {'f (Hz)':>7} {'e_m (%)':>8} "
         f"{'e_rms (%)':>9} {'samples':>8}  window (s)"
     )
-    scored = any(m.ringing is not None for m in rows)
+    scored = any(m.ringing is not None or m.ringing_error for m in rows)
     if scored:
         header += "  ringing (%)"
     lines = [header, "-" * len(header)]
@@ -38,6 +38,8 @@ def format_table(rows: Sequence[BagMetrics]) -> str:
         if m.ringing is not None:
             rings = f" RINGS at {m.ringing.at:.2f} s" if m.ringing.rings else ""
             line += f"  {m.ringing.score:11.2f}{rings}"
+        elif m.ringing_error:
+            line += f"  {'-':>11} ({m.ringing_error.rpartition(': no ringing score: ')[2]})"
         lines.append(line)
     return "\n".join(lines)
 

@@ -11,8 +11,10 @@ at 200-500 Hz, sample by sample.
 
 So, over the whole periods that eq. (17) measures:
 
-1. the command in force at each sample (an unanswered sample keeps the last one, as the plant
-   does), on an even grid at the median sample period;
+1. the command in force at each recorded sample (an unanswered sample keeps the last one, as
+   the plant does); where nothing was recorded for more than ``MAX_GAP_PERIODS`` sample periods
+   (a recorder that fell behind) the window is cut, and each piece is scored on its own, on an
+   even grid at the median sample period;
 2. minus its slow periodic part: a least-squares Fourier series on the reference's period, with
    the harmonics below ``band_bottom`` (at most ``MAX_HARMONICS`` of them);
 3. band-passed (zero phase) to ``band_bottom``-``band_top``: what is left of the reference's
@@ -28,6 +30,7 @@ of the reference's higher harmonics.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -41,6 +44,7 @@ RING_BAND_BOTTOM = 15.0  # Hz: the reference's shape and the loop's settling are
 RING_BAND_TOP = 150.0  # Hz: a ring is below, the quantisation chatter above
 MAX_HARMONICS = 50  # of the reference's frequency, in the periodic fit
 MIN_SEGMENT_SAMPLES = 10  # a slice with fewer samples is not scored
+MAX_GAP_PERIODS = 5  # sample periods without a recorded sample that split the window
 FILTER_ORDER = 4
 
 
@@ -69,19 +73,38 @@ def _fourier_basis(t: np.ndarray, frequency: float, harmonics: int) -> np.ndarra
     return np.column_stack(columns)
 
 
-def _held_on_grid(time: np.ndarray, voltage: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The command in force at each instant of an even grid at the median sample period."""
+def _held(voltage: np.ndarray) -> np.ndarray:
+    """Each sample's command in force: a NaN (unanswered) sample keeps the one before it."""
     answered = np.isfinite(voltage)
-    if not answered[0]:
-        # before the first answer nothing was commanded by this window: start at the first one
-        first = int(np.argmax(answered))
-        time, voltage, answered = time[first:], voltage[first:], answered[first:]
-    held = voltage[np.maximum.accumulate(np.where(answered, np.arange(voltage.size), 0))]
-    period = float(np.median(np.diff(time)))
-    grid = time[0] + period * np.arange(math.floor((time[-1] - time[0]) / period + 1e-9) + 1)
-    # the last sample at or before each grid instant
-    index = np.clip(np.searchsorted(time, grid + 1e-9 * period, side="right") - 1, 0, None)
-    return grid, held[index]
+    return voltage[np.maximum.accumulate(np.where(answered, np.arange(voltage.size), 0))]
+
+
+def _pieces(time: np.ndarray, period: float) -> list[slice]:
+    """The runs of samples without a gap of more than ``MAX_GAP_PERIODS`` sample periods.
+
+    A gap is time nothing was recorded (a recorder or a sampler that fell behind): nothing is
+    known of the command there, so it is neither held across nor filtered across.
+    """
+    breaks = np.flatnonzero(np.diff(time) > MAX_GAP_PERIODS * period) + 1
+    edges = [0, *breaks.tolist(), time.size]
+    return [slice(a, b) for a, b in itertools.pairwise(edges)]
+
+
+def _segment_rms(
+    t: np.ndarray, residual: np.ndarray, period: float, band: list[float], segment: float
+) -> tuple[float, float]:
+    """(largest RMS, its segment's start) of one gap-free piece, on an even grid, band-passed."""
+    grid = t[0] + period * np.arange(math.floor((t[-1] - t[0]) / period + 1e-9) + 1)
+    sos = butter(FILTER_ORDER, band, btype="bandpass", output="sos")
+    if grid.size <= 3 * (2 * len(sos) + 1) or grid[-1] - grid[0] < segment:
+        return 0.0, float(t[0])  # too short to filter or to hold one segment
+    filtered = sosfiltfilt(sos, np.interp(grid, t, residual))
+    slices = np.floor((grid - grid[0]) / segment + 1e-9).astype(int)
+    counts = np.bincount(slices)
+    sums = np.bincount(slices, weights=filtered * filtered)
+    rms = np.where(counts >= MIN_SEGMENT_SAMPLES, np.sqrt(sums / np.maximum(counts, 1)), 0.0)
+    worst = int(np.argmax(rms))
+    return float(rms[worst]), float(grid[0] + worst * segment)
 
 
 def ringing(
@@ -123,8 +146,10 @@ def ringing(
     if not np.any(np.isfinite(voltage)):
         msg = "no sample was answered: there is no voltage to score"
         raise ValueError(msg)
-    t, v = _held_on_grid(time, voltage)
-    nyquist = 0.5 / (t[1] - t[0]) if t.size > 1 else 0.0
+    first = int(np.argmax(np.isfinite(voltage)))  # the window's commands start at its first
+    t, v = time[first:], _held(voltage[first:])
+    period = float(np.median(np.diff(t))) if t.size > 1 else math.inf
+    nyquist = 0.5 / period
     if band_bottom >= nyquist:
         msg = f"{2 * nyquist:g} Hz sampling cannot show a ring above {band_bottom:g} Hz"
         raise ValueError(msg)
@@ -140,23 +165,17 @@ def ringing(
     periodic = basis @ coefficients
     residual = v - periodic
     band = [band_bottom / nyquist, min(band_top / nyquist, 0.99)]
-    residual = sosfiltfilt(butter(FILTER_ORDER, band, btype="bandpass", output="sos"), residual)
-    span = float(np.ptp(periodic))
-    slices = np.floor((t - t[0]) / segment + 1e-9).astype(int)
-    counts = np.bincount(slices)
-    sums = np.bincount(slices, weights=residual * residual)
-    scored = counts >= MIN_SEGMENT_SAMPLES
-    if not np.any(scored):
-        msg = f"no {segment:g} s segment holds {MIN_SEGMENT_SAMPLES} samples"
+    pieces = _pieces(t, period)
+    if not any(t[p][-1] - t[p][0] >= segment for p in pieces):
+        msg = f"no gap-free stretch of the window lasts one {segment:g} s segment"
         raise ValueError(msg)
-    rms = np.zeros(counts.size)
-    rms[scored] = np.sqrt(sums[scored] / counts[scored])
-    worst = int(np.argmax(rms))
+    rms, at = max(_segment_rms(t[p], residual[p], period, band, segment) for p in pieces)
+    span = float(np.ptp(periodic))
     # a constant voltage (an idle run) has no span: any residual at all is then a ring
-    score = 100.0 * rms[worst] / span if span > 0.0 else (math.inf if rms[worst] > 0 else 0.0)
+    score = 100.0 * rms / span if span > 0.0 else (math.inf if rms > 0 else 0.0)
     return Ringing(
         score=float(score),
-        at=float(t[0] + worst * segment),
+        at=at,
         span=span,
         harmonics=harmonics,
         threshold=threshold,

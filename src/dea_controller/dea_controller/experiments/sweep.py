@@ -486,11 +486,12 @@ def run_sweep(
         if result.error:
             out.write(f"{label}: FAILED after {result.wall_time:.1f} s: {result.error}\n")
         else:
-            rings = " (RINGS)" if result.rings else ""
+            ringing = "unscored" if result.ringing is None else f"{result.ringing:.2f} %"
+            ringing += " (RINGS)" if result.rings else ""
             out.write(
                 f"{label}: e_m {result.e_m:.2f} %, e_rms {result.e_rms:.2f} %"
                 + (f" (paper {paper[0]:.2f} / {paper[1]:.2f})" if paper else "")
-                + f", ringing {result.ringing:.2f} %{rings}, {result.samples} samples, "
+                + f", ringing {ringing}, {result.samples} samples, "
                 + f"{result.wall_time:.1f} s; {recorded(result)}\n"
             )
         out.flush()
