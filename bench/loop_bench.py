@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from dea_controller.experiments.processes import NodeProcess
+from dea_controller.experiments.processes import NodeProcess, realtime_environment
 from dea_interfaces.loop_timing import HISTOGRAM_BIN
 
 HERE = Path(__file__).resolve().parent
@@ -63,8 +63,8 @@ def loop_nodes(
     case: Case, seconds: float, workdir: Path, domain: int, tag: str
 ) -> Iterator[tuple[NodeProcess, Path]]:
     """The loop's processes for ``case``; yields the plant and its stats file, stops the rest."""
-    env = domain_env(domain)
     sim = case.mode == "lockstep"
+    env = {**domain_env(domain), **realtime_environment(0 if sim else case.priority)}
     stats = workdir / f"{tag}.json"
     readers = 2 if case.recorder else 1
     with ExitStack() as stack:
@@ -149,7 +149,8 @@ def ping_pong(
     domain: int, executor: str, count: int, rate: float = 0.0, priority: int = 0
 ) -> dict[str, Any]:
     """The bare two-process round trip on ``executor``: paced at ``rate``, or one at a time."""
-    env = {**os.environ, **domain_env(domain)}
+    # the path the loop takes: asynchronous publication when paced under FIFO, as the sweep
+    env = {**os.environ, **domain_env(domain), **realtime_environment(priority if rate else 0)}
     script = str(HERE / "ping_pong.py")
     common = ["--executor", executor, "--realtime-priority", str(priority)]
     echo = subprocess.Popen(

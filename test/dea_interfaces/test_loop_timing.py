@@ -29,6 +29,23 @@ def test_latency_rate_and_deadline_share() -> None:
     assert s.sample_rate == pytest.approx(3 / (3e-3 - 0.2e-3))
 
 
+def test_the_on_time_share_counts_each_sample_once_when_the_first_answer_comes_late() -> None:
+    """The first two samples sent 0.3 ms apart (a timer catching up at the start), the first
+    answer on time but after the second was sent, then one sample per period, all on time:
+    10 of 10 (it printed 100.04 % when the second sample was left out of the count)."""
+    timing = LoopTiming(period=1e-3)
+    timing.sent(0, 0.0)
+    timing.sent(1, 0.3e-3)
+    timing.answered(0, 0.5e-3)
+    timing.answered(1, 0.8e-3)
+    for k in range(2, 10):
+        timing.sent(k, k * 1e-3)
+        timing.answered(k, k * 1e-3 + 0.5e-3)
+    assert timing.summary().within_period == 1.0
+    timing.sent(10, 10e-3)  # one more, never answered: a miss
+    assert timing.summary().within_period == pytest.approx(10 / 11)
+
+
 def test_nothing_answered_gives_nan_not_numbers() -> None:
     timing = LoopTiming(period=1e-3)
     timing.sent(0, 0.0)

@@ -70,6 +70,8 @@ class LoopTiming:
         self._last = 0.0
         self._samples = 0
         self._samples_after_first_answer = 0
+        # samples from the first answered one on: what the on-time share is a share of
+        self._measured_samples = 0
         self._latencies: deque[float] = deque(maxlen=max_latencies)
         self._on_time = 0  # answers within one period, over the whole run
 
@@ -81,6 +83,7 @@ class LoopTiming:
         self._samples += 1
         if self._first_answer is not None:
             self._samples_after_first_answer += 1
+            self._measured_samples += 1
         self._sent[stamp_ns] = now
         if len(self._sent) > self._max_pending:  # unanswered samples are not kept forever
             del self._sent[next(iter(self._sent))]
@@ -94,6 +97,8 @@ class LoopTiming:
             self._on_time += latency <= self._period
             if self._first_answer is None:
                 self._first_answer = now
+                # it and every sample sent after it, the ones still waiting for an answer too
+                self._measured_samples = 1 + sum(1 for t in self._sent.values() if t >= sent_at)
 
     def summary(self) -> LoopTimingSummary:
         """Statistics so far (NaN where there is nothing to compute them on)."""
@@ -110,8 +115,6 @@ class LoopTiming:
             latency_p99=float(np.percentile(lat, 99)) if have else float("nan"),
             latency_p999=float(np.percentile(lat, 99.9)) if have else float("nan"),
             latency_max=float(np.max(lat)) if have else float("nan"),
-            within_period=(
-                self._on_time / (1 + self._samples_after_first_answer) if have else float("nan")
-            ),
+            within_period=self._on_time / self._measured_samples if have else float("nan"),
             latency_histogram=latency_histogram(lat),
         )

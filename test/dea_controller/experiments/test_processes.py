@@ -8,8 +8,10 @@ import pytest
 
 from dea_controller.experiments.processes import (
     FASTDDS_PROFILE_VARIABLE,
+    PUBLICATION_MODE_VARIABLE,
     find_share,
     middleware_environment,
+    realtime_environment,
 )
 
 NS = {"dds": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
@@ -46,3 +48,15 @@ def test_a_child_gets_the_profile_unless_the_user_chose_one(
     }
     monkeypatch.setenv(FASTDDS_PROFILE_VARIABLE, "/somewhere/else.xml")
     assert middleware_environment() == {}
+
+
+def test_a_loop_under_sched_fifo_publishes_asynchronously_unless_the_user_chose(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Asynchronous publication only for a SCHED_FIFO loop (where it measured better), never
+    on the default scheduler, and never over a mode the user set."""
+    monkeypatch.delenv(PUBLICATION_MODE_VARIABLE, raising=False)
+    assert realtime_environment(50) == {PUBLICATION_MODE_VARIABLE: "ASYNCHRONOUS"}
+    assert realtime_environment(0) == {}
+    monkeypatch.setenv(PUBLICATION_MODE_VARIABLE, "SYNCHRONOUS")
+    assert realtime_environment(50) == {}

@@ -62,6 +62,23 @@ def middleware_environment() -> dict[str, str]:
     return {FASTDDS_PROFILE_VARIABLE: str(profile)} if profile.is_file() else {}
 
 
+PUBLICATION_MODE_VARIABLE = "RMW_FASTRTPS_PUBLICATION_MODE"
+
+
+def realtime_environment(realtime_priority: int) -> dict[str, str]:
+    """Asynchronous DDS publication for a wall-clock loop under SCHED_FIFO, unless user-chosen.
+
+    Jazzy's default is synchronous: the write is sent, and may block, in the publishing thread.
+    Measured here (docs/realtime.md), 1 kHz with the recorder under FIFO: 99.92-100.00 % of
+    commands within one period against 99.33-99.48 % synchronous, in three pairs of runs; on
+    the default scheduler it did worse (46-48 % against 54-80 %, the sending thread competing
+    for the cores), and lockstep no better, so only under FIFO. Empty otherwise.
+    """
+    if realtime_priority <= 0 or PUBLICATION_MODE_VARIABLE in os.environ:
+        return {}
+    return {PUBLICATION_MODE_VARIABLE: "ASYNCHRONOUS"}
+
+
 def ros_arguments(parameters: Mapping[str, object], params_file: Path | None = None) -> list[str]:
     """``--ros-args`` with ``-p name:=value`` per parameter (YAML literals) and a params file."""
     args = ["--ros-args"]

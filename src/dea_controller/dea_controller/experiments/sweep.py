@@ -41,7 +41,11 @@ from dea_controller.analysis.bag_metrics import (
     bag_metrics,
 )
 from dea_controller.analysis.report import write_report
-from dea_controller.experiments.processes import ExecutableNotFoundError, NodeProcess
+from dea_controller.experiments.processes import (
+    ExecutableNotFoundError,
+    NodeProcess,
+    realtime_environment,
+)
 from dea_controller.experiments.run_monitor import RunMonitor
 from dea_controller.experiments.sweep_plan import (
     WAVEFORMS,
@@ -194,6 +198,7 @@ class Run:
             "ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get(
                 "ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"
             ),
+            **realtime_environment(0 if self.sim else self.options.realtime_priority),
         }
         try:
             self.nodes[executable] = NodeProcess(
