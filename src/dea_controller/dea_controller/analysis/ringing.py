@@ -91,11 +91,10 @@ def _pieces(time: np.ndarray, period: float) -> list[slice]:
 
 
 def _segment_rms(
-    t: np.ndarray, residual: np.ndarray, period: float, band: list[float], segment: float
+    t: np.ndarray, residual: np.ndarray, period: float, sos: np.ndarray, segment: float
 ) -> tuple[float, float]:
-    """(largest RMS, its segment's start) of one gap-free piece, on an even grid, band-passed."""
+    """(largest RMS, its segment's start) of one gap-free piece, on an even grid, filtered."""
     grid = t[0] + period * np.arange(math.floor((t[-1] - t[0]) / period + 1e-9) + 1)
-    sos = butter(FILTER_ORDER, band, btype="bandpass", output="sos")
     if grid.size <= 3 * (2 * len(sos) + 1) or grid[-1] - grid[0] < segment:
         return 0.0, float(t[0])  # too short to filter or to hold one segment
     filtered = sosfiltfilt(sos, np.interp(grid, t, residual))
@@ -169,7 +168,8 @@ def ringing(
     if not any(t[p][-1] - t[p][0] >= segment for p in pieces):
         msg = f"no gap-free stretch of the window lasts one {segment:g} s segment"
         raise ValueError(msg)
-    rms, at = max(_segment_rms(t[p], residual[p], period, band, segment) for p in pieces)
+    sos = butter(FILTER_ORDER, band, btype="bandpass", output="sos")  # designed once
+    rms, at = max(_segment_rms(t[p], residual[p], period, sos, segment) for p in pieces)
     span = float(np.ptp(periodic))
     # a constant voltage (an idle run) has no span: any residual at all is then a ring
     score = 100.0 * rms / span if span > 0.0 else (math.inf if rms > 0 else 0.0)
