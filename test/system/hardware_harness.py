@@ -26,7 +26,7 @@ from dea_hardware.wire_tap import free_udp_port
 from dea_interfaces.contract import APPLIED_VOLTAGE_TOPIC, DISPLACEMENT_TOPIC, stamp_to_ns
 from dea_interfaces.msg import Displacement, VoltageCommand
 
-from .harness import env_for, new_domain_id
+from .harness import env_for, new_domain_id, udp_port_range
 
 DEEP = QoSProfile(depth=5000)
 DRIVER = "hardware_driver"
@@ -100,7 +100,7 @@ class Emulator:
 @contextmanager
 def emulator(backend: str, *args: str) -> Iterator[Emulator]:
     """``dea_hardware device_emulator`` on ``backend``, once it says it is ready."""
-    driver_port = free_udp_port() if backend == "udp" else None
+    driver_port = free_udp_port(udp_port_range()) if backend == "udp" else None
     if driver_port is not None:
         args = ("--host", f"127.0.0.1:{driver_port}", *args)
     bind = ("--bind", "127.0.0.1:0") if backend == "udp" else ()

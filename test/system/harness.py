@@ -53,6 +53,16 @@ def _domain_range() -> range:
     return domains
 
 
+PORTS_PER_DOMAIN = 52  # 2000-7399 (see free_udp_port) shared out over the domains 0-101
+
+
+def udp_port_range() -> range:
+    """The loopback UDP ports this session may bind: a slice of 2000-7399 in proportion to its
+    domains, so that sessions with disjoint domains (CI's) never race for the same port."""
+    domains = _domain_range()
+    return range(2000 + domains.start * PORTS_PER_DOMAIN, 2000 + domains.stop * PORTS_PER_DOMAIN)
+
+
 def new_domain_id() -> int:
     """A ROS_DOMAIN_ID no other run of this test session uses (in :func:`_domain_range`)."""
     domains = _domain_range()

@@ -220,22 +220,26 @@ def udp_no_ports() -> int:
     return int(values[names.index("NoPorts")])
 
 
-def free_udp_port() -> int:
-    """A loopback UDP port nobody holds now, outside the kernel's ephemeral range.
+def free_udp_port(ports: range = range(2000, 7400)) -> int:
+    """A loopback UDP port in ``ports`` that nobody holds now.
 
     A port bind(("127.0.0.1", 0)) handed out and released can be handed to the next ephemeral
-    bind of any process (the suites CI runs side by side: "Address already in use" in the
-    driver a moment later). Ports 2000-7399 are never handed out that way, and DDS's begin at
-    7400.
+    bind of any process ("Address already in use" in the driver a moment later), so the default
+    range, 2000-7399, lies below both the kernel's ephemeral range and DDS's ports (7400 up).
+    Two sessions side by side (CI's suites) still race for the same port between this check and
+    the driver's bind: give each one a ``ports`` range of its own.
     """
+    if not ports or ports.start < 1 or ports.stop > 65536:
+        msg = f"not a range of UDP ports: {ports!r}"
+        raise ValueError(msg)
     rng = random.SystemRandom()
     for _ in range(500):
-        port = rng.randrange(2000, 7400)
+        port = rng.choice(ports)
         with contextlib.closing(socket.socket(socket.AF_INET, socket.SOCK_DGRAM)) as sock:
             try:
                 sock.bind(("127.0.0.1", port))
             except OSError:
                 continue
         return port
-    msg = "no free UDP port in 2000-7399"
+    msg = f"no free UDP port in {ports.start}-{ports.stop - 1}"
     raise RuntimeError(msg)
