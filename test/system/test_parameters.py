@@ -48,6 +48,7 @@ REPO = Path(__file__).resolve().parents[2]
         ("dea_controller", "recorder", {"queue_depth": 0}, "queue_depth must be >= 1"),
         ("dea_plant_sim", "plant_sim", {"executor": "fast"}, "executor must be one of"),
         ("dea_controller", "recorder", {"executor": "multi"}, "executor must be one of"),
+        ("dea_controller", "recorder", {"message_executor": "x"}, "message_executor must be"),
         ("dea_hardware", "hardware_driver", {"executor": "events_only"}, "executor must be one"),
     ],
 )

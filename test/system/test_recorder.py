@@ -59,16 +59,22 @@ def counts_by_reader(bag: Path) -> tuple[dict[str, int], dict[str, int]]:
     return by_rosbags, by_mcap
 
 
+@pytest.mark.parametrize("message_executor", ["events", "single_threaded"])
 def test_every_published_message_is_in_the_bag_with_the_run_description(
-    tmp_path: Path, report: list[str]
+    tmp_path: Path, report: list[str], message_executor: str
 ) -> None:
-    """PBSMC at 1 Hz, 3 s lockstep: per topic, what the nodes published = what the bag holds.
+    """PBSMC at 1 Hz, 3 s lockstep: per topic, what the nodes published = what the bag holds,
+    whichever executor takes the recorder's messages.
 
-    Both readers count the same; the bag carries every node's parameters, the controller type
-    and the git commit, and the QoS its publishers offer.
+    Both readers count the same; the bag carries every node's parameters (not those of the
+    recorder's hidden message node), the controller type and the git commit, and the QoS its
+    publishers offer.
     """
     spec = RunSpec("pbsmc", "sine", 1.0, 3.0)
-    (result,) = run_sweep([spec], tmp_path, SweepOptions(), domain_base=new_domain_id())
+    params = tmp_path / "recorder.yaml"
+    params.write_text(f"recorder:\n  ros__parameters:\n    message_executor: {message_executor}\n")
+    options = SweepOptions(params_file=params)
+    (result,) = run_sweep([spec], tmp_path / "sweep", options, domain_base=new_domain_id())
     assert result.error is None, result.error
     assert result.published is not None
     assert set(result.published) == {
@@ -97,8 +103,10 @@ def test_every_published_message_is_in_the_bag_with_the_run_description(
     }
     assert offered["/dea/reference"][0]["durability"] == "transient_local"
     assert offered["/dea/displacement"][0]["depth"] == 1000
+    log = (tmp_path / "sweep" / "logs" / f"{spec.name}_recorder.log").read_text()
+    assert f"messages on {message_executor}" in log
     report.append(
-        f"recorder, lockstep 1 kHz: published = written = {result.written}; "
+        f"recorder ({message_executor}), lockstep 1 kHz: published = written = {result.written}; "
         f"run {result.wall_time:.1f} s"
     )
 

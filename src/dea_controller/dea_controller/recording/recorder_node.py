@@ -21,6 +21,15 @@ What ``ros2 bag record -s mcap`` would write, plus what it takes to reproduce th
 - Every ``status_period`` it publishes ``/diagnostics``: per topic, the messages written, the
   header stamp of the newest one and the publishers matched, so a supervisor can start the
   loop once the recorder hears every publisher, follow the run and see a topic stall.
+
+Two executors, on two threads. The messages of the known topics are taken by a hidden node of
+their own (``_<name>_messages``, no parameter services, no rosout) on ``message_executor``
+(rclpy's EventsExecutor by default), which does not rebuild a wait set per message: on the
+SingleThreadedExecutor the recorder fell behind a 1 kHz loop and lost whole seconds of a 30 s
+run. The recorder node itself (its timers, parameter reads, discovered topics, services and
+``/diagnostics``) stays on a SingleThreadedExecutor: the EventsExecutor runs timers and service
+answers in arrival order, behind every queued message, and a 4 s run then ended before the
+recorder had read its nodes' parameters. The bag is shared under a lock.
 """
 
 from __future__ import annotations
@@ -28,6 +37,7 @@ from __future__ import annotations
 import importlib
 import math
 import os
+import threading
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -74,9 +84,10 @@ from dea_interfaces.node_runtime import (
     NodeStartError,
     declare_parameters,
     run_node,
+    spin_until,
     write_stats_file,
 )
-from dea_interfaces.parameters import ParameterSpec
+from dea_interfaces.parameters import EXECUTORS, ParameterSpec
 from dea_interfaces.qos import LOOP_QOS, REFERENCE_HISTORY_DEPTH, REFERENCE_QOS
 
 # every loop topic is subscribed from the start, the applied voltage too: the driver and
@@ -116,6 +127,13 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "queue_depth",
         10000,
         "messages each subscription buffers while the recorder is busy (keep-last history)",
+        read_only=True,
+    ),
+    ParameterSpec(
+        "message_executor",
+        "events",
+        f"{' or '.join(EXECUTORS)}: the executor that takes the recorded topics' messages, on a "
+        "thread of its own (the recorder's timers and services stay on single_threaded)",
         read_only=True,
     ),
     ParameterSpec(STATS_FILE_PARAMETER, "", STATS_FILE_DESCRIPTION, read_only=True),
@@ -171,7 +189,8 @@ class RecorderNode(Node):
     # Its timers (status, flush, reading new nodes' parameters) must run while it is behind on
     # messages: SingleThreadedExecutor takes ready timers first, EventsExecutor in arrival
     # order, behind every queued message (a recorder starved beside a CPU hog then missed a
-    # 4 s run's driver parameters).
+    # 4 s run's driver parameters). The messages have an executor of their own (the module's
+    # docstring).
     default_executor = "single_threaded"
 
     def __init__(self) -> None:
@@ -193,6 +212,12 @@ class RecorderNode(Node):
             raise ValueError(msg)
         if not topics:
             msg = "topics must name at least one topic"
+            raise ValueError(msg)
+        message_executor = str(values["message_executor"])
+        if message_executor not in EXECUTORS:
+            msg = (
+                f"message_executor must be one of {', '.join(EXECUTORS)}, got {message_executor!r}"
+            )
             raise ValueError(msg)
         niceness = int(values["niceness"])
         if not 0 <= niceness <= 19:
@@ -222,18 +247,40 @@ class RecorderNode(Node):
         # entity is in the wait set SingleThreadedExecutor rebuilds for each message)
         self._parameter_clients: dict[str, tuple[Client, Client]] = {}
         self._parameters_asked: set[str] = set()  # nodes whose services answered a request
+        # The node that takes the known topics' messages: the topics are resolved here (remaps
+        # and namespace applied), so it takes none of the process's arguments, which would also
+        # rename it (__node:=) to this node's name.
+        self._messages = Node(
+            f"_{self.get_name()}_messages",
+            namespace=self.get_namespace(),
+            context=self.context,
+            use_global_arguments=False,
+            start_parameter_services=False,
+            enable_rosout=False,
+            parameter_overrides=[self.get_parameter("use_sim_time")],
+        )
+        self._bag_lock = threading.RLock()  # the bag is written by both threads
         for topic in self._wanted:
             if topic in self._known:
-                self._subscribe(topic, self._known[topic], [self._known_qos[topic]])
+                self._subscribe(self._messages, topic, self._known[topic], [self._known_qos[topic]])
         self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.failure: str | None = None  # why the recording stopped (run_node exits 1)
         self.finished = False  # run_node stops the node once it is set
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(float(values["chunk_period"]), self._flush, clock=steady)
         self.create_timer(float(values["status_period"]), self._on_status, clock=steady)
+        self._messages_stop = threading.Event()
+        self._messages_thread = threading.Thread(
+            target=spin_until,
+            args=(self._messages, message_executor, self._messages_stop.is_set),
+            name="recorder_messages",
+            daemon=True,
+        )
+        self._messages_thread.start()
         self.get_logger().info(
             f"recording {', '.join(self._wanted)} to {self._bag.path} "
-            f"({self._bag.reserved / 2**20:g} MiB reserved to close it on a full disk)"
+            f"({self._bag.reserved / 2**20:g} MiB reserved to close it on a full disk; "
+            f"messages on {message_executor})"
         )
 
     def _string_array(self, name: str, default: list[str], description: str) -> list[str]:
@@ -243,16 +290,21 @@ class RecorderNode(Node):
         value = self.declare_parameter(name, initial, descriptor).value
         return [str(v) for v in (value or [])]
 
-    def _subscribe(self, topic: str, msgtype: str, offered: Sequence[QoSProfile]) -> None:
-        """Add ``topic`` to the bag and subscribe to it, serialized.
+    def _subscribe(
+        self, node: Node, topic: str, msgtype: str, offered: Sequence[QoSProfile]
+    ) -> None:
+        """Add ``topic`` to the bag and subscribe ``node`` to it, serialized.
 
         ``offered`` are the publishers' QoS profiles, kept in the bag as rosbag2 keeps them (so
-        that ``ros2 bag play`` offers, e.g., the reference transient local again).
+        that ``ros2 bag play`` offers, e.g., the reference transient local again). A topic
+        found while running is subscribed by this node, on its own executor: the message
+        thread's executor is not told of entities added while it spins.
         """
         cls = message_class(msgtype)  # first: a type without its package is refused whole
         if msgtype not in self._typestore.fielddefs:
             self._typestore = typestore_for([*self._bag.topics.values(), msgtype])
-        self._bag.add_topic(topic, msgtype, self._typestore, [bag_qos(q) for q in offered])
+        with self._bag_lock:
+            self._bag.add_topic(topic, msgtype, self._typestore, [bag_qos(q) for q in offered])
         self._classes[topic] = cls
         transient = any(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
         qos = QoSProfile(
@@ -260,34 +312,36 @@ class RecorderNode(Node):
             reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
         )
-        self._raw_subscriptions[topic] = self.create_subscription(
-            cls, topic, self._writer_for(topic), qos, raw=True
+        self._raw_subscriptions[topic] = node.create_subscription(
+            cls, topic, self._writer_for(topic, node.get_clock()), qos, raw=True
         )
 
-    def _writer_for(self, topic: str) -> Callable[[bytes], None]:
-        clock = self.get_clock()
+    def _writer_for(self, topic: str, clock: Clock) -> Callable[[bytes], None]:
         bag = self._bag
+        lock = self._bag_lock
         last = self._last_raw
 
         def write(data: bytes) -> None:
-            if self.failure is not None:
-                return  # stopping: the executor may still hand over what it had taken
-            try:
-                bag.write(topic, clock.now().nanoseconds, data)
-            except BagWriteError as error:
-                self._stop_recording(error)
-                return
+            with lock:
+                if self.failure is not None:
+                    return  # stopping: the executor may still hand over what it had taken
+                try:
+                    bag.write(topic, clock.now().nanoseconds, data)
+                except BagWriteError as error:
+                    self._stop_recording(error)
+                    return
             last[topic] = data
 
         return write
 
     def _flush(self) -> None:
-        if self.failure is not None:
-            return
-        try:
-            self._bag.flush()
-        except BagWriteError as error:
-            self._stop_recording(error)
+        with self._bag_lock:
+            if self.failure is not None:
+                return
+            try:
+                self._bag.flush()
+            except BagWriteError as error:
+                self._stop_recording(error)
 
     def _stop_recording(self, error: BagWriteError) -> None:
         """The bag failed (and closed itself): say why, everywhere, and end the process.
@@ -320,10 +374,13 @@ class RecorderNode(Node):
         status = DiagnosticStatus(
             level=level, name=STATUS_NAME, message=message, hardware_id=str(self._bag.path)
         )
-        for topic, count in self._bag.counts.items():
-            kept = count - self._bag.lost.get(topic, 0)
+        with self._bag_lock:  # the message thread adds to the counts
+            counts, lost = dict(self._bag.counts), dict(self._bag.lost)
+            parameter_counts = {n: len(p) for n, p in self._bag.node_parameters.items()}
+        for topic, count in counts.items():
+            kept = count - lost.get(topic, 0)
             status.values.append(KeyValue(key=MESSAGES_KEY + topic, value=str(kept)))
-            if topic in self._bag.lost:
+            if topic in lost:
                 status.values.append(KeyValue(key=LOST_KEY + topic, value=str(count - kept)))
             publishers = self._raw_subscriptions[topic].get_publisher_count()
             status.values.append(KeyValue(key=PUBLISHERS_KEY + topic, value=str(publishers)))
@@ -333,8 +390,8 @@ class RecorderNode(Node):
                 if hasattr(newest, "header"):
                     stamp = str(stamp_to_ns(newest.header.stamp))
                     status.values.append(KeyValue(key=LAST_STAMP_KEY + topic, value=stamp))
-        for node, parameters in self._bag.node_parameters.items():
-            status.values.append(KeyValue(key=PARAMETERS_KEY + node, value=str(len(parameters))))
+        for node, parameter_count in parameter_counts.items():
+            status.values.append(KeyValue(key=PARAMETERS_KEY + node, value=str(parameter_count)))
         array = DiagnosticArray(status=[status])
         set_stamp(array.header.stamp, self.get_clock().now().nanoseconds)
         self._diagnostics.publish(array)
@@ -347,7 +404,7 @@ class RecorderNode(Node):
             if topic in missing and types and topic not in self._refused_topics:
                 offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
                 try:
-                    self._subscribe(topic, types[0], offered)
+                    self._subscribe(self, topic, types[0], offered)
                 except (LookupError, ImportError, AttributeError) as error:
                     self._refused_topics.add(topic)
                     self.get_logger().error(f"cannot record {topic} ({types[0]}): {error}")
@@ -390,15 +447,20 @@ class RecorderNode(Node):
         if self.failure is not None:
             return
         values = [_plain(parameter_value_to_python(v)) for v in future.result().values]
-        try:
-            self._bag.set_node_parameters(node.lstrip("/"), dict(zip(names, values, strict=True)))
-        except BagWriteError as error:
-            self._stop_recording(error)
-            return
+        parameters = dict(zip(names, values, strict=True))
+        with self._bag_lock:
+            try:
+                self._bag.set_node_parameters(node.lstrip("/"), parameters)
+            except BagWriteError as error:
+                self._stop_recording(error)
+                return
         self.get_logger().info(f"kept the {len(names)} parameters of {node}")
 
     def destroy_node(self) -> None:
-        """Close the bag (metadata.yaml), log what is in it, then tear down."""
+        """Stop taking messages, close the bag (metadata.yaml), log what is in it, tear down."""
+        self._messages_stop.set()
+        self._messages_thread.join()
+        self._messages.destroy_node()
         if self.failure is None:
             try:
                 self._bag.close()
