@@ -11,6 +11,7 @@ DEFAULTS = {spec.name: spec.default for spec in RUN_PARAMETERS}
 
 def test_by_default_a_run_starts_at_once_and_never_ends() -> None:
     run = RunWindow.from_parameters(DEFAULTS)
+    assert not run.held
     assert run.may_start(0, 0)
     assert not run.is_over(10**15)
 
@@ -21,7 +22,9 @@ def test_it_starts_once_the_readers_and_a_command_writer_are_matched_and_then_st
     run = RunWindow.from_parameters({**DEFAULTS, "wait_for_subscribers": 2})
     assert not run.may_start(1, 1)
     assert not run.may_start(2, 0)  # the commands could not reach the actuator yet
+    assert run.held
     assert run.may_start(2, 1)
+    assert not run.held
     assert run.may_start(0, 0)  # a reader leaving does not stop a started run
 
 

@@ -158,6 +158,10 @@ def test_swap_for_plant_sim_tracks_within_the_papers_pbsmc_errors(
             assert node_parameters(contents)[DRIVER]["backend"] == backend
         elif kept_time:  # a loop on time gives its metrics; a late one may lose its bag's tail
             pytest.fail(f"attempt {attempt} kept time but has no metrics:\n{output}")
+        # nothing the loop published is lost by the recorder: not the driver's 0 V frames
+        # before the run (they are not published while it is held), not the generator's last
+        # samples (it waits for their acknowledgement)
+        assert complete or not kept_time, (run["published"], run["written"], output)
         if run["error"] is None and within_the_paper(run):
             return  # tracked, on time or not
         (on_time if kept_time else late).append((run, stats, output))

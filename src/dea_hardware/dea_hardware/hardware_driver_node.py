@@ -5,7 +5,8 @@ stamp meaning of the simulated plant (the stamp is the ROS time the sample arriv
 reference generator, controllers and recorder cannot tell the two apart. It adds:
 
 - ``dea/applied_voltage`` (``dea_interfaces/VoltageCommand``): the voltage of every command frame
-  sent to the device, after the safety layer and the DAC's quantisation, stamped when sent;
+  sent to the device, after the safety layer and the DAC's quantisation, stamped when sent
+  (with ``wait_for_subscribers``, from the run's start: the 0 V frames before it are not);
 - ``/diagnostics``: link state, sample rate, frames dropped by reason, faults, counters;
 - the emergency stop: the services ``~/emergency_stop`` and ``~/reset`` (``std_srvs/Trigger``)
   and the topic ``dea/emergency_stop`` (``std_msgs/Bool``, ``true`` stops; only the service
@@ -539,7 +540,9 @@ class HardwareDriverNode(LifecycleNode):
                 self._outbox.put(functools.partial(self._displacement_out.publish, msg))
                 with self._timing_lock:
                     self._timing.sent(now_ns, time.monotonic())
-        if exchange.applied_voltage is not None:
+        # a run held for its readers has not begun: its 0 V frames would reach a recorder's
+        # bag or not by the luck of discovery (a fault's or a stop's 0 V is always published)
+        if exchange.applied_voltage is not None and not self._run.held:
             self._publish_applied(exchange.applied_voltage)
 
     def _publishing(self) -> bool:

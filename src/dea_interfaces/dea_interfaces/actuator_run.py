@@ -78,6 +78,11 @@ class RunWindow:
             return True
         return False
 
+    @property
+    def held(self) -> bool:
+        """Whether the run is still held for its readers (``wait_for_subscribers`` unmet)."""
+        return self.wait_for_subscribers > 0
+
     def is_over(self, stamp_ns: int) -> bool:
         """Whether a sample at ``stamp_ns`` is past the run's duration (the first one sets 0)."""
         if self.first_sample_ns is None:

@@ -103,6 +103,10 @@ class ReferenceGeneratorNode(Node):
         self._origin_ns = 0 if use_sim_time else self.get_clock().now().nanoseconds
         self._next_index = 0
         self.finished = False
+        # On the wall clock it is stopped by a signal, with the last tick's samples in flight: a
+        # publisher destroyed then drops them (the recorder lacked the last 5 of most runs, and
+        # the sweep waited its 5 s stall for them). In lockstep it ends with its trajectory.
+        self.acknowledge_on_exit = not use_sim_time
         self._publisher = self.create_publisher(Reference, REFERENCE_TOPIC, REFERENCE_QOS)
         self._extend(self._origin_ns)
         # A wall-clock timer reading the node's clock (sim or wall): it keeps extending the
