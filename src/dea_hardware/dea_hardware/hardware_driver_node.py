@@ -47,6 +47,7 @@ from typing import Any, TypeVar
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lifecycle_msgs.srv import ChangeState
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from std_msgs.msg import Bool
@@ -186,6 +187,9 @@ def fault_names(faults: Fault) -> str:
 
 
 _ERROR_POLL = 0.01  # s: how soon an internal error's transition runs on the executor
+# the longest the release's 0 V waits for its readers' acknowledgement (run_node's wait for the
+# rest came before the release); a publisher destroyed with it in flight drops it
+_RELEASE_ACK_TIMEOUT = Duration(seconds=1.0)
 
 
 class HardwareDriverNode(LifecycleNode):
@@ -442,6 +446,8 @@ class HardwareDriverNode(LifecycleNode):
             f"{dropped}"
         )
         self._outbox.close()  # what the release published goes out before the node is gone
+        if self.context.ok():
+            self._applied_out.publisher.wait_for_all_acked(_RELEASE_ACK_TIMEOUT)
         stats = {
             "mode": "hardware",
             "resent_samples": 0,

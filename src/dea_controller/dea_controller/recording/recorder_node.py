@@ -94,6 +94,12 @@ from dea_interfaces.qos import LOOP_QOS, REFERENCE_HISTORY_DEPTH, REFERENCE_QOS
 # plant_sim on the wall clock publish it from their first command on, before a discovery round
 # would have found it
 DEFAULT_TOPICS = list(LOOP_TOPIC_TYPES)
+# s between looks at the graph for new nodes (whose parameters are read) and topics: each of a
+# read's steps (node seen, its services matched, list, get) waits for the next look, and a
+# wall-clock run of a few seconds must not end before its plant's parameters are in (at the
+# status period, 0.25 s in a sweep, they came 0.7-0.8 s after the driver started, once never
+# in a 3 s run)
+DISCOVERY_PERIOD = 0.05
 KNOWN_TYPES = LOOP_TOPIC_TYPES
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
@@ -269,6 +275,7 @@ class RecorderNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(float(values["chunk_period"]), self._flush, clock=steady)
         self.create_timer(float(values["status_period"]), self._on_status, clock=steady)
+        self.create_timer(DISCOVERY_PERIOD, self._discover, clock=steady)
         self._messages_stop = threading.Event()
         self._messages_thread = threading.Thread(
             target=spin_until,
@@ -354,7 +361,7 @@ class RecorderNode(Node):
         self.get_logger().error(f"recording stopped: {error}")
         self._publish_status(DiagnosticStatus.ERROR, f"recording stopped: {error}")
 
-    def _on_status(self) -> None:
+    def _discover(self) -> None:
         if self.failure is not None:
             return
         # The graph changes under these queries (a node may leave between two calls), and a
@@ -365,10 +372,14 @@ class RecorderNode(Node):
                 self._read_new_nodes_parameters()
         except BagWriteError as error:
             self._stop_recording(error)
-            return
         except Exception as error:
-            self.get_logger().warning(f"discovery: {type(error).__name__}: {error}")
-        self._publish_status(DiagnosticStatus.OK, f"recording {len(self._bag.topics)} topics")
+            self.get_logger().warning(
+                f"discovery: {type(error).__name__}: {error}", throttle_duration_sec=5.0
+            )
+
+    def _on_status(self) -> None:
+        if self.failure is None:
+            self._publish_status(DiagnosticStatus.OK, f"recording {len(self._bag.topics)} topics")
 
     def _publish_status(self, level: bytes, message: str) -> None:
         status = DiagnosticStatus(
