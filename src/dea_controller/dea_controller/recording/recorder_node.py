@@ -304,8 +304,8 @@ class RecorderNode(Node):
 
         ``offered`` are the publishers' QoS profiles, kept in the bag as rosbag2 keeps them (so
         that ``ros2 bag play`` offers, e.g., the reference transient local again). A topic
-        found while running is subscribed by this node, on its own executor: the message
-        thread's executor is not told of entities added while it spins.
+        found while running is subscribed by the recorder node itself, on its own executor's
+        thread: nothing is added to the message node while another thread spins it.
         """
         cls = message_class(msgtype)  # first: a type without its package is refused whole
         if msgtype not in self._typestore.fielddefs:
