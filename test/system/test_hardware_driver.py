@@ -33,7 +33,7 @@ from dea_hardware.fuzz import extreme_frames
 from dea_hardware.scaling import RigScaling
 from dea_hardware.wire import FRAME_SIZE, Sample, encode_sample, slip_encode
 from dea_hardware.wire_tap import udp_kernel_drops
-from dea_interfaces.contract import APPLIED_VOLTAGE_TOPIC
+from dea_interfaces.contract import APPLIED_VOLTAGE_TOPIC, DISPLACEMENT_TOPIC, REFERENCE_TOPIC
 
 from .hardware_harness import (
     DRIVER,
@@ -150,18 +150,31 @@ def test_swap_for_plant_sim_tracks_within_the_papers_pbsmc_errors(
             f"{device_log}"
         )
         if run["error"] is None:
-            applied = "/" + APPLIED_VOLTAGE_TOPIC
-            contents = read_bag(Path(run["bag"]), {applied: ["voltage"]})
+            applied, displacement = "/" + APPLIED_VOLTAGE_TOPIC, "/" + DISPLACEMENT_TOPIC
+            stamps = ["header.stamp.sec", "header.stamp.nanosec"]
+            contents = read_bag(
+                Path(run["bag"]), {applied: ["voltage", *stamps], displacement: stamps}
+            )
             assert contents.counts[applied] > 1000
+            # A recorder starved on a loaded machine may lose messages the publishers' history
+            # no longer holds, but not these two: the reference (transient local, deep) to its
+            # last sample (the generator waits for its acknowledgement when stopped), and no
+            # applied voltage from before the run's first sample (none is published while the
+            # driver waits for its readers, so none reaches the bag by the luck of discovery)
+            reference = "/" + REFERENCE_TOPIC
+            assert run["written"][reference] == run["published"][reference], output
+            first = {
+                topic: min(
+                    contents.fields[topic][stamps[0]] + contents.fields[topic][stamps[1]] * 1e-9
+                )
+                for topic in (applied, displacement)
+            }
+            assert first[applied] >= first[displacement] - 0.002, first
             assert min(contents.fields[applied]["voltage"]) >= 0.0
             assert max(contents.fields[applied]["voltage"]) <= 4000.0
             assert node_parameters(contents)[DRIVER]["backend"] == backend
         elif kept_time:  # a loop on time gives its metrics; a late one may lose its bag's tail
             pytest.fail(f"attempt {attempt} kept time but has no metrics:\n{output}")
-        # nothing the loop published is lost by the recorder: not the driver's 0 V frames
-        # before the run (they are not published while it is held), not the generator's last
-        # samples (it waits for their acknowledgement)
-        assert complete or not kept_time, (run["published"], run["written"], output)
         if run["error"] is None and within_the_paper(run):
             return  # tracked, on time or not
         (on_time if kept_time else late).append((run, stats, output))
