@@ -6,6 +6,7 @@ import os
 import resource
 import signal
 import subprocess
+import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -19,7 +20,7 @@ from rosbags.highlevel import AnyReader
 
 from dea_controller.analysis.bag_metrics import DISPLACEMENT
 from dea_controller.analysis.metrics_cli import metrics_main
-from dea_controller.experiments.processes import NodeProcess
+from dea_controller.experiments.processes import NodeProcess, ros_arguments
 from dea_controller.experiments.run_monitor import BackgroundNode, RunMonitor
 from dea_controller.experiments.sweep import (
     Run,
@@ -38,6 +39,9 @@ from dea_controller.recording.bag_reader import (
 from dea_controller.recording.bag_writer import RESERVE_FILE
 from dea_controller.recording.recorder_status import DIAGNOSTICS_TOPIC, MESSAGES_KEY, STATUS_NAME
 from dea_controller.recording.recover_cli import recover_main
+from dea_interfaces.contract import set_stamp
+from dea_interfaces.msg import Displacement
+from dea_interfaces.qos import LOOP_QOS
 
 from .harness import env_for, new_domain_id
 
@@ -355,3 +359,63 @@ def test_a_disk_without_room_for_the_reserve_is_refused_at_start(tmp_path: Path)
         assert "No space left on device" in recorder.output()
         assert "free to be sure it can be closed" in recorder.output()
         assert not (disk / "bag").exists()
+
+
+# The recorder's entry point with BagWriter.write raising a RuntimeError (a bug, not a write
+# error) at its FAIL_AT-th call. argv: FAIL_AT, then the node's --ros-args.
+FAULTY_RECORDER = """
+import sys
+from dea_controller.recording import bag_writer, recorder_node
+fail_at = int(sys.argv.pop(1))
+original = bag_writer.BagWriter.write
+calls = 0
+def write(self, *args, **kwargs):
+    global calls
+    calls += 1
+    if calls == fail_at:
+        raise RuntimeError("injected fault in BagWriter.write")
+    return original(self, *args, **kwargs)
+bag_writer.BagWriter.write = write
+sys.exit(recorder_node.main())
+"""
+
+
+@pytest.mark.parametrize("message_executor", ["events", "single_threaded"])
+def test_an_exception_taking_messages_ends_the_recording_with_a_closed_bag(
+    tmp_path: Path, message_executor: str
+) -> None:
+    """A bug in the message thread (a RuntimeError at the 200th write) is no silent death: the
+    process exits 1 naming it, and the bag is closed with the 199 messages written before."""
+    domain = new_domain_id()
+    bag = tmp_path / "bag"
+    params = {"output": str(bag), "status_period": 0.1, "message_executor": message_executor}
+    log = (tmp_path / "recorder.log").open("wb")
+    recorder = subprocess.Popen(
+        [sys.executable, "-c", FAULTY_RECORDER, "200", *ros_arguments(params)],
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        env={**os.environ, **env_for(domain)},
+    )
+    monitor = RunMonitor(domain)
+    publisher = BackgroundNode("displacement_source", domain, parameter_services=False)
+    try:
+        out = publisher.node.create_publisher(Displacement, DISPLACEMENT, LOOP_QOS)
+        assert monitor.wait_for_status(lambda s: s.publishers.get(DISPLACEMENT, 0) > 0, 30.0)
+        for k in range(300):
+            msg = Displacement()
+            set_stamp(msg.header.stamp, k * 1_000_000)
+            out.publish(msg)
+        status = recorder.wait(timeout=30.0)
+    finally:
+        if recorder.poll() is None:
+            recorder.kill()
+        recorder.wait()
+        log.close()
+        publisher.close()
+        monitor.close()
+    output = (tmp_path / "recorder.log").read_text()
+    assert status == 1, output
+    assert "[FATAL] the message thread stopped: RuntimeError: injected fault" in output
+    check_bag(bag)
+    by_rosbags, by_mcap = counts_by_reader(bag)
+    assert by_rosbags == by_mcap == {DISPLACEMENT: 199}

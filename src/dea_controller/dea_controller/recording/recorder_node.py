@@ -15,6 +15,8 @@ What ``ros2 bag record -s mcap`` would write, plus what it takes to reproduce th
   with every message received before it (:mod:`dea_controller.recording.bag_writer` keeps the
   room for that), ``/diagnostics`` reports ERROR with the reason, and the process exits 1 with the
   reason and the messages written (and lost, if even closing found no room) in its log.
+  An exception in the thread that takes the messages (a bug) ends the recording the same way,
+  with the bag closed.
 - With ``record_parameters``, the parameters of every node that appears in the graph are read
   through its parameter services and kept in the bag, with ``custom_data`` (``key=value``
   strings, e.g. the git commit and controller type) in metadata.yaml's custom_data.
@@ -39,6 +41,7 @@ import math
 import os
 import threading
 import time
+import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -277,9 +280,10 @@ class RecorderNode(Node):
         self.create_timer(float(values["status_period"]), self._on_status, clock=steady)
         self.create_timer(DISCOVERY_PERIOD, self._discover, clock=steady)
         self._messages_stop = threading.Event()
+        self._messages_failure: str | None = None  # why the message thread ended, if it did
         self._messages_thread = threading.Thread(
-            target=spin_until,
-            args=(self._messages, message_executor, self._messages_stop.is_set),
+            target=self._take_messages,
+            args=(message_executor,),
             name="recorder_messages",
             daemon=True,
         )
@@ -289,6 +293,24 @@ class RecorderNode(Node):
             f"({self._bag.reserved / 2**20:g} MiB reserved to close it on a full disk; "
             f"messages on {message_executor})"
         )
+
+    def _take_messages(self, kind: str) -> None:
+        """The message thread: an exception in it (a bug) ends the recording, never silently.
+
+        The bag is closed with what it holds, /diagnostics reports ERROR, and the process exits
+        1 with the reason, as a write error would (a thread that died quietly would leave a
+        recorder reporting OK while it records nothing).
+        """
+        try:
+            spin_until(self._messages, kind, self._messages_stop.is_set)
+        except Exception as error:  # any: that is the point
+            reason = f"the message thread stopped: {type(error).__name__}: {error}"
+            with self._bag_lock:
+                self._messages_failure = reason
+            self.get_logger().error(f"{reason}\n{''.join(traceback.format_exception(error))}")
+            self.acknowledge_on_exit = True  # the ERROR status reaches its readers
+            self._publish_status(DiagnosticStatus.ERROR, f"recording stopped: {reason}")
+            self.finished = True
 
     def _string_array(self, name: str, default: list[str], description: str) -> list[str]:
         descriptor = ParameterDescriptor(description=description, read_only=True)
@@ -378,7 +400,7 @@ class RecorderNode(Node):
             )
 
     def _on_status(self) -> None:
-        if self.failure is None:
+        if self.failure is None and self._messages_failure is None:
             self._publish_status(DiagnosticStatus.OK, f"recording {len(self._bag.topics)} topics")
 
     def _publish_status(self, level: bytes, message: str) -> None:
@@ -478,6 +500,7 @@ class RecorderNode(Node):
             except BagWriteError as error:  # stopped on a full disk: no room left to close
                 self.failure = str(error)
                 self.get_logger().error(f"closing the bag failed: {error}")
+        self.failure = self.failure or self._messages_failure  # closed with what it holds
         stats = self.stats()
         written = ", ".join(f"{t} {n}" for t, n in stats["written"].items())
         self.get_logger().info(f"bag {self._bag.path} closed: {written}")
