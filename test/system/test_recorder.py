@@ -132,7 +132,12 @@ def test_kill_9_of_the_recorder_leaves_all_but_its_last_chunk(
             os.kill(run.nodes["recorder"].pid, signal.SIGKILL)
 
     domain = new_domain_id()
-    run = Run(spec, tmp_path / "bag", tmp_path, domain, SweepOptions(), {}, kill_halfway)
+    # chunk_period is wall time, the stamps lockstep's: at up to 2,600 steps/s here the default
+    # 0.5 s chunk could hold 1.3 s of samples (1.095 s lost once); 0.2 s holds at most 0.52 s
+    params = tmp_path / "recorder.yaml"
+    params.write_text("recorder:\n  ros__parameters:\n    chunk_period: 0.2\n")
+    options = SweepOptions(params_file=params)
+    run = Run(spec, tmp_path / "bag", tmp_path, domain, options, {}, kill_halfway)
     monitor = RunMonitor(domain)
     monitor_box.append(monitor)
     try:
