@@ -47,7 +47,6 @@ from typing import Any, TypeVar
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lifecycle_msgs.srv import ChangeState
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from std_msgs.msg import Bool
@@ -83,6 +82,7 @@ from dea_interfaces.contract import (
 from dea_interfaces.loop_timing import LoopTiming
 from dea_interfaces.msg import Displacement, VoltageCommand
 from dea_interfaces.node_runtime import (
+    ACK_TIMEOUT,
     REALTIME_PRIORITY_DESCRIPTION,
     REALTIME_PRIORITY_PARAMETER,
     STATS_FILE_PARAMETER,
@@ -187,9 +187,6 @@ def fault_names(faults: Fault) -> str:
 
 
 _ERROR_POLL = 0.01  # s: how soon an internal error's transition runs on the executor
-# the longest the release's 0 V waits for its readers' acknowledgement (run_node's wait for the
-# rest came before the release); a publisher destroyed with it in flight drops it
-_RELEASE_ACK_TIMEOUT = Duration(seconds=1.0)
 
 
 class HardwareDriverNode(LifecycleNode):
@@ -447,8 +444,13 @@ class HardwareDriverNode(LifecycleNode):
             f"{dropped}"
         )
         self._outbox.close()  # what the release published goes out before the node is gone
-        if self.context.ok():
-            self._applied_out.publisher.wait_for_all_acked(_RELEASE_ACK_TIMEOUT)
+        # the release's 0 V waits for its readers' acknowledgement as run_node's exit waits for
+        # the rest (which came before the release): a publisher destroyed with it in flight
+        # drops it
+        if self.context.ok() and not self._applied_out.publisher.wait_for_all_acked(ACK_TIMEOUT):
+            self.get_logger().warning(
+                "the release's 0 V was not acknowledged: a reader may lack it"
+            )
         stats = {
             "mode": "hardware",
             "resent_samples": 0,

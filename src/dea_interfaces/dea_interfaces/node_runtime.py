@@ -106,7 +106,10 @@ def apply_realtime_priority(node: Node) -> None:
     node.get_logger().info(f"the node's threads run under SCHED_FIFO priority {priority}")
 
 
-_ACK_TIMEOUT = Duration(seconds=1.0)
+# The longest a node's exit waits for its last messages' acknowledgements. The suite's Fast DDS
+# profile has writers send a heartbeat (which a reader answers with its acknowledgement) every
+# 0.1 s; at Fast DDS's default of 3 s most waits of this length gave up.
+ACK_TIMEOUT = Duration(seconds=1.0)
 _NOT_AWAITED = frozenset({"/parameter_events"})
 
 
@@ -115,20 +118,27 @@ def _wait_for_acknowledgements(node: Node) -> None:
 
     A publisher destroyed with samples in flight drops them: a recorder starved of CPU by a
     SCHED_FIFO loop lost a run's last 0.1 s that way. Acknowledgements come with the
-    middleware's heartbeats (about a second here); the publishers share one deadline,
-    ``_ACK_TIMEOUT`` from the first, and only a node that sets ``acknowledge_on_exit`` waits: a
-    wall-clock loop's nodes (in lockstep, each message is answered before the next is sent, so
-    a run's end is known to have been received).
+    middleware's heartbeats (every 0.1 s under the suite's profile); the publishers share one
+    deadline, ``ACK_TIMEOUT`` from the first, and a topic still unacknowledged then is named in
+    a warning (a reader may lack its last messages). Only a node that sets
+    ``acknowledge_on_exit`` waits: a wall-clock loop's nodes (in lockstep, each message is
+    answered before the next is sent, so a run's end is known to have been received).
     """
     if not getattr(node, "acknowledge_on_exit", False):
         return
-    deadline = time.monotonic() + _ACK_TIMEOUT.nanoseconds * 1e-9
+    deadline = time.monotonic() + ACK_TIMEOUT.nanoseconds * 1e-9
+    unacknowledged: list[str] = []
     for publisher in list(node.publishers):
-        remaining = deadline - time.monotonic()
-        if remaining <= 0.0:
-            return
-        if publisher.topic_name not in _NOT_AWAITED:
-            publisher.wait_for_all_acked(Duration(nanoseconds=round(remaining * 1e9)))
+        if publisher.topic_name in _NOT_AWAITED:
+            continue
+        remaining = max(deadline - time.monotonic(), 0.0)
+        if not publisher.wait_for_all_acked(Duration(nanoseconds=round(remaining * 1e9))):
+            unacknowledged.append(publisher.topic_name)
+    if unacknowledged:
+        node.get_logger().warning(
+            f"not acknowledged within {ACK_TIMEOUT.nanoseconds * 1e-9:g} s of the exit: "
+            f"{', '.join(unacknowledged)} (a reader may lack the last messages)"
+        )
 
 
 _STOP_POLL = 0.1  # s: the longest a stop request waits for the executor to look at it
