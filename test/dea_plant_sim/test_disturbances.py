@@ -1,4 +1,4 @@
-"""A run's push and sensor dropouts: when each is in force, and what is refused."""
+"""A run's push, e-stop and sensor dropouts: when each is in force, and what is refused."""
 
 from __future__ import annotations
 
@@ -13,6 +13,8 @@ def test_nothing_is_disturbed_by_default() -> None:
     quiet = Disturbances()
     assert all(quiet.force_at(t / 10) == 0.0 for t in range(100))
     assert not any(quiet.silent_at(t / 10) for t in range(100))
+    assert not any(quiet.stopped_at(t / 10) for t in range(100))
+    assert quiet.event is None
 
 
 def test_the_push_acts_over_its_half_open_interval() -> None:
@@ -21,6 +23,29 @@ def test_the_push_acts_over_its_half_open_interval() -> None:
     assert push.force_at(1.25) == -3e-3
     assert push.force_at(1.7499) == -3e-3
     assert push.force_at(1.75) == 0.0
+
+
+def test_the_e_stop_holds_over_its_half_open_interval_and_is_the_event() -> None:
+    """The e-stop's interval is the run's event, before a push's."""
+    estop = Disturbances(estop_start=1.25, estop_duration=0.5)
+    assert [estop.stopped_at(t) for t in (1.2499, 1.25, 1.7499, 1.75)] == [
+        False,
+        True,
+        True,
+        False,
+    ]
+    assert estop.event == (1.25, 1.75)
+    push = Disturbances(push_force=-3e-3, push_start=0.5, push_duration=0.25)
+    assert push.event == (0.5, 0.75)
+    # a plant's time is a float sum: 1250 steps of 1 ms fall short of 1.25, and still hold
+    t = 0.0
+    for _ in range(1250):
+        t += 1e-3
+    assert t < 1.25
+    assert estop.stopped_at(t)
+    assert Disturbances(push_force=1.0, push_start=1.25, push_duration=1.0).force_at(t) == 1.0
+    both = Disturbances(push_force=-3e-3, push_duration=0.1, estop_start=1.0, estop_duration=0.5)
+    assert both.event == (1.0, 1.5)
 
 
 def test_the_sensor_is_silent_for_its_length_out_of_every_period_from_its_start() -> None:
@@ -37,6 +62,7 @@ def test_the_sensor_is_silent_for_its_length_out_of_every_period_from_its_start(
     [
         ({"push_force": math.nan}, "push_force must be finite"),
         ({"push_duration": -1.0}, "push_duration must be finite and >= 0"),
+        ({"estop_duration": math.nan}, "estop_duration must be finite and >= 0"),
         ({"dropout_start": math.inf}, "dropout_start must be finite"),
         ({"dropout_every": 0.01, "dropout_length": 0.01}, "dropout_length must be shorter"),
     ],

@@ -75,16 +75,19 @@ def test_lockstep_nodes_compute_exactly_the_ros_free_loop(
     assert [s for s, _ in displacement] == [round(t * 1e9) for t in record.time]
 
 
-def test_lockstep_nodes_under_a_push_and_dropouts_compute_the_ros_free_regime(
+def test_lockstep_nodes_under_a_push_an_e_stop_and_dropouts_compute_the_ros_free_regime(
     tmp_path: Path,
 ) -> None:
-    """plant_sim's push_* and dropout_* parameters do in the nodes' loop what the regimes'
-    EventPlant and dropouts do in the ROS-free one: the samples taken (none in a silence), and
-    every one and its command, equal bit for bit (noise-free: a silent sample draws none)."""
+    """plant_sim's push_*, estop_* and dropout_* parameters do in the nodes' loop what the
+    regimes' EventPlant and dropouts do in the ROS-free one: the samples taken (none in a
+    silence), and every one and its command, equal bit for bit (noise-free: a silent sample
+    draws none)."""
     disturbances = Disturbances(
         push_force=-3e-3,
         push_start=0.3,
         push_duration=0.3,
+        estop_start=0.9,
+        estop_duration=0.2,
         dropout_every=0.2,
         dropout_length=0.02,
         dropout_start=0.5,

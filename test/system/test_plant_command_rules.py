@@ -123,3 +123,49 @@ def test_only_fresh_answers_to_its_own_samples_drive_the_realtime_plant(tmp_path
     # sample + ALLOWANCE of it (one clock: the system's)
     assert zero_at - newest >= TIMEOUT * 1e9
     assert zero_at - newest <= (TIMEOUT + SAMPLE_PERIOD + ALLOWANCE) * 1e9
+
+
+ESTOP_START, ESTOP_DURATION = 0.3, 0.3  # s of plant time
+
+
+def test_the_e_stop_holds_the_realtime_output_at_0_v_over_its_window(tmp_path: Path) -> None:
+    """estop_* on the wall clock: every sample answered at 2000 V throughout, and the output
+    (dea/applied_voltage) is 2000 V, then 0 V from estop_start, then 2000 V again from its end,
+    nothing else; the commands during the e-stop change nothing."""
+    params = {
+        "mode": "realtime",
+        "estop_start": ESTOP_START,
+        "estop_duration": ESTOP_DURATION,
+        "duration": 1.0,
+        # no watchdog fall while the test's answers come late on a loaded machine
+        "command_timeout": 1.0,
+        "command_max_age": 0.5,
+    }
+    with hardware_run(tmp_path) as run:
+        seen = run.side.seen
+        commands = run.side.node.create_publisher(VoltageCommand, VOLTAGE_COMMAND_TOPIC, 100)
+        plant = run.start("dea_plant_sim", "plant_sim", params)
+        assert seen.wait(
+            lambda s: bool(s.displacement) and commands.get_subscription_count() > 0, START
+        ), run.logs()
+        with seen.changed:
+            first = seen.displacement[0][0]
+        end_ns = first + round((ESTOP_START + ESTOP_DURATION + 0.1) * 1e9)
+        newest = first
+        while newest < end_ns:
+            commands.publish(command(newest, FRESH_VOLTAGE))
+            if not seen.wait(lambda s, n=newest: s.displacement[-1][0] > n, 5.0):
+                break  # the plant's run is over
+            with seen.changed:
+                newest = seen.displacement[-1][0]
+        with seen.changed:
+            applied = list(seen.applied)
+        plant.stop()
+    assert [v for _, v in applied] == [FRESH_VOLTAGE, 0.0, FRESH_VOLTAGE], applied
+    # the edges are seen at the first tick (or command) on or after them: the window is as
+    # long as asked, to within a tick, and (from the first sample this process got, which may
+    # come after the plant's first) began no later than estop_start
+    stopped, released = applied[1][0], applied[2][0]
+    assert (stopped - first) * 1e-9 <= ESTOP_START + ALLOWANCE, applied
+    held = (released - stopped) * 1e-9
+    assert ESTOP_DURATION - SAMPLE_PERIOD <= held <= ESTOP_DURATION + ALLOWANCE, applied

@@ -1,14 +1,17 @@
-"""What a run does to the simulated plant besides its commands: a push, sensor dropouts (ROS-free).
+"""What a run does to the simulated plant besides its commands: a push, an e-stop, dropouts.
 
 Times are s of plant time, from the run's first sample (lockstep: trajectory time).
 
 - A push: ``push_force`` N along +x (negative: against the actuation force) over
   [``push_start``, ``push_start + push_duration``), as a load or a finger would.
+- An e-stop: the amplifier's output held at 0 V over [``estop_start``, ``estop_start +
+  estop_duration``) whatever it is commanded, and the controller is not told (a driver's or a
+  hand's emergency stop): what the law winds up meanwhile shows when the output comes back.
 - Dropouts: from ``dropout_start`` on, the sensor is silent for ``dropout_length`` s out of every
   ``dropout_every`` s: no sample is taken or published, the plant runs on under the command in
   force, and the controller steps over the gap, as on a rig whose sensor or device stalls.
 
-``plant_sim`` applies both (parameters of the same names) and the ROS-free regimes of
+``plant_sim`` applies all three (parameters of the same names) and the ROS-free regimes of
 ``dea_controller.experiments.regimes`` use the same schedule, so a recorded run and a simulated
 one see the same events.
 """
@@ -21,14 +24,25 @@ from dataclasses import dataclass
 
 from dea_interfaces.parameters import ParameterSpec, ParameterValue
 
+# s: a plant's time is a sum of float steps (1.2499999999999 after 1250 steps of 1 ms); an
+# instant this close to an edge is taken as on it, so every path decides an edge the same way
+_EDGE = 1e-9
+
+
+def _within(t: float, start: float, duration: float) -> bool:
+    """Whether ``t`` lies in [start, start + duration), edges decided to within ``_EDGE``."""
+    return start <= t + _EDGE < start + duration
+
 
 @dataclass(frozen=True)
 class Disturbances:
-    """A push and a dropout pattern; the defaults disturb nothing."""
+    """A push, an e-stop and a dropout pattern; the defaults disturb nothing."""
 
     push_force: float = 0.0  # N
     push_start: float = 0.0  # s
     push_duration: float = 0.0  # s
+    estop_start: float = 0.0  # s
+    estop_duration: float = 0.0  # s; 0 = no e-stop
     dropout_every: float = 0.0  # s; 0 = no dropouts
     dropout_length: float = 0.0  # s
     dropout_start: float = 0.0  # s
@@ -41,6 +55,8 @@ class Disturbances:
         for name in (
             "push_start",
             "push_duration",
+            "estop_start",
+            "estop_duration",
             "dropout_every",
             "dropout_length",
             "dropout_start",
@@ -58,8 +74,21 @@ class Disturbances:
 
     def force_at(self, t: float) -> float:
         """The push at plant time ``t`` (s), N."""
-        pushed = self.push_start <= t < self.push_start + self.push_duration
+        pushed = _within(t, self.push_start, self.push_duration)
         return self.push_force if pushed else 0.0
+
+    def stopped_at(self, t: float) -> bool:
+        """Whether the e-stop holds the amplifier's output at 0 V at plant time ``t`` (s)."""
+        return _within(t, self.estop_start, self.estop_duration)
+
+    @property
+    def event(self) -> tuple[float, float] | None:
+        """s, s: when the e-stop (or else the push) begins and ends; None: neither."""
+        if self.estop_duration > 0.0:
+            return (self.estop_start, self.estop_start + self.estop_duration)
+        if self.push_duration > 0.0:
+            return (self.push_start, self.push_start + self.push_duration)
+        return None
 
     def silent_at(self, t: float) -> bool:
         """Whether the sensor takes no sample at plant time ``t`` (s)."""
@@ -86,6 +115,13 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "push_start", 0.0, "s after the run's first sample the push begins", read_only=True
     ),
     ParameterSpec("push_duration", 0.0, "s the push lasts (0 = no push)", read_only=True),
+    ParameterSpec(
+        "estop_start",
+        0.0,
+        "s after the run's first sample the e-stop holds the output at 0 V (unseen by the law)",
+        read_only=True,
+    ),
+    ParameterSpec("estop_duration", 0.0, "s the e-stop lasts (0 = no e-stop)", read_only=True),
     ParameterSpec(
         "dropout_every",
         0.0,

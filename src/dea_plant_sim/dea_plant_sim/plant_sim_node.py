@@ -3,9 +3,11 @@
 Subscribes ``dea/voltage_command``, publishes ``dea/displacement`` (the laser's reading, with the
 stamp of the instant it was taken): the same topics as the hardware driver, so either can be
 run under the same controller. The node only ticks :class:`~dea_plant_sim.plant.DeaPlant`, under
-the run's :class:`~dea_plant_sim.disturbances.Disturbances` (a push, sensor dropouts; none by
-default): a silent sample is neither taken nor published, and the plant runs on under the
-command in force (in lockstep, without waiting for an answer).
+the run's :class:`~dea_plant_sim.disturbances.Disturbances` (a push, an e-stop, sensor dropouts;
+none by default): a silent sample is neither taken nor published, and the plant runs on under
+the command in force (in lockstep, without waiting for an answer); under the e-stop the plant
+gets 0 V whatever the command (on the wall clock from the first tick in it, and
+``dea/applied_voltage`` says so).
 
 Timing, parameter ``mode``:
 
@@ -85,7 +87,8 @@ class PlantSimNode(Node):
         self.acknowledge_on_exit = self._mode == "realtime"
         self._period_ns = settings.period_ns
         self._clock_every = settings.clock_every
-        self._voltage = self._plant.min_voltage  # the command in force, V
+        self._voltage = self._plant.min_voltage  # the amplifier's output, V (realtime)
+        self._commanded = self._plant.min_voltage  # the command in force, V (realtime)
         # What the watchdog applies: 0 V, or the amplifier's lowest output if it cannot go as
         # low (DeaPlant refuses a negative min_voltage, so this is min_voltage itself)
         self._safe_voltage = max(0.0, self._plant.min_voltage)
@@ -179,11 +182,17 @@ class PlantSimNode(Node):
         self._plant.external_force = self._disturbances.force_at(self._plant.time)
         self._plant.step(voltage, dt)
 
+    def _step_lockstep(self, voltage: float) -> None:
+        """One sample period under the answer ``voltage``, or the safe 0 V under the e-stop."""
+        if self._disturbances.stopped_at(self._plant.time):
+            voltage = self._safe_voltage
+        self._step_plant(voltage, self._period_ns * 1e-9)
+
     def _publish_lockstep_sample(self) -> None:
         stamp_ns = self._step * self._period_ns
         # a silent sample is not taken: the plant runs on under the last answer
         while not self._run.is_over(stamp_ns) and self._disturbances.silent_at(stamp_ns * 1e-9):
-            self._step_plant(self._lockstep_voltage, self._period_ns * 1e-9)
+            self._step_lockstep(self._lockstep_voltage)
             self.silent_samples += 1
             self._step += 1
             stamp_ns = self._step * self._period_ns
@@ -246,6 +255,7 @@ class PlantSimNode(Node):
             self._finish()
             return
         self._enforce_watchdog(now_ns)
+        self._update_output(now_ns)  # the e-stop begins or ends between commands
         self._advance_to(now_ns)
         if self._disturbances.silent_at(self._plant.time):
             self.silent_samples += 1
@@ -266,7 +276,18 @@ class PlantSimNode(Node):
             self._apply(self._safe_voltage, min(fall_ns, now_ns))
 
     def _apply(self, voltage: float, now_ns: int) -> None:
-        """``voltage`` (finite) from ``now_ns`` on; a change is published on applied_voltage."""
+        """``voltage`` (finite) commanded from ``now_ns`` on (see :meth:`_update_output`)."""
+        self._commanded = voltage
+        self._update_output(now_ns)
+
+    def _update_output(self, now_ns: int) -> None:
+        """The amplifier's output from ``now_ns`` on: the command, or 0 V under the e-stop.
+
+        A change is published on applied_voltage.
+        """
+        plant_time = self._plant.time + (now_ns - self._plant_time_ns) * 1e-9
+        stopped = self._disturbances.stopped_at(plant_time)
+        voltage = self._safe_voltage if stopped else self._commanded
         # what the amplifier outputs (the plant would clip it the same way): a command beyond
         # the range changes nothing once the output is at the end of it
         output = min(max(voltage, self._plant.min_voltage), self._plant.max_voltage)
@@ -299,7 +320,7 @@ class PlantSimNode(Node):
                 self.stale_commands += 1  # a duplicate answer to a re-sent sample
                 return
             self._lockstep_voltage = voltage
-            self._step_plant(voltage, self._period_ns * 1e-9)
+            self._step_lockstep(voltage)
             self._step += 1
             self._publish_lockstep_sample()
             return

@@ -14,6 +14,7 @@ from ament_index_python.packages import get_package_share_directory
 
 from dea_controller.experiments.regimes import (
     DROPOUTS,
+    ESTOP,
     EVENT_END,
     EVENT_START,
     PAPER_SAMPLE_RATE,
@@ -45,8 +46,14 @@ PBSMC_LAW, PID_LAW, PID_NO_AW = default_laws()
 def test_the_event_plant_holds_0_v_and_pushes_only_within_its_intervals() -> None:
     """Asked for 3 kV throughout: 0 V applied over [0.01, 0.02) s, the command otherwise; a
     push only over its own interval."""
-    push = Disturbances(push_force=-1e-3, push_start=0.005, push_duration=0.01)
-    plant = EventPlant(DeaModelParams(), disturbances=push, zero_voltage=(0.01, 0.02))
+    events = Disturbances(
+        push_force=-1e-3,
+        push_start=0.005,
+        push_duration=0.01,
+        estop_start=0.01,
+        estop_duration=0.01,
+    )
+    plant = EventPlant(DeaModelParams(), disturbances=events)
     applied, pushed = [], []
     for _ in range(30):
         plant.step(3000.0, 1e-3)
@@ -110,7 +117,7 @@ def test_an_event_is_measured_after_it_ends_and_eq17_as_the_sweep_takes_it() -> 
     late = (t >= EVENT_END) & (t < 1.85)
     x[late] = r[late] - 50e-6  # 25 %, for 0.1 s after it
     x[t >= 2.5] += 3e-6  # 1.5 %, within the 2 % band
-    scenario = Scenario("e-stop", SINE, 1.0, 3.0, zero_voltage=(EVENT_START, EVENT_END))
+    scenario = Scenario("e-stop", SINE, 1.0, 3.0, disturbances=ESTOP)
     result = measure(scenario, PBSMC_LAW, record(t, x, r))
     assert result.e_m == pytest.approx(40.0, rel=1e-3)
     assert result.peak_after == pytest.approx(25.0, rel=1e-3)
@@ -122,7 +129,7 @@ def test_an_event_is_measured_after_it_ends_and_eq17_as_the_sweep_takes_it() -> 
 def e_stop_overshoots(laws: list[Law]) -> dict[str, float]:
     """Per law: its largest excursion above the reference after an e-stop it never saw, as a
     share of the reference's range."""
-    scenario = Scenario("e-stop", SINE, 1.0, 3.0, zero_voltage=(EVENT_START, EVENT_END))
+    scenario = Scenario("e-stop", SINE, 1.0, 3.0, disturbances=ESTOP)
     overshoots = {}
     for result, rec in run_regimes([scenario], laws):
         after = rec.time >= EVENT_END
@@ -216,13 +223,14 @@ def test_the_law_runs_with_the_values_it_is_given() -> None:
 
 
 @pytest.mark.parametrize(
-    ("file", "disturbances"), [("push.yaml", PUSH), ("dropouts.yaml", DROPOUTS)]
+    ("file", "disturbances"),
+    [("push.yaml", PUSH), ("estop.yaml", ESTOP), ("dropouts.yaml", DROPOUTS)],
 )
 def test_the_shipped_parameter_files_record_the_same_regimes(
     file: str, disturbances: Disturbances
 ) -> None:
-    """plant_sim's push.yaml and dropouts.yaml (for ``sweep --params-file``) are the regimes
-    the ROS-free table runs, so a recorded run and the table see the same events."""
+    """plant_sim's push.yaml, estop.yaml and dropouts.yaml (for ``sweep --params-file``) are
+    the regimes the ROS-free table runs, so a recorded run and the table see the same events."""
     share = Path(get_package_share_directory("dea_plant_sim"))
     values = read_parameters_file(share / "config" / file)["plant_sim"]
     defaults = {spec.name: spec.default for spec in DISTURBANCE_PARAMETERS}

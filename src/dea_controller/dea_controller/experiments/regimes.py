@@ -50,6 +50,7 @@ STEP_HEIGHT = 0.3e-3  # m: near the static stroke at 4 kV (about 0.34 mm)
 EVENT_START, EVENT_END = 1.25, 1.75  # s: the e-stop's and the push's half second
 # 3 mN against the actuation force (30 % of the amplifier's at 4 kV) over the event's interval
 PUSH = Disturbances(push_force=-3e-3, push_start=EVENT_START, push_duration=EVENT_END - EVENT_START)
+ESTOP = Disturbances(estop_start=EVENT_START, estop_duration=EVENT_END - EVENT_START)
 # from the second period on, 20 ms of silence every 200 ms
 DROPOUTS = Disturbances(dropout_every=0.2, dropout_length=0.02, dropout_start=1.0)
 PAPER_SAMPLE_RATE = 10_000.0  # Hz: the paper's 0.1 ms sample time
@@ -115,10 +116,9 @@ def paper_laws() -> tuple[Law, ...]:
 class EventPlant(DeaPlant):
     """Table 1's plant (or another) under the scenario's events, on its own clock.
 
-    ``disturbances``: a push and sensor dropouts, as ``plant_sim`` applies them (the dropouts
-    through :func:`dropouts`); ``sensor``: the plant's (the laser's, by default).
-    ``zero_voltage`` (s, s): the amplifier applies 0 V whatever it is
-    asked (an e-stop the controller does not see).
+    ``disturbances``: a push, an e-stop (0 V whatever the command, unseen by the law) and
+    sensor dropouts, as ``plant_sim`` applies them (the dropouts through :func:`dropouts`);
+    ``sensor``: the plant's (the laser's, by default).
     """
 
     def __init__(
@@ -126,18 +126,16 @@ class EventPlant(DeaPlant):
         params: DeaModelParams,
         *,
         disturbances: Disturbances | None = None,
-        zero_voltage: tuple[float, float] | None = None,
         sensor: LaserSensor | None = None,
     ) -> None:
         super().__init__(params, sensor=sensor)
         self._disturbances = disturbances if disturbances is not None else Disturbances()
-        self._zero_voltage = zero_voltage
 
     def step(self, voltage: float, dt: float) -> None:
         """Step as the plant does, with the events in force at the step's start."""
-        t = self.time + 1e-12  # the loop's steps start on whole ns: no rounding at the edges
+        t = self.time
         self.external_force = self._disturbances.force_at(t)
-        if self._zero_voltage is not None and self._zero_voltage[0] <= t < self._zero_voltage[1]:
+        if self._disturbances.stopped_at(t):
             voltage = 0.0
         super().step(voltage, dt)
 
@@ -160,24 +158,13 @@ class Scenario:
     period: float  # s: of the reference (the step's: its duration); eq. (17)'s window unit
     duration: float  # s
     plant: DeaModelParams = field(default_factory=DeaModelParams)
-    zero_voltage: tuple[float, float] | None = None  # s
     disturbances: Disturbances = field(default_factory=Disturbances)
     sample_rate: float = 1000.0  # Hz
     step: bool = False  # measured as a step response, not by eq. (17)
 
-    @property
-    def event(self) -> tuple[float, float] | None:
-        """s, s: when the scenario's e-stop or push begins and ends (None: neither)."""
-        if self.zero_voltage is not None:
-            return self.zero_voltage
-        d = self.disturbances
-        return (d.push_start, d.push_start + d.push_duration) if d.push_duration > 0.0 else None
-
     def run(self, law: Law) -> LoopRecord:
         """The loop with ``law`` through this scenario."""
-        plant = EventPlant(
-            self.plant, disturbances=self.disturbances, zero_voltage=self.zero_voltage
-        )
+        plant = EventPlant(self.plant, disturbances=self.disturbances)
         silences = self.disturbances.dropout_every > 0.0
         return simulate(
             build_controller(law.kind, law.values, VOLTAGE_MAP),
@@ -202,7 +189,7 @@ def scenarios(perturbed: DeaModelParams) -> list[Scenario]:
             step=True,
         ),
         # at 1 Hz, as long as a sweep's run (default_duration: 3 s)
-        Scenario("e-stop", sine, 1.0, default_duration(1.0), zero_voltage=(EVENT_START, EVENT_END)),
+        Scenario("e-stop", sine, 1.0, default_duration(1.0), disturbances=ESTOP),
         Scenario("push", sine, 1.0, default_duration(1.0), disturbances=PUSH),
         Scenario("dropouts", sine, 1.0, default_duration(1.0), disturbances=DROPOUTS),
         Scenario("perturbed plant, 1 Hz", sine, 1.0, default_duration(1.0), plant=perturbed),
@@ -279,11 +266,12 @@ def measure(scenario: Scenario, law: Law, record: LoopRecord) -> RegimeResult:
     # at 0 V, the same under every law, so peak_after and recovery_time tell the laws apart)
     window = whole_periods(t, scenario.period, skip=1)
     e = tracking_errors(x[window], r[window])
-    if scenario.event is None:
+    event = scenario.disturbances.event
+    if event is None:
         return RegimeResult(
             scenario.name, law.label, e.max_error_percent, e.rms_error_percent, saturated
         )
-    end = scenario.event[1]
+    end = event[1]
     span = float(np.ptp(r[window]))
     after = t >= end
     error = x[after] - r[after]

@@ -45,8 +45,8 @@ def figure(scenario: Scenario, runs: Sequence[tuple[RegimeResult, LoopRecord]], 
         error = (record.reference - record.measurement) * UM
         bottom.plot(record.time, error, color=colour, lw=0.9, label=result.law)
     for ax, unit in ((top, "displacement (mm)"), (bottom, "error x_d - x (um)")):
-        if scenario.event is not None:
-            ax.axvspan(*scenario.event, color="0.85", zorder=0)
+        if (event := scenario.disturbances.event) is not None:
+            ax.axvspan(*event, color="0.85", zorder=0)
         ax.set_xlabel("time (s)")
         ax.set_ylabel(unit)
         ax.grid(alpha=0.3)
