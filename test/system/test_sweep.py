@@ -10,10 +10,12 @@ import sys
 from pathlib import Path
 
 import pytest
+from ament_index_python.packages import get_package_share_directory
 
 from dea_controller.analysis.bag_metrics import bag_metrics
 from dea_controller.analysis.metrics_cli import metrics_main
 from dea_controller.experiments.processes import find_executable
+from dea_controller.experiments.regimes import Law, measure, scenarios
 from dea_controller.experiments.run_monitor import RunMonitor
 from dea_controller.experiments.sweep import (
     Run,
@@ -22,8 +24,10 @@ from dea_controller.experiments.sweep import (
     domain_for,
     run_sweep,
 )
-from dea_controller.experiments.sweep_plan import RunSpec
+from dea_controller.experiments.sweep_plan import RunSpec, plan
+from dea_controller.laws.catalogue import PBSMC, PID
 from dea_controller.recording.bag_reader import node_parameters, read_bag
+from dea_plant_sim.model import DeaModelParams
 
 from .harness import new_domain_id, sweep_cli
 
@@ -246,3 +250,50 @@ def test_ctrl_c_stops_the_sweep_with_the_run_under_way(tmp_path: Path) -> None:
     assert "interrupted" in stderr
     assert not (out / "pid_sine_0.1hz").exists()
     assert not processes_on_domains({domain_for(base, 0), domain_for(base, 1)})
+
+
+def test_the_recorded_saturating_step_and_e_stop_give_the_ros_free_regimes_figures(
+    tmp_path: Path,
+) -> None:
+    """The regimes the sweep can record: the saturating step (dea_controller's
+    saturating_step.yaml) with a PID without anti-windup, and the e-stop (dea_plant_sim's
+    estop.yaml) with PBSMC, in lockstep. Each bag's overshoot and settling, or peak and recovery
+    after the e-stop, are what the ROS-free regimes measure for the same law and events."""
+    share = {p: Path(get_package_share_directory(p)) for p in ("dea_controller", "dea_plant_sim")}
+    step_params = tmp_path / "step.yaml"
+    step_params.write_text(
+        (share["dea_controller"] / "config" / "saturating_step.yaml").read_text()
+        + "pid_controller:\n  ros__parameters:\n    anti_windup: false\n"
+    )
+    out = sys.stdout
+    (step,) = run_sweep(
+        plan(["pid"], "step"),
+        tmp_path / "step",
+        SweepOptions(params_file=step_params),
+        domain_base=new_domain_id(),
+        out=out,
+    )
+    (estop,) = run_sweep(
+        plan(["pbsmc"], "sine", [1.0]),
+        tmp_path / "estop",
+        SweepOptions(params_file=share["dea_plant_sim"] / "config" / "estop.yaml"),
+        domain_base=new_domain_id(),
+        out=out,
+    )
+    assert step.error is None, step.error
+    assert estop.error is None, estop.error
+    by_name = {s.name: s for s in scenarios(DeaModelParams())}
+    pid_no_aw = Law("PID, no anti-windup", PID, {"anti_windup": False})
+    step_scenario = by_name["saturating step"]
+    expected = measure(step_scenario, pid_no_aw, step_scenario.run(pid_no_aw))
+    assert expected.overshoot is not None
+    assert expected.overshoot > 1.0  # it does overshoot
+    assert step.overshoot == pytest.approx(expected.overshoot, rel=1e-6)
+    assert step.settling_time == pytest.approx(expected.settling_time, abs=1e-9)
+    assert (step.e_m, step.e_rms) == pytest.approx((expected.e_m, expected.e_rms), rel=1e-6)
+    estop_scenario = by_name["e-stop"]
+    pbsmc = Law("PBSMC", PBSMC)
+    expected = measure(estop_scenario, pbsmc, estop_scenario.run(pbsmc))
+    assert estop.peak_after == pytest.approx(expected.peak_after, rel=1e-6)
+    assert estop.recovery_time == pytest.approx(expected.recovery_time, abs=1e-9)
+    assert (estop.e_m, estop.e_rms) == pytest.approx((expected.e_m, expected.e_rms), rel=1e-6)

@@ -1,4 +1,5 @@
-"""Eq. (17): e_m and e_rms in percent of the reference's range; the measurement window."""
+"""Eq. (17): e_m and e_rms in percent of the reference's range; the measurement window; a step's
+response and an event's recovery."""
 
 from __future__ import annotations
 
@@ -7,7 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from dea_controller.analysis.metrics import tracking_errors, whole_periods
+from dea_controller.analysis.metrics import (
+    event_recovery,
+    settled_from,
+    step_response,
+    tracking_errors,
+    whole_periods,
+)
 
 
 def test_known_errors_of_a_constant_offset_and_a_spike() -> None:
@@ -58,3 +65,50 @@ def test_window_of_data_that_starts_late_skips_its_first_whole_period() -> None:
     assert t[mask][0] == pytest.approx(4.0)
     assert t[mask][-1] == pytest.approx(5.999)
     assert np.count_nonzero(mask) == 2000
+
+
+def test_a_step_response_gives_its_overshoot_settling_and_settled_errors() -> None:
+    """A 0.2 mm step at 0.5 s, before it 0 m: the response 10 % beyond at 0.6 s, 1 % off from
+    0.7 s on; samples before the step do not count, either sign of step."""
+    t = np.round(np.arange(0.0, 1.5, 1e-3), 9)
+    for sign in (1.0, -1.0):
+        height = sign * 2e-4
+        r = np.where(t >= 0.5, height, 0.0)
+        x = r.copy()
+        x[t < 0.5] = sign * 5e-4  # far off before the step: not the step's response
+        x[(t >= 0.5) & (t < 0.6)] = 0.5 * height
+        x[(t >= 0.6) & (t < 0.7)] = 1.1 * height
+        x[t >= 0.7] = 1.01 * height
+        step = step_response(t, x, r, 0.5, height)
+        assert step.overshoot == pytest.approx(10.0)
+        assert step.settling_time == pytest.approx(0.2)
+        assert step.max_error_percent == pytest.approx(1.0)
+        assert step.rms_error_percent == pytest.approx(1.0)
+
+
+def test_a_step_never_settled_or_not_reached_is_said() -> None:
+    t = np.linspace(0.0, 1.0, 101)
+    r = np.full(t.size, 1e-4)
+    never = step_response(t, np.where(t < 1.0, 0.0, 0.5e-4), r, 0.0, 1e-4)
+    assert math.isinf(never.settling_time)
+    assert never.overshoot == 0.0
+    with pytest.raises(ValueError, match="height must be finite and non-zero"):
+        step_response(t, r, r, 0.0, 0.0)
+    with pytest.raises(ValueError, match="no sample from the step"):
+        step_response(t, r, r, 2.0, 1e-4)
+
+
+def test_an_event_recovery_is_measured_from_its_end() -> None:
+    """40 % off during the event (not counted), 25 % for 0.1 s after it, then within 2 %."""
+    t = np.round(np.arange(0.0, 3.0, 1e-3), 9)
+    r = np.zeros(t.size)
+    x = np.where((t >= 1.25) & (t < 1.75), 0.4, 0.0)
+    x[(t >= 1.75) & (t < 1.85)] = 0.25
+    recovery = event_recovery(t, x, r, 1.75, 1.0)
+    assert recovery.peak_after == pytest.approx(25.0)
+    assert recovery.recovery_time == pytest.approx(0.1)
+    assert settled_from(t, x, 0.02) == pytest.approx(1.85)
+    with pytest.raises(ValueError, match="no sample after"):
+        event_recovery(t, x, r, 5.0, 1.0)
+    with pytest.raises(ValueError, match="range must be positive"):
+        event_recovery(t, x, r, 1.75, 0.0)

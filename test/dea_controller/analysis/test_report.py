@@ -81,11 +81,12 @@ def test_every_figure_is_written_and_embedded_with_the_numbers(sweep: Path, tmp_
 
 
 def test_a_figure_with_nothing_to_show_is_left_out_and_said_so(sweep: Path, tmp_path: Path) -> None:
-    """Closed-loop sines only: no open-loop figure, no triangle figure."""
+    """Closed-loop sines only: no open-loop figure, no triangle figure, no step figure."""
     report = write_report([sweep / "pid_1hz", sweep / "pbsmc_1hz"], tmp_path)
     assert not (tmp_path / "fig3b_open_loop.png").exists()
     assert not (tmp_path / "fig10_triangle.png").exists()
-    assert report.read_text().count("No run of this kind in these bags.") == 2
+    assert not (tmp_path / "step_response.png").exists()
+    assert report.read_text().count("No run of this kind in these bags.") == 3
 
 
 def test_bags_that_cannot_be_shown_are_named_and_none_is_an_error(

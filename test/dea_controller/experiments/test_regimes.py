@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from ament_index_python.packages import get_package_share_directory
 
+from dea_controller.analysis.metrics import SETTLING_BAND
 from dea_controller.experiments.regimes import (
     DROPOUTS,
     ESTOP,
@@ -19,7 +20,6 @@ from dea_controller.experiments.regimes import (
     EVENT_START,
     PAPER_SAMPLE_RATE,
     PUSH,
-    SETTLING_BAND,
     VOLTAGE_MAP,
     EventPlant,
     Law,

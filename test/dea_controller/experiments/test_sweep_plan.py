@@ -67,11 +67,27 @@ def test_triangle_sweep_uses_the_papers_periods() -> None:
         ({"duration": -1.0}, "duration must be positive"),
         ({"frequencies": [1.0, 1.0]}, "frequencies must differ"),
         ({"repetitions": 0}, "repetitions must be at least 1"),
+        ({"waveform": "step", "frequencies": [1.0]}, "a step has no frequency"),
+        ({"waveform": "step", "duration": 0.0}, "duration must be positive"),
     ],
 )
 def test_bad_sweep_choices_are_refused(kwargs: dict[str, object], match: str) -> None:
     with pytest.raises(ValueError, match=match):
         plan(**kwargs)  # type: ignore[arg-type]
+
+
+def test_a_step_sweep_runs_each_controller_once_for_its_duration() -> None:
+    """One run per controller, named without a frequency, 1.5 s unless given; repeated whole."""
+    runs = plan(["pbsmc", "pid"], "step")
+    assert [(r.controller, r.waveform, r.duration) for r in runs] == [
+        ("pbsmc", "step", 1.5),
+        ("pid", "step", 1.5),
+    ]
+    assert [r.name for r in runs] == ["pbsmc_step", "pid_step"]
+    assert runs[0].paper() is None
+    repeated = plan(["pid"], "step", duration=2.0, repetitions=2)
+    assert [r.name for r in repeated] == ["pid_step_rep01", "pid_step_rep02"]
+    assert all(r.duration == 2.0 for r in repeated)
 
 
 def test_the_open_loops_former_name_plans_the_open_loop() -> None:

@@ -24,7 +24,12 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
-from dea_controller.analysis.metrics import TrackingErrors, tracking_errors, whole_periods
+from dea_controller.analysis.metrics import (
+    event_recovery,
+    step_response,
+    tracking_errors,
+    whole_periods,
+)
 from dea_controller.analysis.ringing import Ringing, ringing
 from dea_controller.laws.catalogue import CONTROLLER_OF_EXECUTABLE
 from dea_controller.recording.bag_reader import BagContents, BagError, node_parameters, read_bag
@@ -36,6 +41,8 @@ from dea_interfaces.contract import (
     VOLTAGE_COMMAND_TOPIC,
     absolute,
 )
+from dea_plant_sim.disturbances import PARAMETERS as DISTURBANCE_PARAMETERS
+from dea_plant_sim.disturbances import Disturbances
 
 # the loop's topics as a bag recorded at the root namespace names them
 DISPLACEMENT = absolute(DISPLACEMENT_TOPIC)
@@ -54,7 +61,7 @@ class BagMetrics:
     controller: str  # "pbsmc", "pid", "open_loop" or "unknown"
     waveform: str  # "sine", "triangle", ... or "unknown"
     period: float  # s, of the reference
-    period_source: str  # "parameters", "given" or "estimated"
+    period_source: str  # "parameters", "given", "estimated" or "step" (the run's span)
     window_start: float  # s of trajectory time
     window_end: float  # s
     e_m: float  # %
@@ -63,6 +70,15 @@ class BagMetrics:
     messages: dict[str, int]  # topic -> messages in the bag
     ringing: Ringing | None = None  # of the voltage commands in the window, if asked for
     ringing_error: str | None = None  # why they could not be scored, if asked for
+    # a step reference: overshoot (% of the step) and 2 % settling (s after the step); e_m and
+    # e_rms are then in % of the step, from the settling on
+    overshoot: float | None = None
+    settling_time: float | None = None
+    # an e-stop or a push (plant_sim's recorded parameters), s of trajectory time, and the
+    # recovery after it: peak error (% of the reference's range), s into the 2 % band for good
+    event: tuple[float, float] | None = None
+    peak_after: float | None = None
+    recovery_time: float | None = None
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready fields."""
@@ -112,6 +128,27 @@ def _recorded_reference(contents: BagContents) -> tuple[str, float | None]:
     return waveform, None
 
 
+def _recorded_step(contents: BagContents) -> tuple[float, float] | None:
+    """(step_time s, height m) of a step reference, from the generator's recorded parameters."""
+    params = node_parameters(contents).get("reference_generator") or {}
+    if params.get("waveform") != "step":
+        return None
+    return float(params.get("step_time", 0.0)), float(params.get("amplitude", 0.0))
+
+
+def _recorded_event(contents: BagContents) -> tuple[float, float] | None:
+    """(start, end) s of plant time of plant_sim's recorded e-stop or push, if any."""
+    params = node_parameters(contents).get("plant_sim")
+    if not params:
+        return None
+    defaults = {spec.name: spec.default for spec in DISTURBANCE_PARAMETERS}
+    known = {name: params[name] for name in defaults if name in params}
+    try:
+        return Disturbances.from_parameters({**defaults, **known}).event
+    except (TypeError, ValueError):
+        return None  # a bag of another version of plant_sim: no event to measure against
+
+
 def _controller(contents: BagContents) -> str:
     if contents.custom_data.get("controller"):
         return contents.custom_data["controller"]
@@ -127,7 +164,8 @@ class RunSeries:
     ``time`` is s of trajectory time (from the first reference sample), one entry per
     displacement sample within the reference's span; ``reference`` is the cubic Hermite
     interpolation of the recorded reference at those instants (the trajectory the controller
-    tracked); ``window`` marks the whole periods that eq. (17) measures.
+    tracked); ``window`` marks the whole periods that eq. (17) measures (for a step: every
+    sample, the step measured by :func:`~dea_controller.analysis.metrics.step_response`).
     """
 
     bag: str
@@ -141,6 +179,8 @@ class RunSeries:
     window: np.ndarray  # bool
     voltage: np.ndarray | None  # V, the command answering each sample (NaN: none); if asked
     messages: dict[str, int]
+    step: tuple[float, float] | None = None  # (s, m): a step reference's time and height
+    event: tuple[float, float] | None = None  # s, s: plant_sim's e-stop or push
 
     @property
     def frequency(self) -> float:
@@ -227,17 +267,27 @@ def run_series(
     origin = int(t_r[0])
     ref_t = (t_r - origin) * 1e-9
     waveform, recorded = _recorded_reference(contents)
-    period, source = _period(period, recorded, ref_t, r_pos)
+    step = _recorded_step(contents)
     t = (t_y - origin) * 1e-9
+    # plant_sim's times count from its first sample (lockstep: trajectory time 0; on the wall
+    # clock, to within a sample, from the first one recorded)
+    event = _recorded_event(contents)
+    if event is not None:
+        event = (event[0] + float(t[0]), event[1] + float(t[0]))
     covered = (t >= ref_t[0]) & (t <= ref_t[-1])
     if not np.any(covered):
         msg = f"{path}: no displacement sample falls within the reference's time span"
         raise BagError(msg)
     t, y_a, t_y = t[covered], y_a[covered], t_y[covered]
-    try:
-        window = whole_periods(t, period, skip)
-    except ValueError as error:
-        raise BagError(f"{path}: {error}") from error
+    if step is not None:  # no period: the whole run is the step's response
+        period, source = (period or float(t[-1] - t[0]) or 1.0), "step"
+        window = np.ones(t.size, dtype=bool)
+    else:
+        period, source = _period(period, recorded, ref_t, r_pos)
+        try:
+            window = whole_periods(t, period, skip)
+        except ValueError as error:
+            raise BagError(f"{path}: {error}") from error
     return RunSeries(
         bag=str(path),
         controller=_controller(contents),
@@ -250,6 +300,8 @@ def run_series(
         window=window,
         voltage=_voltage_at(contents, t_y) if with_voltage else None,
         messages=dict(contents.counts),
+        step=step,
+        event=event,
     )
 
 
@@ -281,11 +333,7 @@ def bag_metrics(
     bag that cannot be measured.
     """
     run = run_series(path, period, skip, with_voltage=with_ringing)
-    window = run.window
-    try:
-        errors: TrackingErrors = tracking_errors(run.displacement[window], run.reference[window])
-    except ValueError as error:  # e.g. a window the recorded samples do not reach
-        raise BagError(f"{path}: {error} (window of {np.count_nonzero(window)} samples)") from error
+    e_m, e_rms, figures = run_errors(run)
     ringing, ringing_error = None, None
     if with_ringing:
         try:
@@ -298,12 +346,44 @@ def bag_metrics(
         waveform=run.waveform,
         period=run.period,
         period_source=run.period_source,
-        window_start=float(run.time[window][0]),
-        window_end=float(run.time[window][-1]),
-        e_m=errors.max_error_percent,
-        e_rms=errors.rms_error_percent,
-        samples=errors.samples,
+        window_start=float(run.time[run.window][0]),
+        window_end=float(run.time[run.window][-1]),
+        e_m=e_m,
+        e_rms=e_rms,
+        samples=int(np.count_nonzero(run.window)),
         messages=run.messages,
         ringing=ringing,
         ringing_error=ringing_error,
+        **figures,
     )
+
+
+def run_errors(run: RunSeries) -> tuple[float, float, dict[str, Any]]:
+    """(e_m %, e_rms %, the step's or the event's figures) of a run (see :class:`BagMetrics`).
+
+    Eq. (17) over the window; for a step, in % of the step from its settling on, with its
+    overshoot and settling time; after an e-stop or a push, the peak error and the recovery.
+    Raises BagError for a run that cannot be measured.
+    """
+    window = run.window
+    x, r = run.displacement[window], run.reference[window]
+    figures: dict[str, Any] = {"event": run.event}
+    try:
+        if run.step is not None:
+            step = step_response(run.time[window], x, r, *run.step)
+            e_m, e_rms = step.max_error_percent, step.rms_error_percent
+            figures |= {"overshoot": step.overshoot, "settling_time": step.settling_time}
+        else:
+            errors = tracking_errors(x, r)
+            e_m, e_rms = errors.max_error_percent, errors.rms_error_percent
+        if run.event is not None and run.event[1] < run.time[-1]:
+            span = float(np.ptp(r)) if run.step is None else abs(run.step[1])
+            recovery = event_recovery(run.time, run.displacement, run.reference, run.event[1], span)
+            figures |= {
+                "peak_after": recovery.peak_after,
+                "recovery_time": recovery.recovery_time,
+            }
+    except ValueError as error:  # e.g. a window the recorded samples do not reach
+        msg = f"{run.bag}: {error} (window of {np.count_nonzero(window)} samples)"
+        raise BagError(msg) from error
+    return e_m, e_rms, figures

@@ -32,8 +32,7 @@ from matplotlib import colormaps
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from dea_controller.analysis.bag_metrics import RunSeries, run_series
-from dea_controller.analysis.metrics import tracking_errors
+from dea_controller.analysis.bag_metrics import RunSeries, run_errors, run_series
 from dea_controller.analysis.paper import paper_errors
 from dea_controller.laws.catalogue import CONTROLLER_LABELS, CONTROLLERS, OPEN_LOOP
 from dea_controller.recording.bag_reader import BagError, expand_bags
@@ -68,9 +67,12 @@ def load(bags: Sequence[Path]) -> tuple[list[ReportRun], list[str]]:
         except BagError as error:
             refused.append(f"{bag}: {error}")
             continue
-        w = series.window
-        errors = tracking_errors(series.displacement[w], series.reference[w])
-        runs.append(ReportRun(series, errors.max_error_percent, errors.rms_error_percent))
+        try:
+            e_m, e_rms, _ = run_errors(series)
+        except BagError as error:
+            refused.append(str(error))
+            continue
+        runs.append(ReportRun(series, e_m, e_rms))
     return runs, refused
 
 
@@ -103,6 +105,8 @@ def _by_frequency(runs: Sequence[ReportRun]) -> dict[float, list[ReportRun]]:
 
 
 def _panel_title(series: RunSeries) -> str:
+    if series.waveform == "step" and series.step is not None:
+        return f"step of {series.step[1] * MM:.3g} mm at {series.step[0]:.3g} s"
     if series.waveform == "triangle":
         return f"triangle, period {series.period:.3g} s"
     return f"{series.frequency:.3g} Hz"
@@ -210,8 +214,9 @@ def write_report(bags: Sequence[Path], output: Path, title: str = "Report") -> P
         msg = "no bag to report on:\n" + "\n".join(refused or ["(none given)"])
         raise BagError(msg)
     output.mkdir(parents=True, exist_ok=True)
-    sines = [r for r in runs if r.series.waveform != "triangle"]
+    sines = [r for r in runs if r.series.waveform not in ("triangle", "step")]
     triangles = [r for r in runs if r.series.waveform == "triangle"]
+    steps = [r for r in runs if r.series.waveform == "step"]
     open_loop = [
         r
         for r in sines
@@ -238,6 +243,7 @@ def write_report(bags: Sequence[Path], output: Path, title: str = "Report") -> P
         ("Fig. 9: displacement against reference", "fig9_loops.png", sines, figure_loops),
         ("Fig. 3B: open-loop hysteresis", "fig3b_open_loop.png", open_loop, figure_open_loop),
         ("Fig. 10: triangle references", "fig10_triangle.png", triangles, figure_tracking),
+        ("Step responses", "step_response.png", steps, figure_tracking),
     ]
     for heading, name, subset, draw in figures:
         sections.append(f"## {heading}")

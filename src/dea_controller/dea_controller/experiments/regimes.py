@@ -31,7 +31,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dea_controller.analysis.metrics import tracking_errors, whole_periods
+from dea_controller.analysis.metrics import (
+    event_recovery,
+    step_response,
+    tracking_errors,
+    whole_periods,
+)
 from dea_controller.experiments.sweep_plan import default_duration
 from dea_controller.experiments.tuning import AMPLITUDE, OFFSET, VOLTAGE_MAP
 from dea_controller.laws.catalogue import PBSMC, PID
@@ -45,7 +50,6 @@ from dea_plant_sim.model import DeaModelParams
 from dea_plant_sim.plant import DeaPlant
 from dea_plant_sim.sensor import LaserSensor
 
-SETTLING_BAND = 0.02  # of the step (or of the reference's range): the 2 % band
 STEP_HEIGHT = 0.3e-3  # m: near the static stroke at 4 kV (about 0.34 mm)
 EVENT_START, EVENT_END = 1.25, 1.75  # s: the e-stop's and the push's half second
 # 3 mN against the actuation force (30 % of the amplifier's at 4 kV) over the event's interval
@@ -234,32 +238,20 @@ class RegimeResult:
     recovery_time: float | None = None  # s after the event into the 2 % band for good
 
 
-def _settled_from(t: np.ndarray, error: np.ndarray, band: float) -> float:
-    """The time from which |error| stays within ``band`` to the end (inf: never)."""
-    outside = np.flatnonzero(np.abs(error) > band)
-    if outside.size == 0:
-        return float(t[0])
-    last = outside[-1]
-    return float(t[last + 1]) if last + 1 < t.size else math.inf
-
-
 def measure(scenario: Scenario, law: Law, record: LoopRecord) -> RegimeResult:
     """The scenario's figures for ``record``."""
     t, x, r = record.time, record.measurement, record.reference
     saturated = float(np.mean(record.saturated))
     if scenario.step:
-        height = float(r[-1])  # from rest at 0 m
-        error = x - r
-        settle = _settled_from(t, error, SETTLING_BAND * height)
-        after = t >= min(settle, t[-1])
+        step = step_response(t, x, r, 0.0, float(r[-1]))  # from rest at 0 m
         return RegimeResult(
             scenario.name,
             law.label,
-            e_m=float(np.max(np.abs(error[after]))) / height * 100.0,
-            e_rms=float(np.sqrt(np.mean(error[after] ** 2))) / height * 100.0,
+            e_m=step.max_error_percent,
+            e_rms=step.rms_error_percent,
             saturated=saturated,
-            overshoot=max(float(np.max(x) - r[-1]), 0.0) / height * 100.0,
-            settling_time=settle,
+            overshoot=step.overshoot,
+            settling_time=step.settling_time,
         )
     # eq. (17) as the sweep measures a recorded run of the scenario: the whole periods after
     # the first, the event's included (a push's error is the law's; an e-stop's is the plant's
@@ -271,18 +263,15 @@ def measure(scenario: Scenario, law: Law, record: LoopRecord) -> RegimeResult:
         return RegimeResult(
             scenario.name, law.label, e.max_error_percent, e.rms_error_percent, saturated
         )
-    end = event[1]
-    span = float(np.ptp(r[window]))
-    after = t >= end
-    error = x[after] - r[after]
+    recovery = event_recovery(t, x, r, event[1], float(np.ptp(r[window])))
     return RegimeResult(
         scenario.name,
         law.label,
         e.max_error_percent,
         e.rms_error_percent,
         saturated,
-        peak_after=float(np.max(np.abs(error))) / span * 100.0,
-        recovery_time=_settled_from(t[after], error, SETTLING_BAND * span) - end,
+        peak_after=recovery.peak_after,
+        recovery_time=recovery.recovery_time,
     )
 
 

@@ -271,9 +271,12 @@ class Run:
     def _start_controller_side(self, monitor: RunMonitor, controller: str) -> None:
         """The reference generator and the controller, once the recorder hears them."""
         spec, sim, priority = self.spec, self.sim, self._priority
-        shape = (
-            {"frequency": spec.frequency} if spec.waveform == "sine" else {"period": spec.period}
-        )
+        # a step's level, height and time come from the parameters file (saturating_step.yaml)
+        shape: dict[str, float] = {}
+        if spec.waveform == "sine":
+            shape = {"frequency": spec.frequency}
+        elif spec.waveform == "triangle":
+            shape = {"period": spec.period}
         self._start(
             "dea_controller",
             "reference_generator",
@@ -424,6 +427,18 @@ class Run:
         return counts
 
 
+def _responses(result: RunResult) -> str:
+    """A step's overshoot and settling, an event's peak and recovery, for the run's line."""
+    parts = []
+    if result.overshoot is not None and result.settling_time is not None:
+        parts.append(f"overshoot {result.overshoot:.2f} %, settling {result.settling_time:.3f} s")
+    if result.peak_after is not None and result.recovery_time is not None:
+        parts.append(
+            f"peak after the event {result.peak_after:.1f} %, recovery {result.recovery_time:.3f} s"
+        )
+    return "".join(f", {p}" for p in parts)
+
+
 def run_sweep(
     runs: Sequence[RunSpec],
     sweep_dir: Path,
@@ -441,7 +456,8 @@ def run_sweep(
     interactive = out.isatty()
     results: list[RunResult] = []
     for index, spec in enumerate(runs):
-        label = f"[{index + 1}/{len(runs)}] {spec.controller} {spec.waveform} {spec.frequency:g} Hz"
+        label = f"[{index + 1}/{len(runs)}] {spec.controller} {spec.waveform}"
+        label += "" if spec.waveform == "step" else f" {spec.frequency:g} Hz"
         label += f" #{spec.repetition}" if spec.repetition else ""
 
         def progress(fraction: float, label: str = label) -> None:
@@ -481,6 +497,8 @@ def run_sweep(
                 result.samples = metrics.samples
                 if metrics.ringing is not None:
                     result.ringing, result.rings = metrics.ringing.score, metrics.ringing.rings
+                result.overshoot, result.settling_time = metrics.overshoot, metrics.settling_time
+                result.peak_after, result.recovery_time = metrics.peak_after, metrics.recovery_time
                 # topics the recorder subscribed that nobody published on are left out
                 result.written = {t: n for t, n in metrics.messages.items() if n}
         result.wall_time = time.monotonic() - start
@@ -496,6 +514,7 @@ def run_sweep(
             out.write(
                 f"{label}: e_m {result.e_m:.2f} %, e_rms {result.e_rms:.2f} %"
                 + (f" (paper {paper[0]:.2f} / {paper[1]:.2f})" if paper else "")
+                + _responses(result)
                 + f", ringing {ringing}, {result.samples} samples, "
                 + f"{result.wall_time:.1f} s; {recorded(result)}\n"
             )
@@ -524,7 +543,13 @@ def _parser() -> argparse.ArgumentParser:
         type=float,
         help="Hz (default: 0.1 0.5 1 4 for sines; 1/12 and 1/1.2 for triangles)",
     )
-    parser.add_argument("--waveform", default="sine", choices=WAVEFORMS)
+    parser.add_argument(
+        "--waveform",
+        default="sine",
+        choices=WAVEFORMS,
+        help="step: the reference generator's step, as --params-file gives it (e.g. "
+        "dea_controller's config/saturating_step.yaml), one run per controller, no frequencies",
+    )
     parser.add_argument(
         "--duration",
         type=float,

@@ -4,7 +4,10 @@ A sweep is every controller at every frequency of the reference: by default the 
 ``open_loop``, ``pid`` and ``pbsmc`` on sines of 0.1, 0.5, 1 and 4 Hz (Table 3), or on
 triangles of period 12 s and 1.2 s (Fig. 10). Each run lasts long enough for the errors to be
 measured over whole periods after the first: two periods at 0.1 Hz, three at 0.5 and 1 Hz, and
-in any case at least 2 s of samples after the first period (nine periods at 4 Hz).
+in any case at least 2 s of samples after the first period (nine periods at 4 Hz). A sweep
+of ``step`` references runs every controller once through the step the reference generator's
+parameters give (``config/saturating_step.yaml``: the saturating step of the regimes), and
+measures its overshoot and settling.
 
 On the wall clock a sweep can repeat every run (``repetitions``): the repetitions are
 summarised per controller and frequency, median and worst, against the same run in lockstep
@@ -30,7 +33,8 @@ from dea_controller.laws.catalogue import CONTROLLER_LABELS, CONTROLLERS, contro
 
 SINE_FREQUENCIES = (0.1, 0.5, 1.0, 4.0)  # Hz, Table 3
 TRIANGLE_PERIODS = (12.0, 1.2)  # s, Fig. 10
-WAVEFORMS = ("sine", "triangle")
+WAVEFORMS = ("sine", "triangle", "step")
+STEP_DURATION = 1.5  # s: a step run's default (the regimes' saturating step)
 
 
 @dataclass(frozen=True)
@@ -38,8 +42,8 @@ class RunSpec:
     """One run of a sweep: a controller tracking one reference."""
 
     controller: str  # "open_loop", "pid" or "pbsmc" (laws.catalogue)
-    waveform: str  # "sine" or "triangle"
-    period: float  # s, of the reference
+    waveform: str  # "sine", "triangle" or "step"
+    period: float  # s, of the reference (a step's: the run's duration)
     duration: float  # s of samples (trajectory time in lockstep)
     repetition: int = 0  # 1..N in a sweep that repeats its runs, 0 in one that does not
 
@@ -50,8 +54,9 @@ class RunSpec:
 
     @property
     def name(self) -> str:
-        """The run's bag name, e.g. ``pbsmc_sine_0.5hz`` (``..._rep03`` for a repetition)."""
-        name = f"{self.controller}_{self.waveform}_{self.frequency:g}hz"
+        """The run's bag name: ``pbsmc_sine_0.5hz``, ``pid_step`` (``..._rep03``: a repetition)."""
+        name = f"{self.controller}_{self.waveform}"
+        name += "" if self.waveform == "step" else f"_{self.frequency:g}hz"
         return f"{name}_rep{self.repetition:02d}" if self.repetition else name
 
     def paper(self) -> tuple[float, float] | None:
@@ -87,6 +92,15 @@ def plan(
     if waveform not in WAVEFORMS:
         msg = f"waveform must be one of {', '.join(WAVEFORMS)}, got {waveform!r}"
         raise ValueError(msg)
+    if waveform == "step":
+        if frequencies is not None:
+            msg = "a step has no frequency: leave out the frequencies"
+            raise ValueError(msg)
+        length = STEP_DURATION if duration is None else duration
+        if not (math.isfinite(length) and length > 0.0):
+            msg = f"duration must be positive, got {duration}"
+            raise ValueError(msg)
+        return _repeated([RunSpec(c, waveform, length, length) for c in controllers], repetitions)
     if frequencies is None:
         periods = [1.0 / f for f in SINE_FREQUENCIES] if waveform == "sine" else TRIANGLE_PERIODS
     else:
@@ -111,6 +125,11 @@ def plan(
             )
             raise ValueError(msg)
         runs.extend(RunSpec(c, waveform, period, length) for c in controllers)
+    return _repeated(runs, repetitions)
+
+
+def _repeated(runs: list[RunSpec], repetitions: int) -> list[RunSpec]:
+    """``runs`` once (``repetitions`` 1), or the whole set N times, each named for its turn."""
     if repetitions == 1:
         return runs
     return [
@@ -135,6 +154,10 @@ class RunResult:
     written: dict[str, int] | None = None  # topic -> messages in the bag
     ringing: float | None = None  # %: the ringing score of the voltage commands
     rings: bool | None = None  # the score above the ringing threshold
+    overshoot: float | None = None  # % of a step (bag_metrics.BagMetrics)
+    settling_time: float | None = None  # s after a step into its 2 % band
+    peak_after: float | None = None  # % after an e-stop or a push
+    recovery_time: float | None = None  # s after it into the 2 % band
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready fields, with the paper's figures for the run."""
@@ -158,6 +181,10 @@ class RunResult:
             "written": self.written,
             "ringing": self.ringing,
             "rings": self.rings,
+            "overshoot": self.overshoot,
+            "settling_time": self.settling_time,
+            "peak_after": self.peak_after,
+            "recovery_time": self.recovery_time,
         }
 
 
@@ -198,7 +225,12 @@ def _cell(result: RunResult | None) -> str:
         return "—"
     if result.e_m is None or result.e_rms is None:
         return "failed"
-    return f"{result.e_m:.2f} / {result.e_rms:.2f}"
+    cell = f"{result.e_m:.2f} / {result.e_rms:.2f}"
+    if result.overshoot is not None and result.settling_time is not None:
+        cell += f"; overshoot {result.overshoot:.2f} %, settling {result.settling_time:.3f} s"
+    if result.peak_after is not None and result.recovery_time is not None:
+        cell += f"; peak after {result.peak_after:.1f} %, recovery {result.recovery_time:.3f} s"
+    return cell
 
 
 def summary_markdown(results: Iterable[RunResult], title: str) -> str:
@@ -207,12 +239,16 @@ def summary_markdown(results: Iterable[RunResult], title: str) -> str:
     frequencies = sorted({r.spec.frequency for r in results})
     by_key = {(r.spec.controller, r.spec.frequency): r for r in results}
     controllers = [c for c in CONTROLLERS if any(r.spec.controller == c for r in results)]
-    header = "| Controller | " + " | ".join(f"{f:g} Hz" for f in frequencies) + " |"
+    steps = {r.spec.frequency for r in results if r.spec.waveform == "step"}
+    columns = ["step" if f in steps else f"{f:g} Hz" for f in frequencies]
+    header = "| Controller | " + " | ".join(columns) + " |"
     lines = [
         f"# {title}",
         "",
         "e_m / e_rms in % of the reference's range (eq. 17), over the whole periods after the "
-        "first; ours, then the paper's (Table 3; Fig. 10 for triangles) where it gives them.",
+        "first; ours, then the paper's (Table 3; Fig. 10 for triangles) where it gives them. "
+        "A step's: in % of the step, from its 2 % settling on; an e-stop's or a push's peak "
+        "and recovery: after its end.",
         "",
         header,
         "|" + "---|" * (len(frequencies) + 1),
