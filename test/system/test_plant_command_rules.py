@@ -125,7 +125,10 @@ def test_only_fresh_answers_to_its_own_samples_drive_the_realtime_plant(tmp_path
     assert zero_at - newest <= (TIMEOUT + SAMPLE_PERIOD + ALLOWANCE) * 1e9
 
 
-ESTOP_START, ESTOP_DURATION = 0.3, 0.3  # s of plant time
+# s of plant time; the start leaves a second for this process to get the plant's samples (it may
+# be matched with the plant's publisher after the plant has started: the first 55 ms missed in
+# one run, and with a start of 0.3 s the test's first command came after it in 2 runs of 5)
+ESTOP_START, ESTOP_DURATION = 1.0, 0.3
 
 
 def test_the_e_stop_holds_the_realtime_output_at_0_v_over_its_window(tmp_path: Path) -> None:
@@ -136,7 +139,7 @@ def test_the_e_stop_holds_the_realtime_output_at_0_v_over_its_window(tmp_path: P
         "mode": "realtime",
         "estop_start": ESTOP_START,
         "estop_duration": ESTOP_DURATION,
-        "duration": 1.0,
+        "duration": 2.0,
         # no watchdog fall while the test's answers come late on a loaded machine
         "command_timeout": 1.0,
         "command_max_age": 0.5,
