@@ -250,3 +250,71 @@ def test_a_window_that_the_samples_do_not_reach_is_refused_with_the_reason(
     )
     with pytest.raises(BagError, match=r"no samples .* \(window of 0 samples\)"):
         bag_metrics(tmp_path / "gap")
+
+
+def test_a_step_bag_gives_its_overshoot_settling_and_settled_errors(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A recorded ``waveform: step`` (0.1 mm at 0.2 s from 0.05 mm): the displacement 10 %
+    beyond from 0.25 s, 1 % off from 0.3 s. Measured as a step over the whole run (no period),
+    in % of the step from its settling on; ``metrics`` prints the step's figures."""
+    t_ns = np.arange(0, 1001, dtype=np.int64) * 1_000_000
+    t = t_ns * 1e-9
+    level, height, at = 5e-5, 1e-4, 0.2
+    reference = np.where(t >= at, level + height, level)
+    measured = reference.copy()
+    measured[(t >= at) & (t < 0.25)] = level + 0.5 * height
+    measured[(t >= 0.25) & (t < 0.3)] = level + 1.1 * height
+    measured[t >= 0.3] = level + 1.01 * height
+    bag = tmp_path / "step"
+    write_loop_bag(
+        bag,
+        displacement=(t_ns, measured),
+        # a step's reference samples carry zero velocity, and one on each side of the edge
+        reference=(t_ns, reference, np.zeros(t.size)),
+        node_parameters={
+            "reference_generator": {
+                "waveform": "step",
+                "amplitude": height,
+                "offset": level,
+                "step_time": at,
+            }
+        },
+    )
+    m = bag_metrics(bag)
+    assert (m.waveform, m.period_source) == ("step", "step")
+    assert m.overshoot == pytest.approx(10.0)
+    assert m.settling_time == pytest.approx(0.1)
+    assert m.e_m == pytest.approx(1.0)
+    assert m.samples == 1001
+    assert m.peak_after is None
+    assert metrics_main([str(bag)]) == 0
+    assert "overshoot 10.00 %, settling 0.100 s" in capsys.readouterr().out
+
+
+def test_a_recorded_e_stop_gives_the_peak_and_recovery_after_it(tmp_path: Path) -> None:
+    """plant_sim's recorded estop_* (1.25-1.75 s): 40 % off during it, 25 % for 0.1 s after."""
+    t = np.arange(0, 3001) * 1e-3
+    error = np.where((t >= 1.25) & (t < 1.75), 0.4 * RANGE, 0.0)
+    error[(t >= 1.75) & (t < 1.85)] = 0.25 * RANGE
+    bag = loop_bag(tmp_path / "run", error=error)
+    plain = bag_metrics(bag)
+    assert plain.event is None
+    assert plain.peak_after is None
+    with_estop = tmp_path / "estop"
+    t_ns = np.arange(0, 3001, dtype=np.int64) * 1_000_000
+    t_ref_ns = np.arange(0, 3001, 10, dtype=np.int64) * 1_000_000
+    write_loop_bag(
+        with_estop,
+        displacement=(t_ns, reference_at(t, 1.0)[0] + error),
+        reference=(t_ref_ns, *reference_at(t_ref_ns * 1e-9, 1.0)),
+        node_parameters={
+            "reference_generator": {"waveform": "sine", "frequency": 1.0},
+            "plant_sim": {"estop_start": 1.25, "estop_duration": 0.5},
+        },
+    )
+    m = bag_metrics(with_estop)
+    assert m.event == (pytest.approx(1.25), pytest.approx(1.75))
+    assert m.peak_after == pytest.approx(25.0, rel=1e-3)
+    assert m.recovery_time == pytest.approx(0.1, abs=1e-9)
+    assert m.e_m == pytest.approx(plain.e_m)

@@ -19,7 +19,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
@@ -83,6 +83,39 @@ class BagMetrics:
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready fields."""
         return asdict(self)
+
+
+class ResponseFigures(Protocol):
+    """A run's step and event figures (:class:`BagMetrics`, the sweep's results)."""
+
+    @property
+    def overshoot(self) -> float | None:
+        """%, of a step."""
+
+    @property
+    def settling_time(self) -> float | None:
+        """Time (s) after a step into its 2 % band for good."""
+
+    @property
+    def peak_after(self) -> float | None:
+        """%, of the reference's range: the largest error after an e-stop or a push."""
+
+    @property
+    def recovery_time(self) -> float | None:
+        """Time (s) after the event into the 2 % band for good."""
+
+
+def response_notes(figures: ResponseFigures) -> list[str]:
+    """A step's overshoot and settling, an event's peak and recovery, as text (those it has)."""
+    notes = []
+    if figures.overshoot is not None and figures.settling_time is not None:
+        notes.append(f"overshoot {figures.overshoot:.2f} %, settling {figures.settling_time:.3f} s")
+    if figures.peak_after is not None and figures.recovery_time is not None:
+        notes.append(
+            f"peak after the event {figures.peak_after:.1f} %, "
+            f"recovery {figures.recovery_time:.3f} s"
+        )
+    return notes
 
 
 def stamps_ns(fields: Mapping[str, np.ndarray]) -> np.ndarray:

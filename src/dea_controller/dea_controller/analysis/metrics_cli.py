@@ -2,8 +2,9 @@
 
 Prints e_m and e_rms of each bag (a folder of bags, such as a sweep's, stands for every bag in
 it). A bag that cannot be measured is named on stderr with the reason, no number is printed for
-it, and the exit status is 1. With ``--ringing`` each bag's voltage commands are scored for
-ringing too (:mod:`dea_controller.analysis.ringing`). ROS-free.
+it, and the exit status is 1. A step's overshoot and settling, and the peak and recovery after
+a recorded e-stop or push, follow on the bag's line. With ``--ringing`` each bag's voltage
+commands are scored for ringing too (:mod:`dea_controller.analysis.ringing`). ROS-free.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from dea_controller.analysis.bag_metrics import BagMetrics, bag_metrics
+from dea_controller.analysis.bag_metrics import BagMetrics, bag_metrics, response_notes
 from dea_controller.analysis.ringing import RING_THRESHOLD
 from dea_controller.recording.bag_reader import BagError, expand_bags
 
@@ -40,6 +41,7 @@ def format_table(rows: Sequence[BagMetrics]) -> str:
             line += f"  {m.ringing.score:11.2f}{rings}"
         elif m.ringing_error:
             line += f"  {'-':>11} ({m.ringing_error.rpartition(': no ringing score: ')[2]})"
+        line += "".join(f"; {note}" for note in response_notes(m))
         lines.append(line)
     return "\n".join(lines)
 

@@ -39,6 +39,7 @@ from dea_controller.analysis.bag_metrics import (
     REFERENCE,
     VOLTAGE_COMMAND,
     bag_metrics,
+    response_notes,
 )
 from dea_controller.analysis.report import write_report
 from dea_controller.experiments.processes import (
@@ -427,18 +428,6 @@ class Run:
         return counts
 
 
-def _responses(result: RunResult) -> str:
-    """A step's overshoot and settling, an event's peak and recovery, for the run's line."""
-    parts = []
-    if result.overshoot is not None and result.settling_time is not None:
-        parts.append(f"overshoot {result.overshoot:.2f} %, settling {result.settling_time:.3f} s")
-    if result.peak_after is not None and result.recovery_time is not None:
-        parts.append(
-            f"peak after the event {result.peak_after:.1f} %, recovery {result.recovery_time:.3f} s"
-        )
-    return "".join(f", {p}" for p in parts)
-
-
 def run_sweep(
     runs: Sequence[RunSpec],
     sweep_dir: Path,
@@ -514,7 +503,7 @@ def run_sweep(
             out.write(
                 f"{label}: e_m {result.e_m:.2f} %, e_rms {result.e_rms:.2f} %"
                 + (f" (paper {paper[0]:.2f} / {paper[1]:.2f})" if paper else "")
-                + _responses(result)
+                + "".join(f", {note}" for note in response_notes(result))
                 + f", ringing {ringing}, {result.samples} samples, "
                 + f"{result.wall_time:.1f} s; {recorded(result)}\n"
             )

@@ -27,6 +27,7 @@ from dea_controller.analysis.bag_metrics import (
     DISPLACEMENT,
     REFERENCE,
     VOLTAGE_COMMAND,
+    response_notes,
 )
 from dea_controller.analysis.paper import paper_errors
 from dea_controller.laws.catalogue import CONTROLLER_LABELS, CONTROLLERS, controller_named
@@ -225,12 +226,7 @@ def _cell(result: RunResult | None) -> str:
         return "—"
     if result.e_m is None or result.e_rms is None:
         return "failed"
-    cell = f"{result.e_m:.2f} / {result.e_rms:.2f}"
-    if result.overshoot is not None and result.settling_time is not None:
-        cell += f"; overshoot {result.overshoot:.2f} %, settling {result.settling_time:.3f} s"
-    if result.peak_after is not None and result.recovery_time is not None:
-        cell += f"; peak after {result.peak_after:.1f} %, recovery {result.recovery_time:.3f} s"
-    return cell
+    return "; ".join([f"{result.e_m:.2f} / {result.e_rms:.2f}", *response_notes(result)])
 
 
 def summary_markdown(results: Iterable[RunResult], title: str) -> str:
