@@ -30,6 +30,8 @@ setup(
             f"open_loop_controller = {PACKAGE}.nodes.open_loop_controller_node:main",
             f"recorder = {PACKAGE}.recording.recorder_node:main",
             f"recover_bag = {PACKAGE}.recording.recover_cli:recover_main",
+            f"play = {PACKAGE}.recording.play_node:main",
+            f"bag_info = {PACKAGE}.recording.bag_info_cli:main",
             f"metrics = {PACKAGE}.analysis.metrics_cli:metrics_main",
             f"report = {PACKAGE}.analysis.report:main",
             f"identify = {PACKAGE}.analysis.identify_cli:main",

@@ -36,7 +36,6 @@ recorder had read its nodes' parameters. The bag is shared under a lock.
 
 from __future__ import annotations
 
-import importlib
 import math
 import os
 import threading
@@ -56,14 +55,6 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.task import Future
-from rosbags.interfaces import (
-    Qos,
-    QosDurability,
-    QosHistory,
-    QosLiveliness,
-    QosReliability,
-    QosTime,
-)
 
 from dea_controller.recording.bag_writer import BagWriteError, BagWriter, typestore_for
 from dea_controller.recording.recorder_status import (
@@ -75,6 +66,7 @@ from dea_controller.recording.recorder_status import (
     PUBLISHERS_KEY,
     STATUS_NAME,
 )
+from dea_controller.recording.ros_conversions import bag_qos, message_class
 from dea_interfaces.contract import (
     LOOP_TOPIC_TYPES,
     REFERENCE_TOPIC,
@@ -147,32 +139,6 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ),
     ParameterSpec(STATS_FILE_PARAMETER, "", STATS_FILE_DESCRIPTION, read_only=True),
 )
-
-
-def message_class(msgtype: str) -> Any:  # noqa: ANN401 (a generated message class)
-    """The Python class of ``pkg/msg/Name``."""
-    package, _, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{package}.msg"), name)
-
-
-def bag_qos(profile: QoSProfile) -> Qos:
-    """An rclpy QoS profile as rosbags keeps it in metadata.yaml (the rmw enum values)."""
-
-    def duration(d: Any) -> QosTime:  # noqa: ANN401 (an rclpy Duration)
-        sec, nsec = divmod(int(d.nanoseconds), 1_000_000_000)
-        return QosTime(sec=sec, nsec=nsec)
-
-    return Qos(
-        history=QosHistory(int(profile.history)),
-        depth=int(profile.depth),
-        reliability=QosReliability(int(profile.reliability)),
-        durability=QosDurability(int(profile.durability)),
-        deadline=duration(profile.deadline),
-        lifespan=duration(profile.lifespan),
-        liveliness=QosLiveliness(int(profile.liveliness)),
-        liveliness_lease_duration=duration(profile.liveliness_lease_duration),
-        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
-    )
 
 
 def parse_custom_data(items: list[str]) -> dict[str, str]:

@@ -1,0 +1,93 @@
+"""A recorded bag's messages as ``play`` publishes them: serialized, in time order (ROS-free).
+
+What is played: every topic of the bag except the commands (:data:`COMMAND_TOPICS`: a replayed
+voltage command would drive a live amplifier), unless the topics are named, when exactly those
+are played, commands included. Each message keeps its recorded bytes (CDR, not decoded) and its
+recorded time (the bag's log time, ns); the wall-clock instant it is due is the time since the
+first played message divided by the rate.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from rosbags.interfaces import Qos
+from rosbags.rosbag2 import Reader
+
+from dea_controller.recording.bag_reader import BagError, check_bag
+from dea_interfaces.contract import EMERGENCY_STOP_TOPIC, VOLTAGE_COMMAND_TOPIC, absolute
+
+# topics a replay must not publish unless asked by name: what they carry acts on the rig
+COMMAND_TOPICS = frozenset({absolute(VOLTAGE_COMMAND_TOPIC), absolute(EMERGENCY_STOP_TOPIC)})
+
+
+@dataclass(frozen=True)
+class BagTopic:
+    """One topic of a bag: its type, its publishers' recorded QoS and its message count."""
+
+    name: str
+    msgtype: str  # e.g. "dea_interfaces/msg/Displacement"
+    offered_qos: tuple[Qos, ...]
+    count: int
+
+
+def bag_topics(path: Path) -> dict[str, BagTopic]:
+    """The topics of the finished bag at ``path``; BagError says why a bag cannot be read."""
+    check_bag(path)
+    topics: dict[str, BagTopic] = {}
+    try:
+        with Reader(path) as reader:
+            for connection in reader.connections:
+                offered = getattr(connection.ext, "offered_qos_profiles", ()) or ()
+                known = topics.get(connection.topic)
+                count = connection.msgcount + (known.count if known else 0)
+                topics[connection.topic] = BagTopic(
+                    connection.topic, connection.msgtype, tuple(offered), count
+                )
+    except Exception as error:  # rosbags raises its own errors for a bag it cannot read
+        raise BagError(f"{path}: {error}") from error
+    return topics
+
+
+def choose_topics(
+    available: Mapping[str, BagTopic], named: Sequence[str] | None = None
+) -> tuple[list[str], list[str]]:
+    """(topics to play, command topics withheld), both sorted.
+
+    ``named`` None: every topic but the commands; named: exactly those (a command too).
+    Raises ValueError naming a topic the bag does not have.
+    """
+    if named is None:
+        withheld = sorted(t for t in available if t in COMMAND_TOPICS)
+        return sorted(t for t in available if t not in COMMAND_TOPICS), withheld
+    chosen = sorted({absolute(t) for t in named})
+    missing = [t for t in chosen if t not in available]
+    if missing:
+        msg = f"not in the bag: {', '.join(missing)} (it has {', '.join(sorted(available))})"
+        raise ValueError(msg)
+    return chosen, []
+
+
+def check_rate(rate: float) -> float:
+    """``rate`` if it is a playback rate (> 0; inf: as fast as the messages go out)."""
+    if math.isnan(rate) or rate <= 0.0:
+        msg = f"rate must be > 0 (inf: as fast as possible), got {rate!r}"
+        raise ValueError(msg)
+    return rate
+
+
+def due_after(time_ns: int, first_ns: int, rate: float) -> float:
+    """Seconds after the start at which a message recorded at ``time_ns`` is due."""
+    return 0.0 if math.isinf(rate) else (time_ns - first_ns) * 1e-9 / rate
+
+
+def messages(path: Path, topics: Sequence[str]) -> Iterator[tuple[str, int, bytes]]:
+    """(topic, recorded time ns, serialized message) of ``topics`` in the bag, in time order."""
+    wanted = set(topics)
+    with Reader(path) as reader:
+        connections = [c for c in reader.connections if c.topic in wanted]
+        for connection, timestamp, data in reader.messages(connections=connections):
+            yield connection.topic, int(timestamp), bytes(data)

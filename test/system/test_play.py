@@ -1,0 +1,149 @@
+"""``play``: a recorded run played into the recorder gives a bag that holds the same messages,
+byte for byte and in order, without the voltage commands unless they are named."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from dea_controller.experiments.processes import find_executable, ros_arguments
+from dea_controller.experiments.run_monitor import RunMonitor
+from dea_controller.experiments.sweep import SweepOptions, run_sweep
+from dea_controller.experiments.sweep_plan import RunSpec
+
+from .harness import env_for, new_domain_id
+
+COMMAND = "/dea/voltage_command"
+
+
+def recorded(bag: Path) -> dict[str, list[bytes]]:
+    """Per topic, the serialized messages of a bag in log-time order (read with mcap)."""
+    (mcap_file,) = bag.glob("*.mcap")
+    topics: dict[str, list[bytes]] = {}
+    with mcap_file.open("rb") as stream:
+        for _, channel, message in make_reader(stream).iter_messages(log_time_order=True):
+            topics.setdefault(channel.topic, []).append(message.data)
+    return topics
+
+
+@pytest.fixture(scope="module")
+def source_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A recorded lockstep run: PBSMC on a 4 Hz sine, 2.25 s."""
+    out = tmp_path_factory.mktemp("source")
+    (result,) = run_sweep(
+        [RunSpec("pbsmc", "sine", 0.25, 2.25)],
+        out,
+        SweepOptions(),
+        domain_base=new_domain_id(),
+        out=sys.stdout,
+    )
+    assert result.error is None, result.error
+    return Path(result.bag)
+
+
+REPO = Path(__file__).resolve().parents[2]
+ROS2 = str(REPO / "tools" / "bin" / "ros2")  # the stand-in: ros2 bag play/record/info
+
+
+def play_into_recorder(
+    source: Path,
+    workdir: Path,
+    play_args: list[str],
+    played_topics: set[str],
+    *,
+    through_ros2: bool = False,
+) -> tuple[dict[str, list[bytes]], str]:
+    """Play ``source`` into a recorder on a domain of its own, until the recorder holds all of
+    ``played_topics``; (the new bag's topics, the player's output). ``through_ros2``: both
+    started as ``ros2 bag record`` / ``ros2 bag play`` (the stand-in), else as
+    dea_controller's recorder and play."""
+    domain = new_domain_id()
+    env = {**os.environ, **env_for(domain)}
+    bag = workdir / "replayed"
+    monitor = RunMonitor(domain)
+    if through_ros2:
+        record = [ROS2, "bag", "record", "-o", str(bag), "-s", "mcap"]
+        play = [ROS2, "bag", "play"]
+    else:
+        recorder_exe = str(find_executable("dea_controller", "recorder"))
+        record = [recorder_exe, *ros_arguments({"output": str(bag)})]
+        play = [str(find_executable("dea_controller", "play"))]
+    log = (workdir / "recorder.log").open("wb")
+    recorder = subprocess.Popen(record, stdout=log, stderr=subprocess.STDOUT, env=env)
+    try:
+        # every played topic subscribed first: nothing goes out before the recorder hears it
+        played = subprocess.run(
+            [*play, str(source), "--wait-for-subscribers", *play_args],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env=env,
+            check=False,
+        )
+        output = played.stdout + played.stderr
+        assert played.returncode == 0, output
+        wanted = {t: len(m) for t, m in recorded(source).items() if t in played_topics}
+        status = monitor.wait_for_status(
+            lambda s: all(s.messages.get(t, 0) >= n for t, n in wanted.items()), timeout=60.0
+        )
+        assert status is not None, f"{monitor.status}"
+    finally:
+        recorder.send_signal(signal.SIGINT)
+        assert recorder.wait(timeout=30) == 0, (workdir / "recorder.log").read_text()
+        log.close()
+        monitor.close()
+    return recorded(bag), output
+
+
+def test_a_played_bag_records_back_the_same_messages_without_the_commands(
+    source_bag: Path, tmp_path: Path
+) -> None:
+    """``ros2 bag play`` at 4x the recorded pace into ``ros2 bag record`` (the stand-in's
+    verbs): every topic but the voltage commands comes back with the same bytes in the same
+    order; the player says it left the commands out."""
+    source = recorded(source_bag)
+    assert len(source[COMMAND]) > 1000
+    replayed, output = play_into_recorder(
+        source_bag, tmp_path, ["--rate", "4"], set(source) - {COMMAND}, through_ros2=True
+    )
+    assert "not playing /dea/voltage_command" in output
+    assert COMMAND not in replayed or not replayed[COMMAND]
+    for topic, data in source.items():
+        if topic != COMMAND:
+            assert replayed.get(topic) == data, topic
+
+
+def test_a_command_topic_is_played_only_when_named(source_bag: Path, tmp_path: Path) -> None:
+    """``--topics dea/voltage_command`` at an unpaced rate: exactly the recorded commands."""
+    replayed, output = play_into_recorder(
+        source_bag, tmp_path, ["--rate", "inf", "--topics", "dea/voltage_command"], {COMMAND}
+    )
+    assert "not playing" not in output
+    assert replayed[COMMAND] == recorded(source_bag)[COMMAND]
+    assert set(t for t, m in replayed.items() if m) == {COMMAND}
+
+
+def test_ros2_bag_info_lists_the_topics_with_their_counts_and_qos(source_bag: Path) -> None:
+    """The stand-in's ``ros2 bag info``: one line per topic with the recorded count."""
+    info = subprocess.run(
+        [ROS2, "bag", "info", str(source_bag)], capture_output=True, text=True, check=False
+    )
+    assert info.returncode == 0, info.stderr
+    for topic, data in recorded(source_bag).items():
+        assert f"Topic: {topic} |" in info.stdout
+        assert f"| Count: {len(data)} |" in info.stdout
+    assert "reliable, transient_local" in info.stdout  # the reference's offered QoS
+    missing = subprocess.run(
+        [ROS2, "bag", "info", str(source_bag / "nothing")],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert missing.returncode == 1
+    assert "not a bag directory" in missing.stderr
