@@ -39,8 +39,16 @@ ROS_MODULES = {
     "dea_interfaces": {"node_runtime", "qos"},
     "dea_plant_sim": {"plant_sim_node"},
     "dea_hardware": {"hardware_driver_node", "gil_free_publisher"},
-    # the sweep's monitor reads the recorder's /diagnostics
-    "dea_controller": {"nodes", "recording.recorder_node", "experiments.run_monitor"},
+    # the sweep's monitor reads the recorder's /diagnostics; play publishes a bag, with the
+    # recorder's conversions between rclpy and bag QoS
+    "dea_controller": {
+        "nodes",
+        "recording.recorder_node",
+        "recording.play_node",
+        "recording.ros_conversions",
+        "analysis.tracking_monitor_node",
+        "experiments.run_monitor",
+    },
 }
 ROS_LIBRARIES = {"rclpy", "rcl_interfaces", "builtin_interfaces", "diagnostic_msgs", "std_msgs"}
 

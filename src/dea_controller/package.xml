@@ -3,7 +3,7 @@
 <package format="3">
   <name>dea_controller</name>
   <version>0.1.0</version>
-  <description>Closed-loop position control of a dielectric elastomer actuator. laws/: proxy-based sliding-mode control (PBSMC), PID and an open-loop baseline (ROS-free); loop/: references, the voltage map, the per-sample decision and the ROS-free closed loop; nodes/: the reference generator and the three controller nodes; recording/: the MCAP recorder, bag writer, reader and recovery; analysis/: eq. (17) from bags, the paper's figures and report, model identification; experiments/: the Table 3 sweep and gain tuning.</description>
+  <description>Closed-loop position control of a dielectric elastomer actuator. laws/: proxy-based sliding-mode control (PBSMC), PID and an open-loop baseline (ROS-free); loop/: references, the voltage map, the per-sample decision and the ROS-free closed loop; nodes/: the reference generator and the three controller nodes; recording/: the MCAP recorder, bag writer, reader, recovery and playback; analysis/: eq. (17) from bags and live (the tracking monitor), the paper's figures and report, model identification; experiments/: the Table 3 sweep and gain tuning.</description>
   <maintainer email="maintainers@dea-control.org">DEA control maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -20,8 +20,10 @@
   <exec_depend>python3-yaml</exec_depend>
   <!-- the report's figures (analysis/report.py only: the loop's nodes never import it) -->
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- the recorder's status -->
+  <!-- the recorder's and the tracking monitor's status -->
   <exec_depend>diagnostic_msgs</exec_depend>
+  <!-- play's /clock -->
+  <exec_depend>rosgraph_msgs</exec_depend>
   <!-- bags: rosbags and mcap (with mcap-ros2-support for the tests) come from PyPI
        (requirements/requirements.in); rosdep has no key for them that this project has verified -->
 

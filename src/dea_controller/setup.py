@@ -29,6 +29,7 @@ setup(
             f"pid_controller = {PACKAGE}.nodes.pid_controller_node:main",
             f"open_loop_controller = {PACKAGE}.nodes.open_loop_controller_node:main",
             f"recorder = {PACKAGE}.recording.recorder_node:main",
+            f"tracking_monitor = {PACKAGE}.analysis.tracking_monitor_node:main",
             f"recover_bag = {PACKAGE}.recording.recover_cli:recover_main",
             f"play = {PACKAGE}.recording.play_node:main",
             f"bag_info = {PACKAGE}.recording.bag_info_cli:main",

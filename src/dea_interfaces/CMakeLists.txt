@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/VoltageCommand.msg"
   "msg/Reference.msg"
   "msg/ControllerState.msg"
+  "msg/TrackingErrors.msg"
   DEPENDENCIES std_msgs
 )
 

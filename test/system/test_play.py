@@ -1,21 +1,30 @@
 """``play``: a recorded run played into the recorder gives a bag that holds the same messages,
-byte for byte and in order, without the voltage commands unless they are named."""
+byte for byte and in order, without the voltage commands unless they are named; played into
+``tracking_monitor``, the figures ``metrics`` gives for the bag."""
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
 import sys
+import threading
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from mcap.reader import make_reader
 
-from dea_controller.experiments.processes import find_executable, ros_arguments
-from dea_controller.experiments.run_monitor import RunMonitor
+from dea_controller.analysis.bag_metrics import bag_metrics
+from dea_controller.experiments.processes import NodeProcess, find_executable, ros_arguments
+from dea_controller.experiments.run_monitor import BackgroundNode, RunMonitor
 from dea_controller.experiments.sweep import SweepOptions, run_sweep
 from dea_controller.experiments.sweep_plan import RunSpec
+from dea_interfaces.contract import TRACKING_ERRORS_TOPIC
+from dea_interfaces.msg import TrackingErrors
 
 from .harness import env_for, new_domain_id
 
@@ -147,3 +156,73 @@ def test_ros2_bag_info_lists_the_topics_with_their_counts_and_qos(source_bag: Pa
     )
     assert missing.returncode == 1
     assert "not a bag directory" in missing.stderr
+
+
+def test_the_tracking_monitor_on_a_played_bag_gives_the_bags_metrics(
+    source_bag: Path, tmp_path: Path
+) -> None:
+    """The reference and the displacement played into ``tracking_monitor``: one message per
+    whole period, and the last one's window e_m / e_rms are what ``metrics`` gives for the bag;
+    /diagnostics warns for a period above ``warn_e_m`` (here 1 %, below PBSMC's 4 Hz figure)."""
+    domain = new_domain_id()
+    env = {**os.environ, **env_for(domain)}
+    expected = bag_metrics(source_bag)
+    last_period = round(expected.window_end / 0.25 - 0.5)  # the window's last whole period
+    errors: list[Any] = []
+    levels: list[int] = []
+    arrived = threading.Condition()
+
+    def keep(target: list[Any], value: Callable[[Any], Any]) -> Callable[[Any], None]:
+        def callback(msg: Any) -> None:
+            with arrived:
+                target.append(value(msg))
+                arrived.notify_all()
+
+        return callback
+
+    listener = BackgroundNode("test_listener", domain)
+    listener.node.create_subscription(
+        TrackingErrors, TRACKING_ERRORS_TOPIC, keep(errors, lambda m: m), 100
+    )
+    listener.node.create_subscription(
+        DiagnosticArray,
+        "/diagnostics",
+        keep(levels, lambda m: next(ord(s.level) for s in m.status)),
+        100,
+    )
+    monitor = NodeProcess(
+        "dea_controller",
+        "tracking_monitor",
+        {"period": 0.25, "warn_e_m": 1.0},
+        log_path=tmp_path / "monitor.log",
+        env=env_for(domain),
+    )
+    try:
+        played = subprocess.run(
+            [
+                str(find_executable("dea_controller", "play")),
+                str(source_bag),
+                *("--rate", "4", "--wait-for-subscribers"),
+                *("--topics", "dea/reference", "dea/displacement"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env=env,
+            check=False,
+        )
+        assert played.returncode == 0, played.stdout + played.stderr
+        with arrived:
+            assert arrived.wait_for(
+                lambda: any(e.period_index == last_period for e in errors), timeout=30.0
+            ), (errors[-1:], monitor.output())
+    finally:
+        monitor.stop()
+        listener.close()
+    last = next(e for e in errors if e.period_index == last_period)
+    assert last.e_m == pytest.approx(expected.e_m, rel=1e-9)
+    assert last.e_rms == pytest.approx(expected.e_rms, rel=1e-9)
+    assert last.samples == expected.samples
+    assert [e.period_index for e in errors] == list(range(last_period + 1))
+    assert math.isnan(errors[0].e_m)  # the first period is outside the window
+    assert ord(DiagnosticStatus.WARN) in levels

@@ -27,11 +27,14 @@ CONTROLLER_STATE_TOPIC: Final = "dea/controller_state"  # ControllerState: the l
 APPLIED_VOLTAGE_TOPIC: Final = "dea/applied_voltage"
 # std_msgs/Bool into the hardware driver: true latches 0 V (the simulated plant has no such input)
 EMERGENCY_STOP_TOPIC: Final = "dea/emergency_stop"
+# TrackingErrors: eq. (17) live, period by period (tracking_monitor)
+TRACKING_ERRORS_TOPIC: Final = "dea/tracking_errors"
 
 DISPLACEMENT_TYPE: Final = "dea_interfaces/msg/Displacement"
 VOLTAGE_COMMAND_TYPE: Final = "dea_interfaces/msg/VoltageCommand"
 REFERENCE_TYPE: Final = "dea_interfaces/msg/Reference"
 CONTROLLER_STATE_TYPE: Final = "dea_interfaces/msg/ControllerState"
+TRACKING_ERRORS_TYPE: Final = "dea_interfaces/msg/TrackingErrors"
 
 # The loop's topics and their message types, in the order a recording lists them.
 LOOP_TOPIC_TYPES: Final[dict[str, str]] = {

@@ -1,0 +1,122 @@
+"""``ros2 run dea_controller tracking_monitor``: e_m and e_rms (eq. 17) live, period by period.
+
+Subscribes ``dea/reference`` and ``dea/displacement``; at the end of every whole period of the
+reference publishes ``dea/tracking_errors`` (``dea_interfaces/TrackingErrors``: that period's
+e_m and e_rms, and those of the window so far, which at the run's end are the figures
+``metrics`` gives for its bag: one implementation,
+:class:`~dea_controller.analysis.live_metrics.LiveTrackingErrors`), and ``/diagnostics``: OK,
+or WARN when the period's e_m is above ``warn_e_m``. It works on the samples' stamps, so it
+runs beside a loop on the wall clock, in lockstep, or a bag played back.
+"""
+
+from __future__ import annotations
+
+import math
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+
+from dea_controller.analysis.live_metrics import LiveTrackingErrors, PeriodErrors
+from dea_interfaces.contract import (
+    DISPLACEMENT_TOPIC,
+    REFERENCE_TOPIC,
+    TRACKING_ERRORS_TOPIC,
+    set_stamp,
+    stamp_to_ns,
+)
+from dea_interfaces.msg import Displacement, Reference, TrackingErrors
+from dea_interfaces.node_runtime import declare_parameters, run_node
+from dea_interfaces.parameters import ParameterSpec
+from dea_interfaces.qos import LOOP_QOS, REFERENCE_QOS
+
+DIAGNOSTICS_TOPIC = "/diagnostics"
+STATUS_NAME = "tracking_monitor"
+
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("period", 1.0, "s; the reference's period (1/frequency)", read_only=True),
+    ParameterSpec(
+        "skip", 1, "whole periods left out of the window (as metrics --skip)", read_only=True
+    ),
+    ParameterSpec(
+        "warn_e_m",
+        10.0,
+        "%; /diagnostics warns when a period's e_m is above this",
+        read_only=True,
+    ),
+)
+
+
+class TrackingMonitorNode(Node):
+    """Measures each whole period as its samples come in."""
+
+    def __init__(self) -> None:
+        """Declare and validate the parameters; ValueError says which is wrong."""
+        super().__init__("tracking_monitor")
+        values = declare_parameters(self, PARAMETERS)
+        self._live = LiveTrackingErrors(float(values["period"]), int(values["skip"]))
+        self._period = float(values["period"])
+        self._warn_e_m = float(values["warn_e_m"])
+        if not (math.isfinite(self._warn_e_m) and self._warn_e_m > 0.0):
+            msg = f"warn_e_m must be positive and finite, got {self._warn_e_m!r} %"
+            raise ValueError(msg)
+        self._errors_out = self.create_publisher(TrackingErrors, TRACKING_ERRORS_TOPIC, 100)
+        self._diagnostics_out = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self.create_subscription(Reference, REFERENCE_TOPIC, self._on_reference, REFERENCE_QOS)
+        self.create_subscription(Displacement, DISPLACEMENT_TOPIC, self._on_displacement, LOOP_QOS)
+        self.periods = 0
+
+    def _on_reference(self, msg: Reference) -> None:
+        self._live.add_reference(stamp_to_ns(msg.header.stamp), msg.position, msg.velocity)
+        self._publish(self._live.completed())
+
+    def _on_displacement(self, msg: Displacement) -> None:
+        self._live.add_displacement(stamp_to_ns(msg.header.stamp), msg.position)
+        self._publish(self._live.completed())
+
+    def _publish(self, done: list[PeriodErrors]) -> None:
+        for period in done:
+            msg = TrackingErrors()
+            set_stamp(msg.header.stamp, period.end_ns)
+            msg.period_index = period.index
+            msg.period = self._period
+            msg.period_e_m = period.period.max_error_percent
+            msg.period_e_rms = period.period.rms_error_percent
+            msg.period_samples = period.period.samples
+            window = period.window
+            msg.e_m = window.max_error_percent if window else math.nan
+            msg.e_rms = window.rms_error_percent if window else math.nan
+            msg.samples = window.samples if window else 0
+            self._errors_out.publish(msg)
+            self._report(msg)
+            self.periods += 1
+
+    def _report(self, errors: TrackingErrors) -> None:
+        status = DiagnosticStatus()
+        status.name = STATUS_NAME
+        status.hardware_id = "dea"
+        high = errors.period_e_m > self._warn_e_m
+        status.level = DiagnosticStatus.WARN if high else DiagnosticStatus.OK
+        status.message = (
+            f"period {errors.period_index}: e_m {errors.period_e_m:.2f} % "
+            + (f"above {self._warn_e_m:g} %" if high else "")
+        ).strip()
+        status.values = [
+            KeyValue(key=key, value=f"{value:.6g}")
+            for key, value in (
+                ("period_index", errors.period_index),
+                ("period_e_m", errors.period_e_m),
+                ("period_e_rms", errors.period_e_rms),
+                ("e_m", errors.e_m),
+                ("e_rms", errors.e_rms),
+                ("samples", errors.samples),
+            )
+        ]
+        array = DiagnosticArray()
+        array.header.stamp = errors.header.stamp
+        array.status = [status]
+        self._diagnostics_out.publish(array)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of the ``tracking_monitor`` executable."""
+    return run_node(TrackingMonitorNode, args)
