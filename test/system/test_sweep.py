@@ -297,3 +297,23 @@ def test_the_recorded_saturating_step_and_e_stop_give_the_ros_free_regimes_figur
     assert estop.peak_after == pytest.approx(expected.peak_after, rel=1e-6)
     assert estop.recovery_time == pytest.approx(expected.recovery_time, abs=1e-9)
     assert (estop.e_m, estop.e_rms) == pytest.approx((expected.e_m, expected.e_rms), rel=1e-6)
+
+
+def test_a_monitored_lockstep_run_gives_live_the_figures_of_its_recording(tmp_path: Path) -> None:
+    """``sweep --monitor``: the run's tracking_monitor, live on the loop's topics, ends with
+    the e_m / e_rms that metrics computes from the run's bag, in which its messages are, all
+    of them."""
+    (result,) = run_sweep(
+        [RunSpec("pid", "sine", 0.25, 2.25)],
+        tmp_path,
+        SweepOptions(monitor=True),
+        domain_base=new_domain_id(),
+        out=sys.stdout,
+    )
+    assert result.error is None, result.error
+    assert result.live_e_m is not None
+    assert result.live_e_rms is not None
+    assert result.live_e_m == pytest.approx(result.e_m, rel=1e-9)
+    assert result.live_e_rms == pytest.approx(result.e_rms, rel=1e-9)
+    assert result.published == result.written
+    assert (result.written or {}).get("/dea/tracking_errors") == 9  # 2.25 s of 0.25 s periods

@@ -38,6 +38,7 @@ from dea_interfaces.contract import (
     CONTROLLER_STATE_TOPIC,
     DISPLACEMENT_TOPIC,
     REFERENCE_TOPIC,
+    TRACKING_ERRORS_TOPIC,
     VOLTAGE_COMMAND_TOPIC,
     absolute,
 )
@@ -50,6 +51,7 @@ REFERENCE = absolute(REFERENCE_TOPIC)
 CONTROLLER_STATE = absolute(CONTROLLER_STATE_TOPIC)
 VOLTAGE_COMMAND = absolute(VOLTAGE_COMMAND_TOPIC)
 APPLIED_VOLTAGE = absolute(APPLIED_VOLTAGE_TOPIC)
+TRACKING_ERRORS = absolute(TRACKING_ERRORS_TOPIC)
 STAMP_FIELDS = ("header.stamp.sec", "header.stamp.nanosec")
 
 
@@ -352,6 +354,19 @@ def run_ringing(run: RunSeries) -> Ringing:
         return ringing(run.time[window], run.voltage[window], run.frequency)
     except ValueError as error:
         raise BagError(f"{run.bag}: no ringing score: {error}") from error
+
+
+def live_errors(path: Path) -> tuple[float, float] | None:
+    """(e_m, e_rms) % of the bag's last ``dea/tracking_errors``, or None if it has none.
+
+    That message is the window of the run's tracking_monitor at its end.
+    """
+    contents = read_bag(path, {TRACKING_ERRORS: ("period_index", "e_m", "e_rms")})
+    errors = contents.fields.get(TRACKING_ERRORS)
+    if not errors or errors["period_index"].size == 0:
+        return None
+    last = int(np.argmax(errors["period_index"]))
+    return float(errors["e_m"][last]), float(errors["e_rms"][last])
 
 
 def bag_metrics(

@@ -25,7 +25,13 @@ from dea_interfaces.contract import (
     stamp_to_ns,
 )
 from dea_interfaces.msg import Displacement, Reference, TrackingErrors
-from dea_interfaces.node_runtime import declare_parameters, run_node
+from dea_interfaces.node_runtime import (
+    STATS_FILE_DESCRIPTION,
+    STATS_FILE_PARAMETER,
+    declare_parameters,
+    run_node,
+    write_stats_file,
+)
 from dea_interfaces.parameters import ParameterSpec
 from dea_interfaces.qos import LOOP_QOS, REFERENCE_QOS
 
@@ -43,6 +49,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "%; /diagnostics warns when a period's e_m is above this",
         read_only=True,
     ),
+    ParameterSpec(STATS_FILE_PARAMETER, "", STATS_FILE_DESCRIPTION, read_only=True),
 )
 
 
@@ -63,7 +70,15 @@ class TrackingMonitorNode(Node):
         self._diagnostics_out = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.create_subscription(Reference, REFERENCE_TOPIC, self._on_reference, REFERENCE_QOS)
         self.create_subscription(Displacement, DISPLACEMENT_TOPIC, self._on_displacement, LOOP_QOS)
-        self.periods = 0
+        self.periods = 0  # dea/tracking_errors messages published
+        self._stats_file = str(values[STATS_FILE_PARAMETER])
+        # nobody answers its messages: let their readers have the last ones before the exit
+        self.acknowledge_on_exit = True
+
+    def destroy_node(self) -> None:
+        """Write the stats file (the messages published), then destroy the node."""
+        write_stats_file(self, self._stats_file, {"periods": self.periods})
+        super().destroy_node()
 
     def _on_reference(self, msg: Reference) -> None:
         self._live.add_reference(stamp_to_ns(msg.header.stamp), msg.position, msg.velocity)

@@ -37,8 +37,10 @@ from dea_controller.analysis.bag_metrics import (
     CONTROLLER_STATE,
     DISPLACEMENT,
     REFERENCE,
+    TRACKING_ERRORS,
     VOLTAGE_COMMAND,
     bag_metrics,
+    live_errors,
     response_notes,
 )
 from dea_controller.analysis.report import write_report
@@ -63,6 +65,7 @@ from dea_controller.experiments.sweep_plan import (
 from dea_controller.laws.catalogue import CONTROLLER_ALIASES, CONTROLLER_EXECUTABLES, CONTROLLERS
 from dea_controller.recording.bag_reader import BagError
 from dea_controller.recording.recorder_status import RecorderStatus
+from dea_interfaces.contract import LOOP_TOPIC_TYPES, TRACKING_ERRORS_TOPIC
 
 # the loop's own topics: a stall on one fails the run; their last stamps mark its end
 WATCHED_TOPICS = (DISPLACEMENT, VOLTAGE_COMMAND, CONTROLLER_STATE)
@@ -89,6 +92,7 @@ class SweepOptions:
     stall_timeout: float = 15.0  # s without a new message on a loop topic = stopped publishing
     reference_lead: float = 1.0  # s of reference published past the run's end (lockstep)
     realtime_priority: int = 0  # SCHED_FIFO priority of the loop's nodes (0 = off)
+    monitor: bool = False  # a tracking_monitor per run, its dea/tracking_errors in the bag
 
 
 def domain_for(base: int, index: int) -> int:
@@ -188,9 +192,17 @@ class Run:
         self.stats_file = logs / f"{spec.name}_plant_stats.json"
         # what the generator and the controller published, and what the recorder wrote,
         # written by them at exit
+        # a step has no period to measure live
+        self.monitored = options.monitor and spec.waveform != "step"
+        watchers = ("tracking_monitor",) if self.monitored else ()
         self.node_stats = {
             node: logs / f"{spec.name}_{node}_stats.json"
-            for node in ("reference_generator", CONTROLLER_EXECUTABLES[spec.controller], "recorder")
+            for node in (
+                "reference_generator",
+                CONTROLLER_EXECUTABLES[spec.controller],
+                "recorder",
+                *watchers,
+            )
         }
 
     def _start(self, package: str, executable: str, parameters: dict[str, object]) -> None:
@@ -261,6 +273,9 @@ class Run:
                 # lockstep the loop waits for nobody but itself, and a starved recorder lags
                 "niceness": 0 if self.sim else 10,
                 "stats_file": str(self.node_stats["recorder"]),
+                **(
+                    {"topics": [*LOOP_TOPIC_TYPES, TRACKING_ERRORS_TOPIC]} if self.monitored else {}
+                ),
             },
         )
 
@@ -308,6 +323,22 @@ class Run:
             lambda s: all(s.publishers.get(t, 0) > 0 for t in (VOLTAGE_COMMAND, CONTROLLER_STATE)),
             controller,
         )
+        if self.monitored:
+            self._start(
+                "dea_controller",
+                "tracking_monitor",
+                {
+                    "period": spec.period,
+                    "use_sim_time": sim,
+                    "stats_file": str(self.node_stats["tracking_monitor"]),
+                },
+            )
+            self._wait(
+                monitor,
+                "the recorder hears no publisher of the tracking errors",
+                lambda s: s.publishers.get(TRACKING_ERRORS, 0) > 0,
+                "tracking_monitor",
+            )
         # the bag describes the run with its nodes' parameters: asked for while they run
         self._wait(
             monitor,
@@ -327,7 +358,8 @@ class Run:
             {
                 **mode,
                 "stats_file": str(self.stats_file),
-                "wait_for_subscribers": 2,  # the controller and the recorder
+                # the controller, the recorder (and the monitor: from the first sample on)
+                "wait_for_subscribers": 3 if self.monitored else 2,
                 # on the wall clock one period more: the loop starts mid-period
                 "duration": spec.duration if sim else spec.duration + spec.period,
                 **priority,
@@ -351,6 +383,7 @@ class Run:
         if not self.sim:
             monitor.wait_for_status(_newer_than(monitor.status.reports), timeout=2.0)
         rest = [self.nodes[name] for name in (controller, "reference_generator")]
+        rest += [self.nodes["tracking_monitor"]] if self.monitored else []
         for node in rest:
             node.interrupt()
         for node in [self.nodes[executable], *rest]:
@@ -425,6 +458,8 @@ class Run:
             counts[CONTROLLER_STATE] = int(stats["states"])
         if stats := node_stats(self.node_stats["reference_generator"]):
             counts[REFERENCE] = int(stats["samples"])
+        if self.monitored and (stats := node_stats(self.node_stats["tracking_monitor"])):
+            counts[TRACKING_ERRORS] = int(stats["periods"])
         return counts
 
 
@@ -490,6 +525,8 @@ def run_sweep(
                 result.peak_after, result.recovery_time = metrics.peak_after, metrics.recovery_time
                 # topics the recorder subscribed that nobody published on are left out
                 result.written = {t: n for t, n in metrics.messages.items() if n}
+                if run.monitored and (live := live_errors(bag)) is not None:
+                    result.live_e_m, result.live_e_rms = live
         result.wall_time = time.monotonic() - start
         results.append(result)
         if interactive:
@@ -504,6 +541,11 @@ def run_sweep(
                 f"{label}: e_m {result.e_m:.2f} %, e_rms {result.e_rms:.2f} %"
                 + (f" (paper {paper[0]:.2f} / {paper[1]:.2f})" if paper else "")
                 + "".join(f", {note}" for note in response_notes(result))
+                + (
+                    f", live {result.live_e_m:.2f} / {result.live_e_rms:.2f} (tracking_monitor)"
+                    if result.live_e_m is not None and result.live_e_rms is not None
+                    else ""
+                )
                 + f", ringing {ringing}, {result.samples} samples, "
                 + f"{result.wall_time:.1f} s; {recorded(result)}\n"
             )
@@ -581,6 +623,12 @@ def _parser() -> argparse.ArgumentParser:
         "--domain-base",
         type=int,
         help="run i uses ROS_DOMAIN_ID 1 + (base + i) %% 100 (default base: the process id)",
+    )
+    parser.add_argument(
+        "--monitor",
+        action="store_true",
+        help="a tracking_monitor in every run: e_m / e_rms live, period by period, on "
+        "dea/tracking_errors, recorded in the bag and printed beside the bag's figures",
     )
     parser.add_argument(
         "--stall-timeout",
@@ -681,6 +729,7 @@ def _sweep(argv: Sequence[str] | None) -> int:
         params_file=args.params_file.absolute() if args.params_file else None,
         stall_timeout=args.stall_timeout,
         realtime_priority=args.realtime_priority,
+        monitor=args.monitor,
     )
     sweep_dir = args.output or Path("bags", time.strftime("sweep_%Y%m%d-%H%M%S"))
     if sweep_dir.exists() and any(sweep_dir.iterdir()):

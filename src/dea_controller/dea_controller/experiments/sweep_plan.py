@@ -159,6 +159,9 @@ class RunResult:
     settling_time: float | None = None  # s after a step into its 2 % band
     peak_after: float | None = None  # % after an e-stop or a push
     recovery_time: float | None = None  # s after it into the 2 % band
+    # %: the run's tracking_monitor at its end (sweep --monitor), from its messages in the bag
+    live_e_m: float | None = None
+    live_e_rms: float | None = None
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready fields, with the paper's figures for the run."""
@@ -186,6 +189,8 @@ class RunResult:
             "settling_time": self.settling_time,
             "peak_after": self.peak_after,
             "recovery_time": self.recovery_time,
+            "live_e_m": self.live_e_m,
+            "live_e_rms": self.live_e_rms,
         }
 
 
