@@ -47,6 +47,7 @@ ROS_MODULES = {
         "recording.play_node",
         "recording.ros_conversions",
         "analysis.tracking_monitor_node",
+        "analysis.live_view_node",
         "experiments.run_monitor",
     },
 }

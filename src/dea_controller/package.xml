@@ -24,6 +24,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <!-- play's /clock -->
   <exec_depend>rosgraph_msgs</exec_depend>
+  <!-- the live view's foxglove-sdk comes from PyPI too (requirements/requirements.in) -->
   <!-- bags: rosbags and mcap (with mcap-ros2-support for the tests) come from PyPI
        (requirements/requirements.in); rosdep has no key for them that this project has verified -->
 

@@ -14,7 +14,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml") + glob("config/*.json")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -30,6 +30,7 @@ setup(
             f"open_loop_controller = {PACKAGE}.nodes.open_loop_controller_node:main",
             f"recorder = {PACKAGE}.recording.recorder_node:main",
             f"tracking_monitor = {PACKAGE}.analysis.tracking_monitor_node:main",
+            f"live_view = {PACKAGE}.analysis.live_view_node:main",
             f"recover_bag = {PACKAGE}.recording.recover_cli:recover_main",
             f"play = {PACKAGE}.recording.play_node:main",
             f"bag_info = {PACKAGE}.recording.bag_info_cli:main",
