@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import IO
@@ -102,11 +102,18 @@ class NodeProcess:
         log_path: Path,
         env: Mapping[str, str] | None = None,
         params_file: Path | None = None,
+        launcher: Sequence[str] = (),
     ) -> None:
-        """Start ``executable`` of ``package`` with ``parameters``; output goes to ``log_path``."""
+        """Start ``executable`` of ``package`` with ``parameters``; output goes to ``log_path``.
+
+        ``launcher``: a command the node is started under, e.g. ``ip netns exec rig`` (another
+        network namespace: another host to DDS). It must hand the node this environment and
+        execute it in its place (so that signals reach the node), as ``ip netns exec`` does.
+        """
         self.name = executable
         self.log_path = log_path
         command = [
+            *launcher,
             str(find_executable(package, executable)),
             *ros_arguments(parameters or {}, params_file),
         ]

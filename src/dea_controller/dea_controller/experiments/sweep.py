@@ -24,11 +24,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -93,6 +94,9 @@ class SweepOptions:
     reference_lead: float = 1.0  # s of reference published past the run's end (lockstep)
     realtime_priority: int = 0  # SCHED_FIFO priority of the loop's nodes (0 = off)
     monitor: bool = False  # a tracking_monitor per run, its dea/tracking_errors in the bag
+    # executable -> the command it is started under (NodeProcess's launcher), e.g.
+    # {"hardware_driver": ("ip", "netns", "exec", "rig")}: nodes on other hosts
+    launchers: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
 
 
 def domain_for(base: int, index: int) -> int:
@@ -221,6 +225,7 @@ class Run:
                 log_path=self.logs / f"{self.spec.name}_{executable}.log",
                 env=env,
                 params_file=self.options.params_file,
+                launcher=self.options.launchers.get(executable, ()),
             )
         except ExecutableNotFoundError as error:
             raise RunFailedError(f"{executable} cannot start: {error}") from error
@@ -625,6 +630,14 @@ def _parser() -> argparse.ArgumentParser:
         help="run i uses ROS_DOMAIN_ID 1 + (base + i) %% 100 (default base: the process id)",
     )
     parser.add_argument(
+        "--on",
+        action="append",
+        default=[],
+        metavar="EXECUTABLE=COMMAND",
+        help="start EXECUTABLE under COMMAND (e.g. hardware_driver='ip netns exec rig'): a node "
+        "on another host; COMMAND must pass on the environment and exec the node",
+    )
+    parser.add_argument(
         "--monitor",
         action="store_true",
         help="a tracking_monitor in every run: e_m / e_rms live, period by period, on "
@@ -721,6 +734,12 @@ def _sweep(argv: Sequence[str] | None) -> int:
             "--repeat is for the wall clock (--realtime or --plant hardware): lockstep "
             "runs are deterministic"
         )
+    launchers: dict[str, tuple[str, ...]] = {}
+    for item in args.on:
+        executable, _, command = item.partition("=")
+        if not executable or not command.strip():
+            parser.error(f"--on {item!r}: give EXECUTABLE=COMMAND")
+        launchers[executable] = tuple(shlex.split(command))
     if args.params_file is not None and not args.params_file.is_file():
         parser.error(f"--params-file {args.params_file}: no such file")
     options = SweepOptions(
@@ -730,6 +749,7 @@ def _sweep(argv: Sequence[str] | None) -> int:
         stall_timeout=args.stall_timeout,
         realtime_priority=args.realtime_priority,
         monitor=args.monitor,
+        launchers=launchers,
     )
     sweep_dir = args.output or Path("bags", time.strftime("sweep_%Y%m%d-%H%M%S"))
     if sweep_dir.exists() and any(sweep_dir.iterdir()):
