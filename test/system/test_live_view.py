@@ -24,6 +24,8 @@ from dea_interfaces.msg import Displacement
 
 from .harness import env_for, new_domain_id, ros_side
 
+pytestmark = pytest.mark.lockstep  # nothing it proves depends on timing
+
 SUBPROTOCOL = "foxglove.sdk.v1"
 MESSAGE_DATA = 0x01  # the binary opcode of a served message
 SENT = 50  # samples checked after the warm-up

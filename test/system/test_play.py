@@ -28,6 +28,8 @@ from dea_interfaces.msg import TrackingErrors
 
 from .harness import env_for, new_domain_id
 
+pytestmark = pytest.mark.lockstep  # nothing it proves depends on timing
+
 COMMAND = "/dea/voltage_command"
 
 

@@ -252,6 +252,7 @@ def test_ctrl_c_stops_the_sweep_with_the_run_under_way(tmp_path: Path) -> None:
     assert not processes_on_domains({domain_for(base, 0), domain_for(base, 1)})
 
 
+@pytest.mark.lockstep
 def test_the_recorded_saturating_step_and_e_stop_give_the_ros_free_regimes_figures(
     tmp_path: Path,
 ) -> None:
@@ -299,6 +300,7 @@ def test_the_recorded_saturating_step_and_e_stop_give_the_ros_free_regimes_figur
     assert (estop.e_m, estop.e_rms) == pytest.approx((expected.e_m, expected.e_rms), rel=1e-6)
 
 
+@pytest.mark.lockstep
 def test_a_monitored_lockstep_run_gives_live_the_figures_of_its_recording(tmp_path: Path) -> None:
     """``sweep --monitor``: the run's tracking_monitor, live on the loop's topics, ends with
     the e_m / e_rms that metrics computes from the run's bag, in which its messages are, all
