@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -25,6 +26,7 @@ from dea_controller.experiments.sweep import SweepOptions, run_sweep
 from dea_controller.experiments.sweep_plan import RunSpec
 from dea_interfaces.contract import TRACKING_ERRORS_TOPIC
 from dea_interfaces.msg import TrackingErrors
+from dea_interfaces.qos import TRACKING_ERRORS_QOS
 
 from .harness import env_for, new_domain_id
 
@@ -183,15 +185,17 @@ def test_the_tracking_monitor_on_a_played_bag_gives_the_bags_metrics(
         return callback
 
     listener = BackgroundNode("test_listener", domain)
-    listener.node.create_subscription(
-        TrackingErrors, TRACKING_ERRORS_TOPIC, keep(errors, lambda m: m), 100
-    )
-    listener.node.create_subscription(
-        DiagnosticArray,
-        "/diagnostics",
-        keep(levels, lambda m: next(ord(s.level) for s in m.status)),
-        100,
-    )
+    subscriptions = [
+        listener.node.create_subscription(
+            TrackingErrors, TRACKING_ERRORS_TOPIC, keep(errors, lambda m: m), TRACKING_ERRORS_QOS
+        ),
+        listener.node.create_subscription(
+            DiagnosticArray,
+            "/diagnostics",
+            keep(levels, lambda m: next(ord(s.level) for s in m.status)),
+            100,
+        ),
+    ]
     monitor = NodeProcess(
         "dea_controller",
         "tracking_monitor",
@@ -200,6 +204,11 @@ def test_the_tracking_monitor_on_a_played_bag_gives_the_bags_metrics(
         env=env_for(domain),
     )
     try:
+        # this listener matched with the monitor's publishers before anything is played
+        deadline = time.monotonic() + 30.0
+        while not all(sub.get_publisher_count() > 0 for sub in subscriptions):
+            assert time.monotonic() < deadline, monitor.output()
+            time.sleep(0.02)
         played = subprocess.run(
             [
                 str(find_executable("dea_controller", "play")),

@@ -22,3 +22,12 @@ REFERENCE_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+
+# The live tracking errors: one message per period of the reference; a view or a recorder that
+# joins late still receives the periods before it (at 1 Hz, the last quarter of an hour).
+TRACKING_ERRORS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)

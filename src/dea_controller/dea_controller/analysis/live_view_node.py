@@ -61,7 +61,8 @@ class LiveViewNode(Node):
             definition, _ = store.generate_msgdef(msgtype, ros_version=2)
             schema = foxglove.Schema(name=msgtype, encoding="ros2msg", data=definition.encode())
             channel = foxglove.Channel(absolute(topic), schema=schema, message_encoding="cdr")
-            transient = topic == REFERENCE_TOPIC  # the trajectory published before we came
+            # what was published before we came: the trajectory, the periods measured
+            transient = topic in (REFERENCE_TOPIC, TRACKING_ERRORS_TOPIC)
             qos = QoSProfile(
                 depth=REFERENCE_HISTORY_DEPTH if transient else 100,
                 reliability=ReliabilityPolicy.RELIABLE,

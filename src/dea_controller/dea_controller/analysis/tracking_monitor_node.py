@@ -15,6 +15,7 @@ import math
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from dea_controller.analysis.live_metrics import LiveTrackingErrors, PeriodErrors
 from dea_interfaces.contract import (
@@ -33,9 +34,10 @@ from dea_interfaces.node_runtime import (
     write_stats_file,
 )
 from dea_interfaces.parameters import ParameterSpec
-from dea_interfaces.qos import LOOP_QOS, REFERENCE_QOS
+from dea_interfaces.qos import REFERENCE_QOS, TRACKING_ERRORS_QOS
 
 DIAGNOSTICS_TOPIC = "/diagnostics"
+QUEUE_DEPTH = 10_000  # displacement samples buffered while the monitor is busy (10 s at 1 kHz)
 STATUS_NAME = "tracking_monitor"
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
@@ -66,10 +68,19 @@ class TrackingMonitorNode(Node):
         if not (math.isfinite(self._warn_e_m) and self._warn_e_m > 0.0):
             msg = f"warn_e_m must be positive and finite, got {self._warn_e_m!r} %"
             raise ValueError(msg)
-        self._errors_out = self.create_publisher(TrackingErrors, TRACKING_ERRORS_TOPIC, 100)
+        self._errors_out = self.create_publisher(
+            TrackingErrors, TRACKING_ERRORS_TOPIC, TRACKING_ERRORS_QOS
+        )
         self._diagnostics_out = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.create_subscription(Reference, REFERENCE_TOPIC, self._on_reference, REFERENCE_QOS)
-        self.create_subscription(Displacement, DISPLACEMENT_TOPIC, self._on_displacement, LOOP_QOS)
+        # a deep queue: a monitor descheduled for a while (it is no part of the loop) must not
+        # lose samples its window would then lack
+        self.create_subscription(
+            Displacement,
+            DISPLACEMENT_TOPIC,
+            self._on_displacement,
+            QoSProfile(depth=QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE),
+        )
         self.periods = 0  # dea/tracking_errors messages published
         self._stats_file = str(values[STATS_FILE_PARAMETER])
         # nobody answers its messages: let their readers have the last ones before the exit

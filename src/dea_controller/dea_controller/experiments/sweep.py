@@ -141,28 +141,34 @@ def node_stats(path: Path) -> dict[str, Any]:
     return stats if isinstance(stats, dict) else {}
 
 
-def _wait_until_recorded(
-    monitor: RunMonitor, published: dict[str, int], stall: float = 5.0
+def _wait_while_recording(
+    monitor: RunMonitor, condition: Callable[[RecorderStatus], bool], stall: float = 5.0
 ) -> bool:
-    """Wait until the recorder holds every message published.
+    """Wait until the recorder's status satisfies ``condition``.
 
-    False if its counts stopped growing for ``stall`` s first: a recorder that is only slow (a
-    loaded machine) is waited for, one that has stopped is not.
+    False if its counts stopped growing for ``stall`` s first: a recorder (or a node it
+    records) that is only slow (a loaded machine) is waited for, one that has stopped is not.
     """
-
-    def recorded(status: RecorderStatus) -> bool:
-        return all(status.messages.get(t, 0) >= n for t, n in published.items())
-
-    while not recorded(monitor.status):
+    while not condition(monitor.status):
         held = sum(monitor.status.messages.values())
 
         def moved(status: RecorderStatus, held: int = held) -> bool:
-            return recorded(status) or sum(status.messages.values()) > held
+            return condition(status) or sum(status.messages.values()) > held
 
-        progressed = monitor.wait_for_status(moved, timeout=stall)
-        if progressed is None:
+        if monitor.wait_for_status(moved, timeout=stall) is None:
             return False
     return True
+
+
+def _wait_until_recorded(
+    monitor: RunMonitor, published: dict[str, int], stall: float = 5.0
+) -> bool:
+    """Wait until the recorder holds every message published (see _wait_while_recording)."""
+    return _wait_while_recording(
+        monitor,
+        lambda status: all(status.messages.get(t, 0) >= n for t, n in published.items()),
+        stall,
+    )
 
 
 def _newer_than(reports: int) -> Callable[[RecorderStatus], bool]:
@@ -388,12 +394,27 @@ class Run:
         if not self.sim:
             monitor.wait_for_status(_newer_than(monitor.status.reports), timeout=2.0)
         rest = [self.nodes[name] for name in (controller, "reference_generator")]
-        rest += [self.nodes["tracking_monitor"]] if self.monitored else []
         for node in rest:
             node.interrupt()
         for node in [self.nodes[executable], *rest]:
             node.stop()
         _wait_until_recorded(monitor, self.published())
+        if self.monitored:
+            # the monitor last: once it has measured the last whole period the samples reach
+            # (a monitor that lags behind a loaded machine would otherwise end a period short)
+            period_ns = round(self.spec.period * 1e9)
+
+            def measured_all(status: RecorderStatus) -> bool:
+                last = status.last_stamp_ns
+                return (
+                    DISPLACEMENT in last
+                    and TRACKING_ERRORS in last
+                    and last[TRACKING_ERRORS] + period_ns > last[DISPLACEMENT]
+                )
+
+            _wait_while_recording(monitor, measured_all)
+            self.nodes["tracking_monitor"].stop()
+            _wait_until_recorded(monitor, self.published())
         status = self.nodes["recorder"].stop(timeout=15.0)
         if status != 0:
             msg = f"recorder exited with status {status}: {_tail(self.nodes['recorder'])}"
