@@ -128,7 +128,8 @@ def test_gains_change_at_run_time_only_when_valid(tmp_path: Path) -> None:
 
 
 def test_ros2_run_stand_in_resolves_executables_and_explains_the_rest() -> None:
-    """`ros2 run` starts the installed executable; other verbs say what to do instead."""
+    """`ros2 run` starts the installed executable; a `ros2 bag` verb or option the stand-in
+    does not map, and other verbs, say what to do instead (play, info and record: test_play)."""
     ros2 = str(REPO / "tools" / "bin" / "ros2")
     run = subprocess.run(
         [ros2, "run", "dea_controller", "pbsmc_controller", "--ros-args", "-p", "kd:=-1.0"],
@@ -147,6 +148,14 @@ def test_ros2_run_stand_in_resolves_executables_and_explains_the_rest() -> None:
     )
     assert missing.returncode == 1
     assert "has no executable 'no_such_node'" in missing.stderr
+    for verb, said in (
+        (["bag", "reindex"], "ros2 bag reindex: not available"),
+        (["bag", "record", "--compression-mode", "file"], "not known to the stand-in"),
+        (["bag", "record", "-s", "sqlite3"], "writes mcap only"),
+    ):
+        refused = subprocess.run([ros2, *verb], capture_output=True, text=True, check=False)
+        assert refused.returncode == 2, verb
+        assert said in refused.stderr, (verb, refused.stderr)
 
 
 def test_a_node_with_a_guard_condition_defaults_to_single_threaded_and_is_refused_events() -> None:
