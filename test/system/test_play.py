@@ -18,6 +18,7 @@ from typing import Any
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from mcap.reader import make_reader
+from rosgraph_msgs.msg import Clock as ClockMsg
 
 from dea_controller.analysis.bag_metrics import bag_metrics
 from dea_controller.experiments.processes import NodeProcess, find_executable, ros_arguments
@@ -25,8 +26,8 @@ from dea_controller.experiments.run_monitor import BackgroundNode, RunMonitor
 from dea_controller.experiments.sweep import SweepOptions, run_sweep
 from dea_controller.experiments.sweep_plan import RunSpec
 from dea_interfaces.contract import TRACKING_ERRORS_TOPIC
-from dea_interfaces.msg import TrackingErrors
-from dea_interfaces.qos import TRACKING_ERRORS_QOS
+from dea_interfaces.msg import Reference, TrackingErrors
+from dea_interfaces.qos import REFERENCE_QOS, TRACKING_ERRORS_QOS
 
 from .harness import env_for, new_domain_id
 
@@ -237,3 +238,56 @@ def test_the_tracking_monitor_on_a_played_bag_gives_the_bags_metrics(
     assert [e.period_index for e in errors] == list(range(last_period + 1))
     assert math.isnan(errors[0].e_m)  # the first period is outside the window
     assert ord(DiagnosticStatus.WARN) in levels
+
+
+def test_clock_follows_the_bags_time(source_bag: Path, tmp_path: Path) -> None:
+    """``--clock 100``: /clock on the bag's time, non-decreasing, within its span, about 100
+    per second of it, published ahead of the messages due at the same time."""
+    domain = new_domain_id()
+    clocks: list[int] = []
+    references: list[int] = []
+    arrived = threading.Condition()
+    listener = BackgroundNode("test_listener", domain)
+
+    def keep(target: list[int], stamp: Callable[[Any], Any]) -> Callable[[Any], None]:
+        def callback(msg: Any) -> None:
+            with arrived:
+                target.append(stamp(msg).sec * 1_000_000_000 + stamp(msg).nanosec)
+                arrived.notify_all()
+
+        return callback
+
+    listener.node.create_subscription(ClockMsg, "/clock", keep(clocks, lambda m: m.clock), 10_000)
+    listener.node.create_subscription(
+        Reference, "dea/reference", keep(references, lambda m: m.header.stamp), REFERENCE_QOS
+    )
+    expected = len(recorded(source_bag)["/dea/reference"])
+    try:
+        played = subprocess.run(
+            [
+                str(find_executable("dea_controller", "play")),
+                str(source_bag),
+                *("--clock", "100", "--rate", "2", "--wait-for-subscribers"),
+                *("--topics", "dea/reference"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env={**os.environ, **env_for(domain)},
+            check=False,
+        )
+        assert played.returncode == 0, played.stdout + played.stderr
+        with arrived:
+            assert arrived.wait_for(lambda: len(references) >= expected, timeout=30.0)
+    finally:
+        listener.close()
+    (mcap_file,) = source_bag.glob("*.mcap")
+    with mcap_file.open("rb") as stream:
+        times = [
+            m.log_time for _, _, m in make_reader(stream).iter_messages(topics=["/dea/reference"])
+        ]
+    assert clocks == sorted(clocks)
+    assert min(times) <= clocks[0]
+    assert clocks[-1] <= max(times)
+    span = (max(times) - min(times)) * 1e-9
+    assert 0.8 * span * 100 <= len(clocks) <= span * 100 + 2

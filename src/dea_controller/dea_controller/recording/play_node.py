@@ -128,6 +128,9 @@ class PlayNode(Node):
             self._first_ns = self._next[1]
         elapsed = time.monotonic() - self._started_at
         rate = self._options.rate
+        if math.isfinite(rate):  # the bag's time now, on the clock's own beat
+            now_ns = self._first_ns + round(elapsed * rate * 1e9)
+            self._publish_clock(min(now_ns, self._next[1]))
         for _ in range(BATCH):
             if self._next is None or due_after(self._next[1], self._first_ns, rate) > elapsed:
                 break
