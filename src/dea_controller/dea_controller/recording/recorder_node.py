@@ -242,7 +242,6 @@ class RecorderNode(Node):
         self.failure: str | None = None  # why the recording stopped (run_node exits 1)
         self.finished = False  # run_node stops the node once it is set
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(float(values["chunk_period"]), self._flush, clock=steady)
         self.create_timer(float(values["status_period"]), self._on_status, clock=steady)
         self.create_timer(DISCOVERY_PERIOD, self._discover, clock=steady)
         self._messages_stop = threading.Event()
@@ -254,6 +253,17 @@ class RecorderNode(Node):
             daemon=True,
         )
         self._messages_thread.start()
+        # the pending chunk goes to disk on a thread of its own, not on a timer of the node's
+        # executor: behind its graph reads such a timer came 0.45 s late under CI's load, and a
+        # kill -9 then cost 1.16 s of lockstep samples against the 0.5 s that 0.2 s allows
+        self._flush_stop = threading.Event()
+        self._flush_thread = threading.Thread(
+            target=self._flush_every,
+            args=(float(values["chunk_period"]),),
+            name="recorder_flush",
+            daemon=True,
+        )
+        self._flush_thread.start()
         self.get_logger().info(
             f"recording {', '.join(self._wanted)} to {self._bag.path} "
             f"({self._bag.reserved / 2**20:g} MiB reserved to close it on a full disk; "
@@ -328,6 +338,11 @@ class RecorderNode(Node):
             last[topic] = data
 
         return write
+
+    def _flush_every(self, period: float) -> None:
+        """Flush the pending chunk every ``period`` s (wall clock) until the node goes."""
+        while not self._flush_stop.wait(period):
+            self._flush()
 
     def _flush(self) -> None:
         with self._bag_lock:
@@ -460,6 +475,8 @@ class RecorderNode(Node):
         self._messages_stop.set()
         self._messages_thread.join()
         self._messages.destroy_node()
+        self._flush_stop.set()
+        self._flush_thread.join()
         if self.failure is None:
             try:
                 self._bag.close()
