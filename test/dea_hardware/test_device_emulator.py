@@ -187,8 +187,8 @@ def check_tracks(host: Host) -> None:
     assert max(abs(p) for p in rest) < 2e-6
     for _ in range(3):
         extended, enabled = drive(host, 2000.0, 500)
-        assert 20e-6 < extended[-1] < 200e-6
-        if all(enabled):
+        if all(enabled):  # (a run whose output fell ends short of the step: 5.5 um once)
+            assert 20e-6 < extended[-1] < 200e-6
             assert extended[-1] > extended[len(extended) // 4]  # still moving up
             return
     pytest.skip("the test process was starved past the device's watchdog in 3 runs of 500")
@@ -329,9 +329,22 @@ def test_emulator_drives_zero_volts_when_commands_stop() -> None:
             host = Host(link)
             host.answer_until(RIG.dac_code(2000.0))
             host.answer(20, RIG.dac_code(2000.0))
-            host.sample()
+            # up to date with the device: a host starved past the watchdog between two
+            # commands leaves samples of that earlier fall queued, and one of them ended the
+            # test before the fall under test once (CI: its last fall printed 27 ms before
+            # the last command); count only a sample taken a watchdog after the last command
+            host.drain()
+            now = host.sample()
             last = host.command(RIG.dac_code(2000.0))  # stamped as it was sent
-            off = next((s for _ in range(5000) if not (s := host.sample()).output_enabled), None)
+            after = now.time_ns + round(watchdog * 1e9)  # the device's clock
+            off = next(
+                (
+                    s
+                    for _ in range(5000)
+                    if not (s := host.sample()).output_enabled and s.time_ns > after
+                ),
+                None,
+            )
         finally:
             link.close()
         lines = exit_output(process)
