@@ -163,6 +163,18 @@ def test_ros2_bag_info_lists_the_topics_with_their_counts_and_qos(source_bag: Pa
     assert "not a bag directory" in missing.stderr
 
 
+def play(bag: Path, args: list[str], env: dict[str, str]) -> subprocess.CompletedProcess[str]:
+    """dea_controller's ``play`` of ``bag`` with ``args``, its output captured."""
+    return subprocess.run(
+        [str(find_executable("dea_controller", "play")), str(bag), *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+        check=False,
+    )
+
+
 def test_the_tracking_monitor_on_a_played_bag_gives_the_bags_metrics(
     source_bag: Path, tmp_path: Path
 ) -> None:
@@ -210,18 +222,17 @@ def test_the_tracking_monitor_on_a_played_bag_gives_the_bags_metrics(
         while not all(sub.get_publisher_count() > 0 for sub in subscriptions):
             assert time.monotonic() < deadline, monitor.output()
             time.sleep(0.02)
-        played = subprocess.run(
+        played = play(
+            source_bag,
             [
-                str(find_executable("dea_controller", "play")),
-                str(source_bag),
-                *("--rate", "4", "--wait-for-subscribers"),
-                *("--topics", "dea/reference", "dea/displacement"),
+                "--rate",
+                "4",
+                "--wait-for-subscribers",
+                "--topics",
+                "dea/reference",
+                "dea/displacement",
             ],
-            capture_output=True,
-            text=True,
-            timeout=120,
-            env=env,
-            check=False,
+            env,
         )
         assert played.returncode == 0, played.stdout + played.stderr
         with arrived:
@@ -263,18 +274,18 @@ def test_clock_follows_the_bags_time(source_bag: Path, tmp_path: Path) -> None:
     )
     expected = len(recorded(source_bag)["/dea/reference"])
     try:
-        played = subprocess.run(
+        played = play(
+            source_bag,
             [
-                str(find_executable("dea_controller", "play")),
-                str(source_bag),
-                *("--clock", "100", "--rate", "2", "--wait-for-subscribers"),
-                *("--topics", "dea/reference"),
+                "--clock",
+                "100",
+                "--rate",
+                "2",
+                "--wait-for-subscribers",
+                "--topics",
+                "dea/reference",
             ],
-            capture_output=True,
-            text=True,
-            timeout=120,
-            env={**os.environ, **env_for(domain)},
-            check=False,
+            {**os.environ, **env_for(domain)},
         )
         assert played.returncode == 0, played.stdout + played.stderr
         with arrived:
