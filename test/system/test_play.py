@@ -15,6 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from mcap.reader import make_reader
@@ -25,6 +26,7 @@ from dea_controller.experiments.processes import NodeProcess, find_executable, r
 from dea_controller.experiments.run_monitor import BackgroundNode, RunMonitor
 from dea_controller.experiments.sweep import SweepOptions, run_sweep
 from dea_controller.experiments.sweep_plan import RunSpec
+from dea_controller.recording.bag_writer import write_loop_bag
 from dea_interfaces.contract import TRACKING_ERRORS_TOPIC
 from dea_interfaces.msg import Reference, TrackingErrors
 from dea_interfaces.qos import REFERENCE_QOS, TRACKING_ERRORS_QOS
@@ -302,3 +304,12 @@ def test_clock_follows_the_bags_time(source_bag: Path, tmp_path: Path) -> None:
     assert clocks[-1] <= max(times)
     span = (max(times) - min(times)) * 1e-9
     assert 0.8 * span * 100 <= len(clocks) <= span * 100 + 2
+
+
+def test_an_empty_bag_plays_as_nothing_and_ends(tmp_path: Path) -> None:
+    """A bag with a topic and no message: play says so and exits 0 (it waited forever before)."""
+    bag = tmp_path / "empty"
+    write_loop_bag(bag, displacement=(np.zeros(0, dtype=np.int64), np.zeros(0)), reference=None)
+    played = play(bag, [], {**os.environ, **env_for(new_domain_id())})
+    assert played.returncode == 0, played.stdout + played.stderr
+    assert "played 0 messages" in played.stdout + played.stderr

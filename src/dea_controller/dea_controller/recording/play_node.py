@@ -118,7 +118,10 @@ class PlayNode(Node):
         return all(p.get_subscription_count() > 0 for p in self._played_pubs.values())
 
     def _tick(self) -> None:
-        if self.finished or self._next is None:
+        if self.finished:
+            return
+        if self._next is None:  # an empty bag (or topics without messages): nothing to play
+            self._finish()
             return
         if self._started_at is None:
             if not self._ready():
@@ -156,7 +159,10 @@ class PlayNode(Node):
 
     def _finish(self) -> None:
         self.finished = True
-        seconds = time.monotonic() - (self._began_at or time.monotonic())
+        if self._began_at is None:
+            self.get_logger().info("played 0 messages: the bag holds none on the played topics")
+            return
+        seconds = time.monotonic() - self._began_at
         per_second = self.played / seconds if seconds > 0.0 else math.inf
         self.get_logger().info(
             f"played {self.played} messages in {seconds:.3f} s ({per_second:.0f} messages/s)"
