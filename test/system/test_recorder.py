@@ -134,9 +134,11 @@ def test_kill_9_of_the_recorder_leaves_all_but_its_last_chunk(
 
     domain = new_domain_id()
     # chunk_period is wall time, the stamps lockstep's: at up to 2,600 steps/s here the default
-    # 0.5 s chunk could hold 1.3 s of samples (1.095 s lost once); 0.2 s holds at most 0.52 s
+    # 0.5 s chunk could hold 1.3 s of samples (1.095 s lost once). A kill in the middle of a
+    # chunk's write loses that chunk too (recovery drops the cut-off one): two 0.2 s chunks
+    # lost 1.029 s once in CI; two of 0.1 s hold at most 0.52 s
     params = tmp_path / "recorder.yaml"
-    params.write_text("recorder:\n  ros__parameters:\n    chunk_period: 0.2\n")
+    params.write_text("recorder:\n  ros__parameters:\n    chunk_period: 0.1\n")
     options = SweepOptions(params_file=params)
     run = Run(spec, tmp_path / "bag", tmp_path, domain, options, {}, kill_halfway)
     monitor = RunMonitor(domain)

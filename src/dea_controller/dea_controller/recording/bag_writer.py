@@ -8,7 +8,8 @@ serialized (CDR from the subscription), never decoded and re-encoded.
 
 Crash safety: the MCAP writer keeps messages in a pending chunk in memory. :meth:`flush` closes
 that chunk and flushes it to disk; the recorder calls it every ``chunk_period`` (0.5 s by
-default), so a ``kill -9`` loses at most the last chunk. ``metadata.yaml`` and the MCAP summary
+default), so a ``kill -9`` loses at most the pending chunk and, if it cuts a flush short, the
+one being written (recovery drops it). ``metadata.yaml`` and the MCAP summary
 are written only by :meth:`close`; a bag without them is recovered by
 :func:`dea_controller.recording.bag_reader.recover_bag`. What describes the run (custom data,
 the nodes' parameters) is also kept in ``run_info.yaml`` beside the MCAP file from the start,

@@ -9,8 +9,9 @@ What ``ros2 bag record -s mcap`` would write, plus what it takes to reproduce th
   ``dea/applied_voltage`` of the hardware driver). The reference is transient local, so the
   samples published before the recorder matched are recorded too.
 - The pending chunk is flushed to disk every ``chunk_period``: after ``kill -9`` everything but
-  that last chunk can be recovered (``ros2 run dea_controller recover_bag BAG``). SIGINT and
-  SIGTERM close the bag cleanly (metadata.yaml written).
+  that last chunk (and the one being written, if the kill cuts its write) can be recovered
+  (``ros2 run dea_controller recover_bag BAG``). SIGINT and SIGTERM close the bag cleanly
+  (metadata.yaml written).
 - A write error (disk full, file too large, I/O error) stops the recording: the bag is closed
   with every message received before it (:mod:`dea_controller.recording.bag_writer` keeps the
   room for that), ``/diagnostics`` reports ERROR with the reason, and the process exits 1 with the
@@ -107,7 +108,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "chunk_period",
         0.5,
-        "s; how often the pending chunk is written to disk (at most this is lost to a kill -9)",
+        "s; how often the pending chunk is written to disk (a kill -9 loses at most two of these)",
         read_only=True,
     ),
     ParameterSpec("status_period", 0.5, "s; how often /diagnostics is published", read_only=True),
