@@ -226,16 +226,48 @@ def test_udp_fuzz_never_crashes(datagrams: list[bytes]) -> None:
 
 @contextmanager
 def serial_pair() -> Iterator[tuple[SerialLink, int]]:
-    """A serial link on a pseudo-terminal's slave end; the device holds the master end."""
-    master, slave = os.openpty()
-    tty.setraw(slave)
-    link = SerialLink(os.ttyname(slave))
+    """A serial link on a pseudo-terminal's slave end; the device holds the master end.
+
+    The link's lock keeps out any other process that opens the same pty by name (a driver of
+    another test reconnecting to a path whose number this pty now reuses). A pty such a
+    process grabbed first is kept open, so its number is not handed out again, and another
+    one is taken.
+    """
+    taken: list[int] = []
     try:
-        yield link, master
+        for _ in range(5):
+            master, slave = os.openpty()
+            taken += (master, slave)
+            tty.setraw(slave)
+            try:
+                link = SerialLink(os.ttyname(slave))
+                break
+            except LinkError:
+                continue
+        else:
+            pytest.fail("five ptys in a row were locked by another process")
+        try:
+            yield link, master
+        finally:
+            link.close()
     finally:
+        for fd in taken:
+            os.close(fd)
+
+
+def test_a_second_serial_link_on_a_port_is_refused_until_the_first_closes() -> None:
+    """Two writers on one amplifier's port is never allowed: a second SerialLink on a port
+    already open raises LinkError saying the port is locked (and nothing of the first's port
+    settings changes); once the first closes, it opens."""
+    with serial_pair() as (link, master):
+        port = link.port
+        with pytest.raises(LinkError, match="lock"):
+            SerialLink(port)
+        link.send(Command(dac_code=1, sequence=1, time_ns=7))  # the first is unharmed
+        assert SlipDecoder().feed(os.read(master, 256))
         link.close()
-        os.close(slave)
-        os.close(master)
+        second = SerialLink(port)
+        second.close()
 
 
 @pytest.fixture

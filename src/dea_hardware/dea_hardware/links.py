@@ -182,14 +182,24 @@ class SerialLink:
     """SLIP-framed frames over a (USB) serial port, through pyserial."""
 
     def __init__(self, port: str, baudrate: int = 921_600) -> None:
-        """Open ``port`` (e.g. ``/dev/ttyACM0``) at ``baudrate``."""
+        """Open ``port`` (e.g. ``/dev/ttyACM0``) at ``baudrate``, locked for this link alone.
+
+        The lock (pyserial's ``exclusive``: ``flock`` on the port, taken before anything about
+        the port is changed) keeps a second writer off the amplifier's command line: a driver
+        started twice, or one reopening a port path that now names another device (a pseudo-
+        terminal's number is reused once its last holder closes it). The second open raises
+        :class:`LinkError`; a driver retrying it succeeds once the first holder lets go.
+        """
+        self.port = port
         self._receiver = SampleReceiver()
         self._decoder = SlipDecoder()
         self._frames: list[bytes] = []
         try:
             # reads and writes never block (pyserial opens the port O_NONBLOCK); send waits
             # for room in the port's buffer itself (see there)
-            self._serial: serial.Serial | None = serial.Serial(port, baudrate, timeout=0)
+            self._serial: serial.Serial | None = serial.Serial(
+                port, baudrate, timeout=0, exclusive=True
+            )
         except (serial.SerialException, ValueError) as error:
             msg = f"cannot open serial port {port}: {error}"
             raise LinkError(msg) from error
