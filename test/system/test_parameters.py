@@ -58,6 +58,8 @@ REPO = Path(__file__).resolve().parents[2]
         ("dea_controller", "recorder", {"executor": "multi"}, "executor must be one of"),
         ("dea_controller", "recorder", {"message_executor": "x"}, "message_executor must be"),
         ("dea_hardware", "hardware_driver", {"executor": "events_only"}, "executor must be one"),
+        ("dea_hardware", "hardware_driver", {"exit_ack_timeout": -1.0}, "exit_ack_timeout must"),
+        ("dea_plant_sim", "plant_sim", {"exit_ack_timeout": "inf"}, "exit_ack_timeout must be"),
     ],
 )
 def test_bad_start_up_parameters_are_refused_with_a_reason(

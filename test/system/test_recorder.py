@@ -107,7 +107,7 @@ def test_every_published_message_is_in_the_bag_with_the_run_description(
         for t in info["topics_with_message_count"]
     }
     assert offered["/dea/reference"][0]["durability"] == "transient_local"
-    assert offered["/dea/displacement"][0]["depth"] == 1000
+    assert offered["/dea/displacement"][0]["depth"] == LOOP_QOS.depth
     log = (tmp_path / "sweep" / "logs" / f"{spec.name}_recorder.log").read_text()
     assert f"messages on {message_executor}" in log
     report.append(

@@ -82,12 +82,12 @@ from dea_interfaces.contract import (
 from dea_interfaces.loop_timing import LoopTiming
 from dea_interfaces.msg import Displacement, VoltageCommand
 from dea_interfaces.node_runtime import (
-    ACK_TIMEOUT,
     REALTIME_PRIORITY_DESCRIPTION,
     REALTIME_PRIORITY_PARAMETER,
     STATS_FILE_PARAMETER,
     NodeStartError,
     declare_parameters,
+    exit_ack_timeout,
     run_node,
     write_stats_file,
 )
@@ -447,7 +447,9 @@ class HardwareDriverNode(LifecycleNode):
         # the release's 0 V waits for its readers' acknowledgement as run_node's exit waits for
         # the rest (which came before the release): a publisher destroyed with it in flight
         # drops it
-        if self.context.ok() and not self._applied_out.publisher.wait_for_all_acked(ACK_TIMEOUT):
+        if self.context.ok() and not self._applied_out.publisher.wait_for_all_acked(
+            exit_ack_timeout(self)
+        ):
             self.get_logger().warning(
                 "the release's 0 V was not acknowledged: a reader may lack it"
             )

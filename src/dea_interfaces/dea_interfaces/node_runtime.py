@@ -7,6 +7,7 @@ Each node's ``main`` is ``run_node(SomeNode)``; the node declares its parameters
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import sys
@@ -30,6 +31,8 @@ from dea_interfaces.parameters import (
     EXECUTOR_DESCRIPTION,
     EXECUTOR_PARAMETER,
     EXECUTORS,
+    EXIT_ACK_TIMEOUT_DESCRIPTION,
+    EXIT_ACK_TIMEOUT_PARAMETER,
     REALTIME_PRIORITY_DESCRIPTION,
     REALTIME_PRIORITY_PARAMETER,
     STATS_FILE_DESCRIPTION,
@@ -39,6 +42,7 @@ from dea_interfaces.parameters import (
 )
 
 __all__ = [
+    "ACK_TIMEOUT",
     "REALTIME_PRIORITY_DESCRIPTION",
     "REALTIME_PRIORITY_PARAMETER",
     "STATS_FILE_DESCRIPTION",
@@ -46,7 +50,9 @@ __all__ = [
     "NodeStartError",
     "apply_realtime_priority",
     "declare_executor",
+    "declare_exit_ack_timeout",
     "declare_parameters",
+    "exit_ack_timeout",
     "run_node",
     "spin_until",
     "write_stats_file",
@@ -106,11 +112,42 @@ def apply_realtime_priority(node: Node) -> None:
     node.get_logger().info(f"the node's threads run under SCHED_FIFO priority {priority}")
 
 
-# The longest a node's exit waits for its last messages' acknowledgements. The suite's Fast DDS
-# profile has writers send a heartbeat (which a reader answers with its acknowledgement) every
-# 0.1 s; at Fast DDS's default of 3 s most waits of this length gave up.
-ACK_TIMEOUT = Duration(seconds=1.0)
+# The longest a node's exit waits for its last messages' acknowledgements, by default (the
+# ``exit_ack_timeout`` parameter). The suite's Fast DDS profile has writers send a heartbeat
+# (which a reader answers with its acknowledgement) every 0.1 s, so a reader that keeps up
+# acknowledges within 0.1 s (at Fast DDS's default of 3 s most 1 s waits gave up). A reader
+# that lags needs longer: a recorder on a machine whose cores a SCHED_FIFO loop holds made a
+# driver's exit wait 1.4 s. Below ros2 launch's 5 s between SIGINT and SIGTERM.
+ACK_TIMEOUT = Duration(seconds=3.0)
 _NOT_AWAITED = frozenset({"/parameter_events"})
+
+
+def _valid_timeout(seconds: float) -> bool:
+    return math.isfinite(seconds) and seconds >= 0.0
+
+
+def declare_exit_ack_timeout(node: Node) -> Duration:
+    """The node's ``exit_ack_timeout`` parameter (read-only, s >= 0), validated."""
+    descriptor = ParameterDescriptor(description=EXIT_ACK_TIMEOUT_DESCRIPTION, read_only=True)
+    default = ACK_TIMEOUT.nanoseconds * 1e-9
+    value = float(node.declare_parameter(EXIT_ACK_TIMEOUT_PARAMETER, default, descriptor).value)
+    if not _valid_timeout(value):
+        msg = f"{EXIT_ACK_TIMEOUT_PARAMETER} must be a finite number of seconds >= 0, got {value}"
+        raise NodeStartError(msg)
+    return exit_ack_timeout(node)
+
+
+def exit_ack_timeout(node: Node) -> Duration:
+    """How long ``node``'s exit waits for acknowledgements.
+
+    ``ACK_TIMEOUT`` if the parameter is undeclared, or refused (a node that refused it at
+    start-up still exits).
+    """
+    if node.has_parameter(EXIT_ACK_TIMEOUT_PARAMETER):
+        seconds = float(node.get_parameter(EXIT_ACK_TIMEOUT_PARAMETER).value)
+        if _valid_timeout(seconds):
+            return Duration(nanoseconds=round(seconds * 1e9))
+    return ACK_TIMEOUT
 
 
 def _wait_for_acknowledgements(node: Node) -> None:
@@ -119,14 +156,15 @@ def _wait_for_acknowledgements(node: Node) -> None:
     A publisher destroyed with samples in flight drops them: a recorder starved of CPU by a
     SCHED_FIFO loop lost a run's last 0.1 s that way. Acknowledgements come with the
     middleware's heartbeats (every 0.1 s under the suite's profile); the publishers share one
-    deadline, ``ACK_TIMEOUT`` from the first, and a topic still unacknowledged then is named in
-    a warning (a reader may lack its last messages). Only a node that sets
+    deadline, ``exit_ack_timeout`` from the first, and a topic still unacknowledged then is
+    named in a warning (a reader may lack its last messages). Only a node that sets
     ``acknowledge_on_exit`` waits: a wall-clock loop's nodes (in lockstep, each message is
     answered before the next is sent, so a run's end is known to have been received).
     """
     if not getattr(node, "acknowledge_on_exit", False):
         return
-    deadline = time.monotonic() + ACK_TIMEOUT.nanoseconds * 1e-9
+    timeout = exit_ack_timeout(node).nanoseconds * 1e-9
+    deadline = time.monotonic() + timeout
     unacknowledged: list[str] = []
     for publisher in list(node.publishers):
         if publisher.topic_name in _NOT_AWAITED:
@@ -136,7 +174,7 @@ def _wait_for_acknowledgements(node: Node) -> None:
             unacknowledged.append(publisher.topic_name)
     if unacknowledged:
         node.get_logger().warning(
-            f"not acknowledged within {ACK_TIMEOUT.nanoseconds * 1e-9:g} s of the exit: "
+            f"not acknowledged within {timeout:g} s of the exit: "
             f"{', '.join(unacknowledged)} (a reader may lack the last messages)"
         )
 
@@ -229,6 +267,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
         try:
             node = make_node()
             kind = declare_executor(node)
+            declare_exit_ack_timeout(node)
             apply_realtime_priority(node)
         except (ValueError, NodeStartError, ParameterException) as error:
             # only start-up refusals: an exception in a callback is a bug and shows its trace

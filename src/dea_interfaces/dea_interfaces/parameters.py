@@ -19,6 +19,11 @@ EXECUTOR_DESCRIPTION = (
     "events: rclpy's EventsExecutor (the default, but for the recorder and a node with a "
     "guard condition); single_threaded: rclpy's SingleThreadedExecutor"
 )
+EXIT_ACK_TIMEOUT_PARAMETER = "exit_ack_timeout"
+EXIT_ACK_TIMEOUT_DESCRIPTION = (
+    "s, >= 0: the longest the node's exit waits for its reliable readers to acknowledge its "
+    "last messages (a wall-clock node's; a reader that lags further loses them)"
+)
 STATS_FILE_PARAMETER = "stats_file"
 STATS_FILE_DESCRIPTION = "path; at exit, the node's counts and statistics as JSON (empty: none)"
 

@@ -71,6 +71,12 @@ from dea_interfaces.contract import LOOP_TOPIC_TYPES, TRACKING_ERRORS_TOPIC
 # the loop's own topics: a stall on one fails the run; their last stamps mark its end
 WATCHED_TOPICS = (DISPLACEMENT, VOLTAGE_COMMAND, CONTROLLER_STATE)
 STATUS_PERIOD = 0.25  # s between the recorder's status reports during a sweep
+# s a wall-clock node's exit waits for its readers' acknowledgements (the nodes' default is 3):
+# the recorder, which yields the CPU to the loop, may be seconds behind when the run ends, and
+# what it has not acknowledged is lost with the publisher (over UDP: 18 % of a run with 1 s)
+EXIT_ACK_TIMEOUT = 10.0
+# s a node has after SIGINT (its acknowledgement wait included) before it is killed
+STOP_TIMEOUT = EXIT_ACK_TIMEOUT + 5.0
 # --plant: the node that stands for the actuator (same topics), as (package, executable)
 PLANT_EXECUTABLES = {
     "sim": ("dea_plant_sim", "plant_sim"),
@@ -223,6 +229,8 @@ class Run:
             ),
             **realtime_environment(0 if self.sim else self.options.realtime_priority),
         }
+        if not self.sim:
+            parameters = {"exit_ack_timeout": EXIT_ACK_TIMEOUT, **parameters}
         try:
             self.nodes[executable] = NodeProcess(
                 package,
@@ -397,7 +405,7 @@ class Run:
         for node in rest:
             node.interrupt()
         for node in [self.nodes[executable], *rest]:
-            node.stop()
+            node.stop(timeout=STOP_TIMEOUT)
         _wait_until_recorded(monitor, self.published())
         if self.monitored:
             # the monitor last: once it has measured the last whole period the samples reach
@@ -413,9 +421,9 @@ class Run:
                 )
 
             _wait_while_recording(monitor, measured_all)
-            self.nodes["tracking_monitor"].stop()
+            self.nodes["tracking_monitor"].stop(timeout=STOP_TIMEOUT)
             _wait_until_recorded(monitor, self.published())
-        status = self.nodes["recorder"].stop(timeout=15.0)
+        status = self.nodes["recorder"].stop(timeout=max(15.0, STOP_TIMEOUT))
         if status != 0:
             msg = f"recorder exited with status {status}: {_tail(self.nodes['recorder'])}"
             raise RunFailedError(msg)

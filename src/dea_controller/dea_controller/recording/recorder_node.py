@@ -121,8 +121,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "niceness",
         0,
-        "0-19: the recorder's nice value; it buffers (queue_depth), so on a busy machine it can "
-        "yield the CPU to a wall-clock loop (e.g. 10)",
+        "0-19: the nice value of the thread that takes and writes the messages; it buffers "
+        "(queue_depth), so on a busy machine it can yield the CPU to a wall-clock loop (e.g. 10)",
         read_only=True,
     ),
     ParameterSpec(
@@ -199,7 +199,6 @@ class RecorderNode(Node):
         if not 0 <= niceness <= 19:
             msg = f"niceness must be 0-19, got {niceness}"
             raise ValueError(msg)
-        os.nice(max(0, niceness - os.nice(0)))
         output = str(values["output"]) or time.strftime("bags/rosbag2_%Y_%m_%d-%H_%M_%S")
         self._depth = depth
         self._wanted = [self.resolve_topic_name(t) for t in topics]
@@ -249,7 +248,7 @@ class RecorderNode(Node):
         self._messages_failure: str | None = None  # why the message thread ended, if it did
         self._messages_thread = threading.Thread(
             target=self._take_messages,
-            args=(message_executor,),
+            args=(message_executor, niceness),
             name="recorder_messages",
             daemon=True,
         )
@@ -271,13 +270,21 @@ class RecorderNode(Node):
             f"messages on {message_executor})"
         )
 
-    def _take_messages(self, kind: str) -> None:
+    def _take_messages(self, kind: str, niceness: int) -> None:
         """The message thread: an exception in it (a bug) ends the recording, never silently.
+
+        Only this thread runs at ``niceness`` (on Linux a nice value is a thread's): taking and
+        writing messages can fall behind and catch up, the node's own thread cannot (it reads
+        each node's parameters while the node is there, and reports status). With the whole
+        process at nice 10 beside two CPU hogs, the recorder had not read a 4 s run's driver's
+        parameters when the driver exited.
 
         The bag is closed with what it holds, /diagnostics reports ERROR, and the process exits
         1 with the reason, as a write error would (a thread that died quietly would leave a
         recorder reporting OK while it records nothing).
         """
+        me = threading.get_native_id()
+        os.setpriority(os.PRIO_PROCESS, me, max(niceness, os.getpriority(os.PRIO_PROCESS, me)))
         try:
             spin_until(self._messages, kind, self._messages_stop.is_set)
         except Exception as error:  # any: that is the point
