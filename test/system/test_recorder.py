@@ -199,6 +199,41 @@ def test_sigint_and_sigterm_close_the_bag(tmp_path: Path, signum: int) -> None:
     }
 
 
+def thread_nice_values(pid: int) -> dict[int, int]:
+    """The nice value of each of a process's threads, by thread id (from /proc)."""
+    values = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        fields = (task / "stat").read_text().rpartition(")")[2].split()
+        values[int(task.name)] = int(fields[16])  # stat's 19th field (the 3rd is fields[0])
+    return values
+
+
+def test_niceness_lowers_the_message_thread_only(tmp_path: Path) -> None:
+    """With niceness 19, the thread that takes the messages runs at nice 19 and the recorder's
+    main thread (its timers, status and parameter reads) keeps the process's nice value: a
+    niced main thread beside CPU hogs had not read a 4 s run's driver's parameters in time."""
+    base = os.getpriority(os.PRIO_PROCESS, 0)
+    if base >= 19:
+        pytest.skip("this process already runs at nice 19: nothing could be lowered")
+    domain = new_domain_id()
+    monitor = RunMonitor(domain)
+    recorder = NodeProcess(
+        "dea_controller",
+        "recorder",
+        {"output": str(tmp_path / "bag"), "status_period": 0.1, "niceness": 19},
+        log_path=tmp_path / "recorder.log",
+        env=env_for(domain),
+    )
+    try:
+        assert monitor.wait_for_status(lambda s: s.reports > 0, 30.0), recorder.output()
+        nice = thread_nice_values(recorder.pid)
+    finally:
+        recorder.stop()
+        monitor.close()
+    assert nice[recorder.pid] == base, nice
+    assert 19 in nice.values(), nice
+
+
 @contextmanager
 def small_disk(path: Path, size: str) -> Iterator[Path]:
     """A tmpfs of ``size`` (mount's syntax, e.g. 3m) mounted at ``path``: a disk that fills."""
