@@ -63,8 +63,16 @@ def test_the_flooder_sends_the_datagrams_it_counts() -> None:
 
 
 def loop_running(seen: Seen) -> bool:
-    """A second of samples, and the driver applying a voltage."""
-    return len(seen.displacement) > 1000 and any(v > 100.0 for _, v in seen.applied[-50:])
+    """A second of samples, and the driver applying a voltage, by the driver's own status.
+
+    Not by the samples this process received: its listener, starved on a loaded machine, had
+    got fewer than 1,000 of them in 30 s in one CI run (and 602 of 22,718 here with the whole
+    loop under SCHED_FIFO) while the loop ran.
+    """
+    status = seen.diagnostics[-1] if seen.diagnostics else {}
+    return (
+        int(status.get("samples", "0")) > 1000 and float(status.get("applied_voltage", "0")) > 100
+    )
 
 
 def command_frames(tapped: list[Tapped]) -> list[Tapped]:
@@ -98,7 +106,7 @@ def test_a_junk_flood_never_starves_the_device_of_command_frames(
         try:
             start_loop(run, device, {"status_period": 0.1, "realtime_priority": 50})
             seen = run.side.seen
-            assert seen.wait(loop_running, START), run.logs()
+            assert seen.wait(loop_running, START), f"{seen.latest_diagnostics()}\n{run.logs()}"
             sources = Counter(d.source_port for d in command_frames(tap.snapshot()))
             assert len(sources) == 1, sources  # one driver: its port is where junk goes
             (driver_port,) = sources

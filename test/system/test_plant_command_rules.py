@@ -118,11 +118,12 @@ def test_only_fresh_answers_to_its_own_samples_drive_the_realtime_plant(tmp_path
     assert dropped["future"] + dropped["stale"] + dropped["unknown_stamp"] == dropped["total"]
     assert f"{dropped['total']} dropped commands (stale {dropped['stale']}" in log
     assert stats["command_timeouts"] == 1
-    # the timeout runs from the sample the last fresh command answered (``newest``, taken before
-    # the command was published): held until it ran out, and at 0 V within the timeout + one
-    # sample + ALLOWANCE of it (one clock: the system's)
-    assert zero_at - newest >= TIMEOUT * 1e9
-    assert zero_at - newest <= (TIMEOUT + SAMPLE_PERIOD + ALLOWANCE) * 1e9
+    # the timeout runs from the sample the last accepted command answered: the last one sent
+    # (``newest``) or, if that one came too late (stale: a loaded machine), one before it. Held
+    # until it ran out, and at 0 V within one sample + ALLOWANCE of it (one clock: the system's)
+    runs_out = stats["command_runs_out_ns"]
+    assert runs_out - TIMEOUT * 1e9 <= newest
+    assert runs_out <= zero_at <= runs_out + (SAMPLE_PERIOD + ALLOWANCE) * 1e9
 
 
 # s of plant time; the start leaves a second for this process to get the plant's samples (it may

@@ -159,6 +159,9 @@ class PlantSimNode(Node):
             "simulated_time": self._plant.time,
             "dropped_commands": dropped,
             "command_timeouts": self._watchdog.expirations,
+            # when the last accepted command ran out: its sample's stamp + command_timeout (ns,
+            # the plant's clock; None if none was accepted)
+            "command_runs_out_ns": self._watchdog.runs_out_ns,
             "resent_samples": self.resends,
             "non_finite_commands": self.non_finite_commands,
             "applied_voltages": self.applied_voltages,  # none in lockstep
