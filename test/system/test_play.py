@@ -4,6 +4,8 @@ byte for byte and in order, without the voltage commands unless they are named; 
 
 from __future__ import annotations
 
+import bisect
+import itertools
 import math
 import os
 import signal
@@ -254,8 +256,8 @@ def test_the_tracking_monitor_on_a_played_bag_gives_the_bags_metrics(
 
 
 def test_clock_follows_the_bags_time(source_bag: Path, tmp_path: Path) -> None:
-    """``--clock 100``: /clock on the bag's time, non-decreasing, within its span, about 100
-    per second of it, published ahead of the messages due at the same time."""
+    """``--clock 100``: /clock on the bag's time, non-decreasing, within its span, at most 100
+    per second of it, and a tick at most 10 ms (of the bag) before each message."""
     domain = new_domain_id()
     clocks: list[int] = []
     references: list[int] = []
@@ -302,8 +304,15 @@ def test_clock_follows_the_bags_time(source_bag: Path, tmp_path: Path) -> None:
     assert clocks == sorted(clocks)
     assert min(times) <= clocks[0]
     assert clocks[-1] <= max(times)
-    span = (max(times) - min(times)) * 1e-9
-    assert 0.8 * span * 100 <= len(clocks) <= span * 100 + 2
+    # never faster than 100 Hz of bag time, and every message preceded by a tick of at most a
+    # period before it (the ticks between messages follow the player's timer, which a loaded
+    # machine delays: their count is not a property)
+    period = 10_000_000
+    assert all(b - a >= period for a, b in itertools.pairwise(clocks)), clocks[:20]
+    for t in times:
+        before = bisect.bisect_right(clocks, t)
+        assert before > 0, t
+        assert t - clocks[before - 1] <= period, t
 
 
 def test_an_empty_bag_plays_as_nothing_and_ends(tmp_path: Path) -> None:

@@ -41,6 +41,8 @@ from dea_interfaces.node_runtime import NodeStartError, run_node
 TICK = 1e-3  # s between looks at what is due (the timeline's resolution)
 BATCH = 2000  # messages published per look at most: the executor still sees a stop request
 
+CLOCK_DEPTH = 100
+
 
 @dataclass(frozen=True)
 class PlayOptions:
@@ -81,7 +83,9 @@ class PlayNode(Node):
             qos = played_qos(available[topic].offered_qos)
             self._played_pubs[topic] = self.create_publisher(cls, topic, qos)
         self._clock_pub = (
-            self.create_publisher(ClockMsg, "/clock", QoSProfile(depth=1))
+            # a second of ticks at 100 Hz: a reliable reader that lags a little (a recorder of
+            # /clock) still gets each one; rclpy's own time source reads it best-effort, depth 1
+            self.create_publisher(ClockMsg, "/clock", QoSProfile(depth=CLOCK_DEPTH))
             if options.clock_rate > 0.0
             else None
         )
