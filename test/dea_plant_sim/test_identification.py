@@ -8,7 +8,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from dea_plant_sim.identification import OpenLoopRecord, identify, loss, predict
+from dea_plant_sim.identification import (
+    OpenLoopRecord,
+    identify,
+    loss,
+    loss_batch,
+    predict,
+    predict_batch,
+)
 from dea_plant_sim.model import DeaModelParams
 from dea_plant_sim.plant import simulate_open_loop
 
@@ -52,16 +59,67 @@ def test_a_coarse_step_stays_close_on_a_long_record() -> None:
     assert np.max(np.abs(predict(TRUTH, slow) - predict(TRUTH, exact))) < 0.01 * span
 
 
+def candidates(count: int, seed: int) -> list[DeaModelParams]:
+    """Parameter sets a search would try: every parameter within a decade of Table 1."""
+    rng = np.random.default_rng(seed)
+    base = DeaModelParams()
+    return [
+        dataclasses.replace(
+            base, **{n: getattr(base, n) * 10.0 ** rng.uniform(-1, 1) for n in base.field_names()}
+        )
+        for _ in range(count)
+    ]
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the candidates that pull in
+def test_the_batched_prediction_and_loss_equal_one_candidate_at_a_time() -> None:
+    """20 candidates within a decade of Table 1 (some pull in) and the truth, on the exact
+    records and on a coarse one (50 ms steps): each prediction within 1e-12 of the record's
+    range of predict's, each loss within 1e-12 relative of loss's (inf where it is inf)."""
+    params = [TRUTH, *candidates(20, seed=3)]
+    records = [*RECORDS, record(0.1, 1.0, steps_per_period=200)]
+    for r in records:
+        batch = predict_batch(params, r)
+        for row, p in zip(batch, params, strict=True):
+            try:
+                alone = predict(p, r)
+            except RuntimeError:
+                assert np.isnan(row).any()
+                continue
+            assert np.abs(row - alone).max() <= 1e-12 * np.ptp(r.displacement)
+    together = loss_batch(params, records)
+    for cost, p in zip(together, params, strict=True):
+        try:
+            alone = loss(p, records)
+        except RuntimeError:
+            alone = np.inf
+        assert (
+            cost == pytest.approx(alone, rel=1e-12, abs=0.0)
+            if np.isfinite(alone)
+            else (cost == np.inf)
+        )
+
+
 def test_the_search_recovers_a_known_model_from_table_1() -> None:
     """Three parameters, 12-30 % off Table 1, searched within a decade of it: each within 2 %."""
     # the generations, not the wall clock, end this search (a time budget stopped it short when
     # CI ran two interpreters side by side on a slow day); the budget has a test of its own
-    fit = identify(RECORDS, free=FREE, seed=1, popsize=6, maxiter=25, budget=3600.0)
+    fit = identify(RECORDS, free=FREE, seed=1, popsize=6, maxiter=60, budget=3600.0)
     for name in FREE:
         assert getattr(fit.params, name) == pytest.approx(getattr(TRUTH, name), rel=0.02), name
     for name in set(DeaModelParams.field_names()) - set(FREE):  # the fixed ones untouched
         assert getattr(fit.params, name) == getattr(DeaModelParams(), name)
     assert fit.loss < 0.05
+
+
+def test_a_loose_tolerance_ends_the_search_as_converged() -> None:
+    """tol 0.05: the search ends on its own criterion before its 300 generations, and says it
+    converged; the default (1e-8) on the same search runs to its generations instead."""
+    loose = identify(RECORDS, free=("d",), seed=4, popsize=6, maxiter=300, tol=0.05)
+    assert loose.converged
+    assert loose.generations < 300
+    strict = identify(RECORDS, free=("d",), seed=4, popsize=6, maxiter=loose.generations)
+    assert not strict.converged
 
 
 def test_the_budget_stops_the_search() -> None:

@@ -22,20 +22,23 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
+from dea_plant_sim.batch import BatchedDeaPlant, BatchParams
 from dea_plant_sim.log_search import log_space_search
 from dea_plant_sim.model import DeaModelParams
+from dea_plant_sim.parallel import ChunkedMap
 from dea_plant_sim.plant import DeaPlant
 
 FloatArray = NDArray[np.float64]
 STEPS_PER_PERIOD = 200
 EXACT_START = 0.2  # s simulated one sample per step at the start of a record
 PARAMETERS = DeaModelParams.field_names()
+_NO_LIMIT = 1e9  # V: the model is fitted to the voltages applied, whatever the amplifier's limit
 
 
 @dataclass(frozen=True)
@@ -70,14 +73,16 @@ class OpenLoopRecord:
         return max(1, math.floor(1.0 / (self.frequency * self.steps_per_period * self.dt)))
 
 
-def predict(params: DeaModelParams, record: OpenLoopRecord) -> FloatArray:
-    """The model's displacement (m) at the record's samples, from rest, under its voltage.
+@dataclass(frozen=True)
+class _Schedule:
+    """How :func:`predict` steps a record: the voltage held over each step and its length."""
 
-    The first ``EXACT_START`` s are simulated one sample per step (the run starts with a step
-    of voltage that the fast branches follow within a millisecond), the rest on steps of
-    ``stride`` samples, each holding the RMS of its voltages; between steps the displacement
-    is interpolated linearly.
-    """
+    held: FloatArray  # V, the RMS of the record's voltages over each step
+    lengths: list[int]  # samples per step
+    edges: FloatArray  # the sample index each step ends at, from 0
+
+
+def _schedule(record: OpenLoopRecord) -> _Schedule:
     n, stride = record.voltage.size, record.stride
     exact = min(n, max(1, round(EXACT_START / record.dt)))
     lengths = [1] * exact
@@ -86,12 +91,70 @@ def predict(params: DeaModelParams, record: OpenLoopRecord) -> FloatArray:
     edges = np.concatenate(([0], np.cumsum(lengths)))
     squares = np.concatenate(([0.0], np.cumsum(record.voltage**2)))
     held = np.sqrt((squares[edges[1:]] - squares[edges[:-1]]) / np.diff(edges))
-    after = np.empty(held.size)
-    plant = DeaPlant(params, max_voltage=1e9)
-    for i, (voltage, length) in enumerate(zip(held.tolist(), lengths, strict=True)):
+    return _Schedule(held, lengths, edges)
+
+
+def predict(params: DeaModelParams, record: OpenLoopRecord) -> FloatArray:
+    """The model's displacement (m) at the record's samples, from rest, under its voltage.
+
+    The first ``EXACT_START`` s are simulated one sample per step (the run starts with a step
+    of voltage that the fast branches follow within a millisecond), the rest on steps of
+    ``stride`` samples, each holding the RMS of its voltages; between steps the displacement
+    is interpolated linearly.
+    """
+    schedule = _schedule(record)
+    after = np.empty(schedule.held.size)
+    plant = DeaPlant(params, max_voltage=_NO_LIMIT)
+    for i, (voltage, length) in enumerate(
+        zip(schedule.held.tolist(), schedule.lengths, strict=True)
+    ):
         plant.step(voltage, length * record.dt)
         after[i] = plant.position
-    return np.interp(np.arange(n), edges, np.concatenate(([0.0], after)))
+    n = record.voltage.size
+    return np.interp(np.arange(n), schedule.edges, np.concatenate(([0.0], after)))
+
+
+def predict_batch(
+    params: Sequence[DeaModelParams] | BatchParams, record: OpenLoopRecord
+) -> FloatArray:
+    """:func:`predict` for many parameter sets at once, shape (B, n) (m).
+
+    Equal to it to rounding (:mod:`dea_plant_sim.batch`). A row is NaN from where its plant
+    failed.
+    """
+    batch = params if isinstance(params, BatchParams) else BatchParams.from_model(params)
+    (predicted,) = _predict_records(batch, [record])
+    return predicted
+
+
+def _predict_records(batch: BatchParams, records: Sequence[OpenLoopRecord]) -> list[FloatArray]:
+    """:func:`predict_batch` of each record: one batched simulation per record.
+
+    Not one simulation of them all: a record's coarse steps take the exponential several
+    more squarings than 1 ms steps, and a batch mixing them squares every plant as often
+    (measured: half the evaluations per second).
+    """
+    predicted = []
+    for record in records:
+        schedule = _schedule(record)
+        plant = BatchedDeaPlant(batch, max_voltage=_NO_LIMIT)
+        after = np.zeros((plant.size, schedule.held.size + 1))
+        for i, (voltage, length) in enumerate(
+            zip(schedule.held.tolist(), schedule.lengths, strict=True)
+        ):
+            plant.step(voltage, length * record.dt)
+            after[:, i + 1] = plant.position
+        predicted.append(_interpolate(after, schedule.edges, record.voltage.size))
+    return predicted
+
+
+def _interpolate(after: FloatArray, edges: FloatArray, samples: int) -> FloatArray:
+    """np.interp of each row at the samples 0..samples-1 (the rows share the abscissae)."""
+    at = np.arange(samples)
+    index = np.clip(np.searchsorted(edges, at, side="right") - 1, 0, edges.size - 2)
+    low, high = edges[index], edges[index + 1]
+    weight = (at - low) / (high - low)
+    return after[:, index] + weight * (after[:, index + 1] - after[:, index])
 
 
 def errors_percent(measured: FloatArray, predicted: FloatArray) -> FloatArray:
@@ -114,6 +177,37 @@ def loss(
     return float(w1 * np.mean(every**2) + w2 * np.max(np.abs(every)))
 
 
+def candidate_losses(
+    candidates: Sequence[Mapping[str, float]],
+    base: DeaModelParams,
+    records: Sequence[OpenLoopRecord],
+    w1: float,
+    w2: float,
+) -> FloatArray:
+    """:func:`loss_batch` of ``base`` with each candidate's values put in (a search's batch)."""
+    return loss_batch([dataclasses.replace(base, **c) for c in candidates], records, w1, w2)
+
+
+def loss_batch(
+    params: Sequence[DeaModelParams],
+    records: Sequence[OpenLoopRecord],
+    w1: float = 1.0,
+    w2: float = 1.0,
+) -> FloatArray:
+    """:func:`loss` of each parameter set, shape (B,), in one batched simulation.
+
+    inf for a set whose plant failed (pull-in) on any record.
+    """
+    predicted = _predict_records(BatchParams.from_model(params), records)
+    errors = np.concatenate(
+        [errors_percent(r.displacement, p) for r, p in zip(records, predicted, strict=True)],
+        axis=1,
+    )
+    with np.errstate(over="ignore", invalid="ignore"):  # a candidate that ran away: inf
+        costs = w1 * np.mean(errors**2, axis=1) + w2 * np.max(np.abs(errors), axis=1)
+    return np.where(np.isfinite(costs), costs, math.inf)
+
+
 @dataclass(frozen=True)
 class Fit:
     """What the search found."""
@@ -124,6 +218,7 @@ class Fit:
     generations: int
     seconds: float
     stopped_by_budget: bool
+    converged: bool  # the search's own criterion (``tol``) ended it, not a limit
 
 
 def identify(
@@ -139,13 +234,22 @@ def identify(
     maxiter: int = 60,
     budget: float = 600.0,
     progress: Callable[[int, float, float], None] | None = None,
+    workers: int = 1,
+    scheduler: str | None = None,
+    tol: float = 1e-8,
 ) -> Fit:
     """Fit the ``free`` parameters of eq. (15) to ``records`` by differential evolution.
 
     Each free parameter is searched in [start / bounds_factor, start * bounds_factor] on a log
     scale (``start``: Table 1 unless given); the others keep ``start``'s values. The search
-    stops after ``maxiter`` generations or once ``budget`` s have passed; ``progress`` is
-    called after each generation with (generation, best loss, seconds so far).
+    stops after ``maxiter`` generations, once ``budget`` s have passed, or once it has
+    converged: the population's losses spread by at most ``tol`` times their mean (scipy's
+    criterion; the default asks for all but identical losses); ``progress`` is called after
+    each generation with (generation, best loss, seconds so far).
+
+    Each generation is scored as one batch (:func:`loss_batch`), split over ``workers`` local
+    processes or the workers of the Dask cluster at ``scheduler``
+    (:class:`~dea_plant_sim.parallel.ChunkedMap`): the same fit for a seed wherever it runs.
     """
     if not records:
         msg = "no record to fit"
@@ -164,25 +268,21 @@ def identify(
         name: (float(c - half), float(c + half)) for name, c in zip(free, centre, strict=True)
     }
 
-    def objective(values: dict[str, float]) -> float:
-        # a candidate whose actuator pulls in (the state runs away) is as bad as can be
-        try:
-            with np.errstate(over="ignore", invalid="ignore"):
-                return loss(dataclasses.replace(base, **values), records, w1, w2)
-        except (ValueError, RuntimeError):
-            return math.inf
-
-    found = log_space_search(
-        objective,
-        log_bounds,
-        seed=seed,
-        popsize=popsize,
-        maxiter=maxiter,
-        budget=budget,
-        tol=1e-8,
-        init="sobol",
-        progress=None if progress is None else lambda g, best, _v, t: progress(g, best, t),
-    )
+    with ChunkedMap(
+        candidate_losses, (base, records, w1, w2), workers=workers, scheduler=scheduler
+    ) as scores:
+        found = log_space_search(
+            None,
+            log_bounds,
+            batch_cost=scores,
+            seed=seed,
+            popsize=popsize,
+            maxiter=maxiter,
+            budget=budget,
+            tol=tol,
+            init="sobol",
+            progress=None if progress is None else lambda g, best, _v, t: progress(g, best, t),
+        )
     return Fit(
         params=dataclasses.replace(base, **found.values),
         loss=found.cost,
@@ -190,4 +290,5 @@ def identify(
         generations=found.generations,
         seconds=found.seconds,
         stopped_by_budget=found.stopped_by_budget,
+        converged=found.converged,
     )

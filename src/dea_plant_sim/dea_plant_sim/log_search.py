@@ -10,7 +10,7 @@ far. ROS-free; numpy and scipy.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -33,12 +33,18 @@ class SearchResult:
     generations: int
     seconds: float
     stopped_by_budget: bool
+    converged: bool  # scipy's criterion: the population's costs spread within tol of their mean
+
+
+BatchCost = Callable[[list[Values]], Sequence[float] | NDArray[np.float64]]
+"""Many candidates' costs in one call (a batched simulation), in their order."""
 
 
 def log_space_search(
-    cost: Callable[[Values], float],
+    cost: Callable[[Values], float] | None,
     log_bounds: Mapping[str, tuple[float, float]],
     *,
+    batch_cost: BatchCost | None = None,
     start: Mapping[str, float] | None = None,
     seed: int = 0,
     popsize: int = 8,
@@ -53,7 +59,14 @@ def log_space_search(
     ``start`` (values, clipped into the bounds) seeds the population. ``budget`` is in seconds
     of wall clock; the search also ends after ``maxiter`` generations or on convergence
     (``tol``, scipy's relative tolerance).
+
+    With ``batch_cost`` instead of ``cost``, each generation's candidates are scored in one
+    call (scipy's ``vectorized``, which updates the population once per generation: another
+    search path than ``cost``'s, as deterministic for a seed).
     """
+    if (cost is None) == (batch_cost is None):
+        msg = "give exactly one of cost and batch_cost"
+        raise ValueError(msg)
     names = list(log_bounds)
     low = np.array([log_bounds[n][0] for n in names])
     high = np.array([log_bounds[n][1] for n in names])
@@ -66,6 +79,7 @@ def log_space_search(
         return dict(zip(names, (10.0 ** np.asarray(x)).tolist(), strict=True))
 
     began = time.monotonic()
+    scored = 0  # candidates scored in batches (scipy counts a vectorised call as one)
     generations = 0
     stopped = False
 
@@ -81,11 +95,24 @@ def log_space_search(
             raise StopIteration  # scipy ends the search and returns the best so far
 
     def objective(x: NDArray[np.float64]) -> float:
+        assert cost is not None
         return cost(values_of(x))
 
+    def batch_objective(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        assert batch_cost is not None
+        # scipy passes the candidates as columns, (parameters, candidates)
+        nonlocal scored
+        candidates = [values_of(column) for column in np.atleast_2d(x.T)]
+        scored += len(candidates)
+        return np.asarray(batch_cost(candidates), dtype=np.float64)
+
+    batched = batch_cost is not None
     result = differential_evolution(
-        objective,
+        # the stubs type only the scalar form; vectorised, it returns one cost per column
+        batch_objective if batched else objective,  # type: ignore[arg-type]
         Bounds(low, high),
+        vectorized=batched,
+        updating="deferred" if batched else "immediate",
         seed=seed,
         popsize=popsize,
         maxiter=maxiter,
@@ -98,8 +125,9 @@ def log_space_search(
     return SearchResult(
         values=values_of(result.x),
         cost=float(result.fun),
-        evaluations=int(result.nfev),
+        evaluations=scored if batched else int(result.nfev),
         generations=generations,
         seconds=time.monotonic() - began,
         stopped_by_budget=stopped,
+        converged=bool(result.success) and not stopped,
     )

@@ -83,6 +83,17 @@ def test_the_search_improves_a_poor_start() -> None:
     assert cost("pid", found.gains, cases) == pytest.approx(found.cost)
 
 
+def test_a_seeded_search_finds_the_same_gains_on_local_processes() -> None:
+    """Two generations scored in this process and on 2 spawned processes: the same gains, the
+    same cost, the same evaluations (each candidate's cost is its own)."""
+    cases = lockstep_4hz()
+    here = tune("pid", cases, start=POOR_PID, popsize=2, maxiter=2, seed=3)
+    there = tune("pid", cases, start=POOR_PID, popsize=2, maxiter=2, seed=3, workers=2)
+    assert there.gains == here.gains
+    assert there.cost == here.cost
+    assert there.evaluations == here.evaluations
+
+
 def test_a_loop_that_fails_costs_the_most() -> None:
     bad = {"lambda_": 0.002, "force_bound": -1.0, "kp": 1, "ki": 1, "kd": 1}
     assert cost("pbsmc", bad, lockstep_4hz()) == FAILED

@@ -29,6 +29,7 @@ from dea_controller.recording.bag_writer import parameters_file, read_parameters
 from dea_interfaces.blas_threads import limit_blas_threads
 from dea_plant_sim.identification import PARAMETERS, Fit, OpenLoopRecord, identify, predict
 from dea_plant_sim.model import DeaModelParams
+from dea_plant_sim.parallel import add_cluster_arguments
 
 EXACT = 10**9  # steps per period: one simulation step per sample
 
@@ -92,6 +93,7 @@ def table2(
         f"Search: loss (16) {fit.loss:.4g} after {fit.evaluations} evaluations, "
         f"{fit.generations} generations, {fit.seconds:.0f} s"
         + (" (stopped by the time budget)" if fit.stopped_by_budget else "")
+        + (" (converged)" if fit.converged else "")
         + ".",
         "",
         "| parameter | identified | start (Table 1) |"
@@ -125,9 +127,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--maxiter", type=int, default=60, help="generations at most")
     parser.add_argument("--popsize", type=int, default=8)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--tol",
+        type=float,
+        default=1e-8,
+        help="converged once the population's losses spread by at most tol x their mean",
+    )
     parser.add_argument("--w1", type=float, default=1.0, help="weight of the mean squared error")
     parser.add_argument("--w2", type=float, default=1.0, help="weight of the largest error")
     parser.add_argument("--output", type=Path, default=Path("identification"))
+    add_cluster_arguments(parser)
     args = parser.parse_args(argv)
     limit_blas_threads()  # the plant's small exponentials gain nothing from BLAS threads
     fitted: list[OpenLoopRecord] = []
@@ -173,10 +182,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             maxiter=args.maxiter,
             budget=args.budget,
             progress=progress,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            tol=args.tol,
         )
     except ValueError as error:
         print(f"identify: {error}", file=sys.stderr)
         return 2
+    except RuntimeError as error:  # the cluster could not be used
+        print(f"identify: {error}", file=sys.stderr)
+        return 1
     args.output.mkdir(parents=True, exist_ok=True)
     values = {n: float(getattr(fit.params, n)) for n in PARAMETERS}
     (args.output / "identified_plant.yaml").write_text(

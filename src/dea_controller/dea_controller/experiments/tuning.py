@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cache
@@ -44,6 +45,7 @@ from dea_controller.recording.bag_writer import parameters_file, read_parameters
 from dea_interfaces.blas_threads import limit_blas_threads
 from dea_plant_sim.log_search import log_space_search
 from dea_plant_sim.model import DeaModelParams
+from dea_plant_sim.parallel import ChunkedMap, add_cluster_arguments
 from dea_plant_sim.plant import DeaPlant
 
 AMPLITUDE, OFFSET = 1.0e-4, 1.5e-4  # m: the reference generator's defaults
@@ -240,6 +242,13 @@ def cost(kind: str, gains: Mapping[str, float], cases: Sequence[Case]) -> float:
     return worst
 
 
+def candidate_costs(
+    candidates: Sequence[Mapping[str, float]], kind: str, cases: Sequence[Case]
+) -> list[float]:
+    """:func:`cost` of each candidate, in order (a search's batch, one loop at a time)."""
+    return [cost(kind, gains, cases) for gains in candidates]
+
+
 @dataclass(frozen=True)
 class Tuning:
     """What the search found."""
@@ -262,10 +271,15 @@ def tune(
     maxiter: int = 12,
     budget: float = 3600.0,
     progress: Callable[[float, float, dict[str, float]], None] | None = None,
+    workers: int = 1,
+    scheduler: str | None = None,
 ) -> Tuning:
     """Search the gains of ``kind`` (``pbsmc`` or ``pid``) minimising :func:`cost`.
 
-    On ``cases``, :func:`training_cases` by default.
+    On ``cases``, :func:`training_cases` by default. Each generation's candidates are scored
+    as one batch, split over ``workers`` local processes or the workers of the Dask cluster at
+    ``scheduler`` (:class:`~dea_plant_sim.parallel.ChunkedMap`): the same gains for a seed
+    wherever they run.
     """
     if kind not in BOUNDS:
         msg = f"kind must be one of {', '.join(BOUNDS)}, got {kind!r}"
@@ -275,16 +289,22 @@ def tune(
         msg = "no cases to tune on"
         raise ValueError(msg)
     start_cost = None if start is None else cost(kind, dict(start), training)
-    found = log_space_search(
-        lambda gains: cost(kind, gains, training),
-        BOUNDS[kind],
-        start=start,
-        seed=seed,
-        popsize=popsize,
-        maxiter=maxiter,
-        budget=budget,
-        progress=None if progress is None else lambda _g, best, gains, t: progress(t, best, gains),
-    )
+    with ChunkedMap(
+        candidate_costs, (kind, training), workers=workers, scheduler=scheduler
+    ) as scores:
+        found = log_space_search(
+            None,
+            BOUNDS[kind],
+            batch_cost=scores,
+            start=start,
+            seed=seed,
+            popsize=popsize,
+            maxiter=maxiter,
+            budget=budget,
+            progress=None
+            if progress is None
+            else lambda _g, best, gains, t: progress(t, best, gains),
+        )
     return Tuning(
         kind=kind,
         gains=found.values,
@@ -363,6 +383,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="parameter file whose gains the search starts from (default: the node's defaults), "
         "e.g. an earlier run's output, to carry a search on",
     )
+    add_cluster_arguments(parser)
     args = parser.parse_args(argv)
     # the plant's 8 x 8 exponentials gain nothing from BLAS threads, and two searches side by
     # side with OpenBLAS's threads each spent 1.5 ms instead of 0.05 ms per exponential
@@ -385,16 +406,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         shown = ", ".join(f"{n}={v:.4g}" for n, v in gains.items())
         print(f"  {seconds:6.0f} s  best cost {best:.3f}  {shown}", flush=True)
 
-    tuning = tune(
-        args.kind,
-        training,
-        start=start,
-        seed=args.seed,
-        popsize=args.popsize,
-        maxiter=args.maxiter,
-        budget=args.budget,
-        progress=progress,
-    )
+    try:
+        tuning = tune(
+            args.kind,
+            training,
+            start=start,
+            seed=args.seed,
+            popsize=args.popsize,
+            maxiter=args.maxiter,
+            budget=args.budget,
+            progress=progress,
+            workers=args.workers,
+            scheduler=args.scheduler,
+        )
+    except RuntimeError as error:  # the cluster could not be used
+        print(f"tune_gains: {error}", file=sys.stderr)
+        return 1
     output = args.output or Path(f"{args.kind}_gains.yaml")
     node = CONTROLLER_EXECUTABLES[args.kind]
     output.write_text(parameters_file({node: tuning.gains}), encoding="utf-8")
