@@ -409,6 +409,14 @@ class HostileResult:
     check: SlewCheck = field(default_factory=SlewCheck)
     dropped: dict[str, str] = field(default_factory=dict)  # the driver's counters
     driver_alive: bool = False
+    # commands the driver took from its subscription; the rest were overwritten in its
+    # keep-last-1 queue by a newer one before it looked (a loaded machine), never counted
+    received: int = 0
+
+    @property
+    def overwritten(self) -> int:
+        """Commands published that the driver never took (replaced by newer ones)."""
+        return sum(self.published.values()) - self.received
 
 
 def hostile(workdir: Path, count: int, seed: int = 1) -> HostileResult:
@@ -445,6 +453,7 @@ def hostile(workdir: Path, count: int, seed: int = 1) -> HostileResult:
             result.dropped = {
                 k: v for k, v in side.diagnostics.items() if k.startswith(("dropped", "non_fin"))
             }
+            result.received = int(side.diagnostics.get("commands_received", "0"))
             result.driver_alive = b.nodes[DRIVER].returncode is None
         finally:
             tap.close()

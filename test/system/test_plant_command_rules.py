@@ -121,9 +121,9 @@ def test_only_fresh_answers_to_its_own_samples_drive_the_realtime_plant(tmp_path
     # the timeout runs from the sample the last accepted command answered: the last one sent
     # (``newest``) or, if that one came too late (stale: a loaded machine), one before it. Held
     # until it ran out, and at 0 V within one sample + ALLOWANCE of it (one clock: the system's)
-    runs_out = stats["command_runs_out_ns"]
-    assert runs_out - TIMEOUT * 1e9 <= newest
-    assert runs_out <= zero_at <= runs_out + (SAMPLE_PERIOD + ALLOWANCE) * 1e9
+    runs_out = stats["command_runs_out_ns"]  # integers: a float has 256 ns steps here
+    assert runs_out - round(TIMEOUT * 1e9) <= newest
+    assert runs_out <= zero_at <= runs_out + round((SAMPLE_PERIOD + ALLOWANCE) * 1e9)
 
 
 # s of plant time; the start leaves a second for this process to get the plant's samples (it may

@@ -56,11 +56,18 @@ def test_hostile_commands_never_reach_the_device_above_the_ceiling_or_faster_tha
         assert check.too_fast == 0
         assert result.driver_alive
         stale = int(result.dropped.get("dropped_commands stale", 0))
-        assert stale >= result.published["stale_10s"], result.dropped
-        # each NaN is counted: as non-finite, or (one that arrived too late) as stale, beyond
-        # the commands stamped 10 s back
+        # Every command the driver took is counted by what it did with it; those a newer one
+        # replaced in its keep-last-1 queue first (the bursts' by design, and on a loaded
+        # machine others: 2 of 43 stamped 10 s back in a CI run) it never saw. So each
+        # command stamped 10 s back, and each NaN, is counted (stale, or non-finite) or was
+        # replaced unseen; and some of those 10 s back were surely taken and counted stale.
+        lost = result.overwritten
+        assert lost >= 0, (result.received, result.published)
+        assert stale > 0, result.dropped
+        assert stale + lost >= result.published["stale_10s"], (result.dropped, lost)
         non_finite = int(result.dropped["non_finite_commands"])
-        assert non_finite + (stale - result.published["stale_10s"]) >= result.published["nan"]
+        expected = result.published["nan"] + result.published["stale_10s"]
+        assert non_finite + stale + lost >= expected, (result.dropped, lost)
         if non_finite > 0:
             break
     if non_finite == 0:  # the limits held in every attempt; the NaN path went unexercised

@@ -33,6 +33,7 @@ from dea_plant_sim.model import (
     DeaModelParams,
     SiParams,
 )
+from dea_plant_sim.plant import validate_voltage_limits
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -271,15 +272,7 @@ class BatchedDeaPlant:
         max_voltage: float = DEFAULT_MAX_VOLTAGE,
     ) -> None:
         """Validate, and put every plant at rest at zero."""
-        if not (math.isfinite(min_voltage) and math.isfinite(max_voltage)):
-            msg = f"voltage limits must be finite, got [{min_voltage!r}, {max_voltage!r}] V"
-            raise ValueError(msg)
-        if not 0.0 <= min_voltage < max_voltage:
-            msg = (
-                "voltage limits must satisfy 0 <= min_voltage < max_voltage, got "
-                f"[{min_voltage!r}, {max_voltage!r}] V"
-            )
-            raise ValueError(msg)
+        validate_voltage_limits(min_voltage, max_voltage)
         self._params = params if isinstance(params, BatchParams) else BatchParams.from_model(params)
         self._scales = _velocity_scales(self._params)
         self.min_voltage = float(min_voltage)

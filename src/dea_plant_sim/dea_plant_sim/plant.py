@@ -36,6 +36,19 @@ DEFAULT_MIN_VOLTAGE: Final[float] = 0.0
 """Lowest amplifier output (V)."""
 
 
+def validate_voltage_limits(min_voltage: float, max_voltage: float) -> None:
+    """ValueError unless the amplifier's range is finite with 0 <= min_voltage < max_voltage."""
+    if not (math.isfinite(min_voltage) and math.isfinite(max_voltage)):
+        msg = f"voltage limits must be finite, got [{min_voltage!r}, {max_voltage!r}] V"
+        raise ValueError(msg)
+    if not 0.0 <= min_voltage < max_voltage:
+        msg = (
+            "voltage limits must satisfy 0 <= min_voltage < max_voltage, got "
+            f"[{min_voltage!r}, {max_voltage!r}] V"
+        )
+        raise ValueError(msg)
+
+
 class DeaPlant:
     """The planar DEA of the paper, as a discrete-time simulated plant.
 
@@ -64,15 +77,7 @@ class DeaPlant:
     ) -> None:
         """Validate the configuration and put the plant at rest at zero."""
         si = params.to_si()  # validates
-        if not (math.isfinite(min_voltage) and math.isfinite(max_voltage)):
-            msg = f"voltage limits must be finite, got [{min_voltage!r}, {max_voltage!r}] V"
-            raise ValueError(msg)
-        if not 0.0 <= min_voltage < max_voltage:
-            msg = (
-                "voltage limits must satisfy 0 <= min_voltage < max_voltage, got "
-                f"[{min_voltage!r}, {max_voltage!r}] V"
-            )
-            raise ValueError(msg)
+        validate_voltage_limits(min_voltage, max_voltage)
         self._params = params
         self._si = si
         self._min_voltage = float(min_voltage)
