@@ -145,14 +145,13 @@ def batch_dynamics(t: float, x: FloatArray, u: FloatArray, p: BatchParams) -> Fl
     return out
 
 
-def batch_jacobian(t: float, x: FloatArray, u: FloatArray, p: BatchParams) -> FloatArray:
-    """Eq. (A.2)'s Jacobian d f / d x for each plant, shape (B, 6, 6).
+def constant_jacobian(p: BatchParams) -> FloatArray:
+    """The entries of eq. (A.2)'s Jacobian that depend on neither state nor voltage, (B, 6, 6).
 
-    The batched form of :func:`~dea_plant_sim.model.dea_jacobian`.
+    Every entry but d(x'')/dx (:func:`batch_jacobian` adds it); a plant's own, computed once
+    per batch rather than at every step.
     """
-    del t
-    size = x.shape[0]
-    jac = np.zeros((size, STATE_SIZE, STATE_SIZE), dtype=np.float64)
+    jac = np.zeros((p.size, STATE_SIZE, STATE_SIZE), dtype=np.float64)
     rows = np.arange(BRANCH_COUNT)
     # rows 1-4 of (A.2): z_i' = z6 - (k_i / eta_i) z_i; row 6: -(1/m) sum k_i z_i
     jac[:, rows, rows] = -p.branch_stiffness / p.branch_damping
@@ -160,10 +159,23 @@ def batch_jacobian(t: float, x: FloatArray, u: FloatArray, p: BatchParams) -> Fl
     jac[:, VELOCITY_INDEX, :BRANCH_COUNT] = -p.branch_stiffness / p.mass[:, None]
     # row 5 of (A.2): z5' = z6
     jac[:, POSITION_INDEX, VELOCITY_INDEX] = 1.0
+    jac[:, VELOCITY_INDEX, VELOCITY_INDEX] = -p.eta0 / p.mass
+    return jac
+
+
+def batch_jacobian(
+    t: float, x: FloatArray, u: FloatArray, p: BatchParams, constant: FloatArray | None = None
+) -> FloatArray:
+    """Eq. (A.2)'s Jacobian d f / d x for each plant, shape (B, 6, 6).
+
+    The batched form of :func:`~dea_plant_sim.model.dea_jacobian`; ``constant`` is
+    :func:`constant_jacobian`'s (computed if None).
+    """
+    del t
+    jac = (constant_jacobian(p) if constant is None else constant).copy()
     # row 6 of (A.2): dF/dx = U^2 (2 b x + c) from eq. (14), minus the spring k
     pos = x[:, POSITION_INDEX]
     jac[:, VELOCITY_INDEX, POSITION_INDEX] = (u * u * (2.0 * p.b * pos + p.c) - p.k) / p.mass
-    jac[:, VELOCITY_INDEX, VELOCITY_INDEX] = -p.eta0 / p.mass
     return jac
 
 
@@ -226,19 +238,20 @@ def exponential_euler_batch(
     dt: float | FloatArray,
     p: BatchParams,
     scales: FloatArray | None = None,
+    constant: FloatArray | None = None,
 ) -> FloatArray:
     """One exponential Rosenbrock-Euler step of ``dt`` s (one for all, or (B,)) per plant.
 
     ``x1 = x0 + h phi1(h J) f0`` with the voltages u (B,) held over the step, as
     :meth:`~dea_plant_sim.integrator.ExponentialEulerStepper.step` with one sub-step; shape
-    (B, 6). A plant with ``dt`` 0 stays where it is. ``scales`` are :func:`_velocity_scales`'s
-    (computed if None).
+    (B, 6). A plant with ``dt`` 0 stays where it is. ``scales`` are :func:`_velocity_scales`'s,
+    ``constant`` :func:`constant_jacobian`'s (each computed if None).
     """
     size, n = x.shape
     s = _velocity_scales(p) if scales is None else scales
     h = np.broadcast_to(np.asarray(dt, dtype=np.float64), (size,))
     aug = np.zeros((size, n + 1, n + 1), dtype=np.float64)
-    aug[:, :n, :n] = batch_jacobian(0.0, x, u, p) * h[:, None, None]
+    aug[:, :n, :n] = batch_jacobian(0.0, x, u, p, constant) * h[:, None, None]
     aug[:, :n, n] = batch_dynamics(0.0, x, u, p) * h[:, None]
     # velocity in units of s: D^-1 M D with D = diag(1, 1, 1, 1, 1, s, 1) (powers of two)
     aug[:, :, VELOCITY_INDEX] *= s[:, None]
@@ -275,6 +288,7 @@ class BatchedDeaPlant:
         validate_voltage_limits(min_voltage, max_voltage)
         self._params = params if isinstance(params, BatchParams) else BatchParams.from_model(params)
         self._scales = _velocity_scales(self._params)
+        self._constant = constant_jacobian(self._params)
         self.min_voltage = float(min_voltage)
         self.max_voltage = float(max_voltage)
         self._state: FloatArray = np.zeros((self._params.size, STATE_SIZE), dtype=np.float64)
@@ -305,7 +319,7 @@ class BatchedDeaPlant:
         )
         with np.errstate(over="ignore", invalid="ignore"):
             state = exponential_euler_batch(
-                self._state, applied, lengths, self._params, self._scales
+                self._state, applied, lengths, self._params, self._scales, self._constant
             )
         self._failed |= ~np.isfinite(state).all(axis=1)
         state[self._failed] = np.nan
