@@ -477,6 +477,9 @@ def test_thousands_of_valid_crc_frames_from_its_host_are_all_counted_and_survive
                 if k % 16 == 15:
                     host.drain()  # its samples, read as they come
             host.answer_until(RIG.dac_code(2000.0))
+            # the host's last command read before the emulator stops (stopped at once, one was
+            # still unread and uncounted in a CI run at nice 19)
+            host.drain()
             lost = udp_kernel_drops(device[1]) if backend == "udp" else 0
             line, drops = exit_report(process)
         finally:
