@@ -7,15 +7,23 @@ import resource
 import signal
 import subprocess
 import sys
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
+import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, ListParameters
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.context import Context
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
 from rosbags.highlevel import AnyReader
 
 from dea_controller.analysis.bag_metrics import DISPLACEMENT
@@ -232,6 +240,87 @@ def test_niceness_lowers_the_message_thread_only(tmp_path: Path) -> None:
         monitor.close()
     assert nice[recorder.pid] == base, nice
     assert 19 in nice.values(), nice
+
+
+class ForgetfulParameterServer:
+    """A node whose parameter services never answer the first list request (one gain, 2.5).
+
+    Its own list_parameters and get_parameters services stand in for rclpy's: the first list
+    request's callback is held until the server closes, as a request whose answer was lost
+    (the services are reentrant on a multi-threaded executor, so later requests are answered).
+    """
+
+    NAME = "forgetful_node"
+
+    def __init__(self, domain_id: int) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = Node(self.NAME, context=self.context, start_parameter_services=False)
+        self.list_requests = 0
+        self._release = threading.Event()
+        group = ReentrantCallbackGroup()
+        self.node.create_service(
+            ListParameters, "~/list_parameters", self._on_list, callback_group=group
+        )
+        self.node.create_service(
+            GetParameters, "~/get_parameters", self._on_get, callback_group=group
+        )
+        self._executor = MultiThreadedExecutor(num_threads=2, context=self.context)
+        self._executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._executor.spin, daemon=True)
+        self._thread.start()
+
+    def _on_list(
+        self, _request: ListParameters.Request, response: ListParameters.Response
+    ) -> ListParameters.Response:
+        self.list_requests += 1
+        if self.list_requests == 1:
+            self._release.wait()
+        response.result.names = ["gain"]
+        return response
+
+    def _on_get(
+        self, request: GetParameters.Request, response: GetParameters.Response
+    ) -> GetParameters.Response:
+        assert list(request.names) == ["gain"]
+        response.values = [ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=2.5)]
+        return response
+
+    def close(self) -> None:
+        """Answer the held request and leave the domain."""
+        self._release.set()
+        self._executor.shutdown(timeout_sec=5.0)
+        self.context.try_shutdown()
+        self._thread.join(timeout=5)
+
+
+def test_a_parameter_read_left_unanswered_is_asked_again(tmp_path: Path) -> None:
+    """A node that never answers the recorder's first parameter request (as when the answer is
+    lost: the service may answer before its response writer has matched the recorder's reader)
+    is asked again: its parameters reach the status and the bag, and the log says it asked again.
+    Before, a read was asked once, and a CI run failed after 30 s without a controller's."""
+    domain = new_domain_id()
+    server = ForgetfulParameterServer(domain)
+    monitor = RunMonitor(domain)
+    bag = tmp_path / "bag"
+    recorder = NodeProcess(
+        "dea_controller",
+        "recorder",
+        {"output": str(bag), "status_period": 0.1},
+        log_path=tmp_path / "recorder.log",
+        env=env_for(domain),
+    )
+    try:
+        status = monitor.wait_for_status(lambda s: server.NAME in s.parameters, 30.0)
+        assert status is not None, recorder.output()
+        requests = server.list_requests
+    finally:
+        recorder.stop()
+        monitor.close()
+        server.close()
+    assert requests >= 2
+    assert node_parameters(read_bag(bag, {}))[server.NAME] == {"gain": 2.5}
+    assert f"/{server.NAME} has not answered a parameter read" in recorder.output()
 
 
 @contextmanager

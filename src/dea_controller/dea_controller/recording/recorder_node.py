@@ -20,7 +20,9 @@ What ``ros2 bag record -s mcap`` would write, plus what it takes to reproduce th
   with the bag closed.
 - With ``record_parameters``, the parameters of every node that appears in the graph are read
   through its parameter services and kept in the bag, with ``custom_data`` (``key=value``
-  strings, e.g. the git commit and controller type) in metadata.yaml's custom_data.
+  strings, e.g. the git commit and controller type) in metadata.yaml's custom_data. A read not
+  answered within ``PARAMETER_RETRY_PERIOD`` is asked again (a warning in the log), at
+  doubling intervals, for as long as the node's services are there.
 - Every ``status_period`` it publishes ``/diagnostics``: per topic, the messages written, the
   header stamp of the newest one and the publishers matched, so a supervisor can start the
   loop once the recorder hears every publisher, follow the run and see a topic stall.
@@ -43,6 +45,7 @@ import threading
 import time
 import traceback
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -96,6 +99,13 @@ DEFAULT_TOPICS = list(LOOP_TOPIC_TYPES)
 # status period, 0.25 s in a sweep, they came 0.7-0.8 s after the driver started, once never
 # in a 3 s run)
 DISCOVERY_PERIOD = 0.05
+# s a parameter read (list, then get) may go unanswered before it is asked again. A request sent
+# once the client is matched with the service can still go unanswered: the service answers
+# whether or not its response writer has matched the client's reader yet (rmw_fastrtps waits
+# 0.1 s for it), and an answer sent before that match is lost. In CI at nice 19 beside two other
+# suites, a controller's read asked once was never answered, and the run failed after 30 s.
+PARAMETER_RETRY_PERIOD = 1.0
+PARAMETER_RETRY_LIMIT = 8.0  # s, the longest wait between two requests
 KNOWN_TYPES = LOOP_TOPIC_TYPES
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
@@ -152,6 +162,27 @@ def parse_custom_data(items: list[str]) -> dict[str, str]:
             raise ValueError(msg)
         pairs[key] = value
     return pairs
+
+
+@dataclass
+class _ParameterRead:
+    """A node's parameter read in progress: its two clients and when it was last asked."""
+
+    lister: Client
+    getter: Client
+    asked_at: float = 0.0  # steady s of the last request (list, or the get that answered it)
+    requests: int = 0  # list requests sent
+
+    def due(self, now: float) -> bool:
+        """Whether to send a list request at ``now``: first, or unanswered for long enough.
+
+        The wait doubles with each request: a node too loaded to answer within the first
+        period is asked again, not flooded; whichever answer comes first is taken.
+        """
+        if not self.requests:
+            return True
+        wait = min(PARAMETER_RETRY_PERIOD * 2.0 ** (self.requests - 1), PARAMETER_RETRY_LIMIT)
+        return now - self.asked_at >= wait
 
 
 def _plain(value: Any) -> Any:  # noqa: ANN401 (any parameter value)
@@ -218,10 +249,10 @@ class RecorderNode(Node):
         self._raw_subscriptions: dict[str, Any] = {}
         self._refused_topics: set[str] = set()  # found, but of a type this recorder cannot load
         self._record_parameters = bool(values["record_parameters"])
-        # by node: list_parameters and get_parameters clients, destroyed once answered (every
-        # entity is in the wait set SingleThreadedExecutor rebuilds for each message)
-        self._parameter_clients: dict[str, tuple[Client, Client]] = {}
-        self._parameters_asked: set[str] = set()  # nodes whose services answered a request
+        # by node: the reads in progress, their clients destroyed once answered (every entity is
+        # in the wait set SingleThreadedExecutor rebuilds for each message)
+        self._parameter_reads: dict[str, _ParameterRead] = {}
+        self._parameters_read: set[str] = set()  # nodes whose parameters are in the bag
         # The node that takes the known topics' messages: the topics are resolved here (remaps
         # and namespace applied), so it takes none of the process's arguments, which would also
         # rename it (__node:=) to this node's name.
@@ -435,36 +466,53 @@ class RecorderNode(Node):
 
     def _read_new_nodes_parameters(self) -> None:
         me = self.get_fully_qualified_name()
+        now = time.monotonic()
         for name, namespace in self.get_node_names_and_namespaces():
             fqn = f"{namespace.rstrip('/')}/{name}"
-            if fqn == me or fqn in self._parameters_asked:
+            if fqn == me or fqn in self._parameters_read:
                 continue
-            if fqn not in self._parameter_clients:
+            read = self._parameter_reads.get(fqn)
+            if read is None:
                 services = self.get_service_names_and_types_by_node(name, namespace)
                 if f"{fqn}/list_parameters" not in {s for s, _ in services}:
                     continue
-                self._parameter_clients[fqn] = (
+                read = _ParameterRead(
                     self.create_client(ListParameters, f"{fqn}/list_parameters"),
                     self.create_client(GetParameters, f"{fqn}/get_parameters"),
                 )
-            lister, getter = self._parameter_clients[fqn]
+                self._parameter_reads[fqn] = read
             # a request sent before the client is matched with the service would be lost
-            if not (lister.service_is_ready() and getter.service_is_ready()):
+            if not (
+                read.due(now) and read.lister.service_is_ready() and read.getter.service_is_ready()
+            ):
                 continue
-            self._parameters_asked.add(fqn)
-            lister.call_async(ListParameters.Request()).add_done_callback(
+            if read.requests:
+                self.get_logger().warning(
+                    f"{fqn} has not answered a parameter read in {now - read.asked_at:.1f} s: "
+                    f"asking again (request {read.requests + 1})"
+                )
+            read.asked_at, read.requests = now, read.requests + 1
+            read.lister.call_async(ListParameters.Request()).add_done_callback(
                 lambda f, n=fqn: self._on_list(f, n)
             )
 
     def _on_list(self, future: Future, node: str) -> None:
+        read = self._parameter_reads.get(node)
+        if read is None:
+            return  # an answer to a request asked again, after the read was done
         names = list(future.result().result.names)
-        getter = self._parameter_clients[node][1]
-        getter.call_async(GetParameters.Request(names=names)).add_done_callback(
+        # the get has a whole wait of its own (unanswered, the read starts again from the list)
+        read.asked_at = time.monotonic()
+        read.getter.call_async(GetParameters.Request(names=names)).add_done_callback(
             lambda f, n=node, ns=names: self._on_values(f, n, ns)
         )
 
     def _on_values(self, future: Future, node: str, names: list[str]) -> None:
-        for client in self._parameter_clients.pop(node):
+        read = self._parameter_reads.pop(node, None)
+        if read is None:
+            return  # the first answer was taken
+        self._parameters_read.add(node)
+        for client in (read.lister, read.getter):
             self.destroy_client(client)
         if self.failure is not None:
             return
