@@ -427,3 +427,15 @@ def test_an_external_force_pushes_the_actuator_like_the_actuation_force_it_equal
     assert pushed.external_force == 0.0
     pushed.step(0.0, 1e-3)
     assert pushed.position == 0.0
+
+
+def test_a_sensors_levels_and_noise_sequence_give_its_readings() -> None:
+    """noise_sequence and levels, element-wise, give what successive measure calls give (rails
+    and NaN included), without advancing the sensor's own noise."""
+    sensor = LaserSensor(noise_std=5e-6, seed=4, bits=12)
+    positions = np.concatenate([np.linspace(-0.03, 0.03, 997), [0.0, 0.02, -0.02]])
+    noise = sensor.noise_sequence(positions.size)
+    readings = sensor.levels(positions + noise)
+    assert [sensor.measure(float(x)) for x in positions] == readings.tolist()
+    assert np.isnan(sensor.levels(np.array([np.nan]))[0])
+    assert np.array_equal(LaserSensor(noise_std=0.0).noise_sequence(3), np.zeros(3))

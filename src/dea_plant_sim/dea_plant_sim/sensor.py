@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 _MAX_BITS = 53  # beyond this the level index is no longer exact in a float
 LK_H085_REPEATABILITY = 1.0e-7  # m, 0.1 um: the default noise_std (see the module's doc)
@@ -157,6 +158,26 @@ class LaserSensor:
         # nearest level, halves rounded up
         index = math.floor((value - self._range_min) / self._resolution + 0.5)
         index = min(max(index, 0), self._max_index)
+        return self._range_min + index * self._resolution
+
+    def noise_sequence(self, count: int) -> NDArray[np.float64]:
+        """The noise (m) ``count`` readings from a reset add, in order, as :meth:`measure` would.
+
+        From a fresh generator of the sensor's seed (this sensor's own is not advanced): the
+        readings of B sensors of one configuration, for a batch of simulated loops.
+        """
+        if self._noise_std == 0.0:
+            return np.zeros(count)
+        return self._noise_std * np.random.default_rng(self._seed).standard_normal(count)
+
+    def levels(self, values: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The readings of noisy positions (m), element-wise: :meth:`measure` after its noise.
+
+        Clipped to the range and rounded to the nearest level; NaN stays NaN (a failed plant).
+        """
+        value = np.minimum(np.maximum(values, self._range_min), self._range_max)
+        index = np.floor((value - self._range_min) / self._resolution + 0.5)
+        index = np.minimum(np.maximum(index, 0), self._max_index)
         return self._range_min + index * self._resolution
 
     def at_rail(self, value: float) -> bool:

@@ -18,6 +18,10 @@ bound of the set-valued law can therefore be raised (``lower_bound``, e.g. 0 N):
 force the actuator did not apply. The derivation, and so the closed form, is unchanged: f* is
 clamped to the interval. The default is the paper's symmetric [-F, F].
 
+The update is written once (:func:`pbsmc_update`), for one loop (floats, what a node runs:
+:class:`PbsmcController`) and for a batch of loops with gains of their own (arrays, what the
+offline work runs: :class:`PbsmcBatch`).
+
 Units (SI, the project's convention): positions m, time s, force N. Gains: lambda_ s,
 force_bound N, kp N/m, ki N/(m s), kd N s/m.
 """
@@ -25,10 +29,15 @@ force_bound N, kp N/m, ki N/(m s), kd N s/m.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Generic, NamedTuple
+
+import numpy as np
 
 from dea_controller.laws.base import ControllerTerms, check_step_inputs, require_positive
 from dea_controller.laws.catalogue import PBSMC
+from dea_controller.laws.elementwise import BoolArray, FloatArray, Value, clamp, select
 
 _STABILITY = " (the stability condition of the paper's Appendix A: all gains positive)"
 
@@ -58,6 +67,61 @@ class PbsmcGains:
 DEFAULT_PBSMC_GAINS = PbsmcGains(
     lambda_=3.54e-3, force_bound=0.010016, kp=43.6, ki=1.75e4, kd=0.175
 )
+
+
+class PbsmcState(NamedTuple, Generic[Value]):
+    """What the law keeps from one sample to the next."""
+
+    integral: Value  # a_k, eq. (4), m s
+    rate: Value  # adot_k = x_p - x at the sample, m
+    error: Value  # e_k = x_d - x, m
+
+
+class PbsmcUpdate(NamedTuple, Generic[Value]):
+    """One sample's solution of the discrete inclusion."""
+
+    output: Value  # f_k in [lower, F], N
+    unsaturated: Value  # f*, the force of the proxy on its manifold, N
+    sigma: Value  # eq. (5), m
+    proxy_sigma: Value  # sigma_1, eq. (6), m
+    state: PbsmcState[Value]
+
+
+def pbsmc_update(
+    gains: tuple[Value, Value, Value, Value, Value],
+    lower: Value,
+    previous: PbsmcState[Value],
+    error: Value,
+    t: Value,
+) -> PbsmcUpdate[Value]:
+    """Solve the discrete inclusion (eq. 11) for one sample, given the last one's state.
+
+    ``gains`` is (lambda_, force_bound, kp, ki, kd); ``lower`` the lowest output (N); ``error``
+    e_k = x_d - x (m); ``t`` the measured time since the last sample (s). Pass the error itself
+    as ``previous.error`` on a law's first step (its rate is then 0).
+    """
+    h, upper, kp, ki, kd = gains
+    # eq. (5) with the backward difference of the error
+    sigma = error + h * ((error - previous.error) / t)
+    # Backward Euler with the measured step T: adot_k = (a_k - a_{k-1}) / T and
+    # addot_k = (adot_k - adot_{k-1}) / T, adot_{k-1} kept from the previous step (for a
+    # constant T this is Kikuuwe's second difference of a; with a varying T it stays
+    # consistent). Solve in u = adot_k: f(u) = kd (u - v1)/T + kp u + ki (a1 + T u) rises
+    # with u, s(u) = sigma - u - lambda (u - v1)/T falls, so exactly one case of Sgn holds.
+    a1, v1 = previous.integral, previous.rate
+    stiffness = kd / t + kp + ki * t  # df/du, N s/m
+    offset = ki * a1 - kd * v1 / t  # f(0), N
+    u_on_manifold = (t * sigma + h * v1) / (t + h)  # s(u) = 0: sigma_1 = 0, eq. (2)
+    f_star = stiffness * u_on_manifold + offset  # eq. (11) with the proxy on its manifold
+    f = clamp(f_star, lower, upper)  # eq. (13): F sat(f*/F), one-sided if raised
+    u = (f - offset) / stiffness  # f_k = kd addot_k + kp adot_k + ki a_k, eq. (8)
+    return PbsmcUpdate(
+        output=f,
+        unsaturated=f_star,
+        sigma=sigma,
+        proxy_sigma=sigma - u - h * ((u - v1) / t),
+        state=PbsmcState(a1 + t * u, u, error),
+    )
 
 
 class PbsmcController:
@@ -111,35 +175,85 @@ class PbsmcController:
         """Solve the discrete inclusion for this sample; return f in [lower_bound, F], N."""
         check_step_inputs(reference, measurement, dt)
         g = self._gains
-        h, t = g.lambda_, dt
         error = reference - measurement
-        # eq. (5) with the backward difference of the error; zero rate on the first sample.
-        error_rate = 0.0 if self._error_prev is None else (error - self._error_prev) / t
-        sigma = error + h * error_rate
-
-        # Backward Euler with the measured step T: adot_k = (a_k - a_{k-1}) / T and
-        # addot_k = (adot_k - adot_{k-1}) / T, adot_{k-1} kept from the previous step (for a
-        # constant T this is Kikuuwe's second difference of a; with a varying T it stays
-        # consistent). Solve in u = adot_k: f(u) = kd (u - v1)/T + kp u + ki (a1 + T u) rises
-        # with u, s(u) = sigma - u - lambda (u - v1)/T falls, so exactly one case of Sgn holds.
-        a1, v1 = self._a1, self._adot1
-        stiffness = g.kd / t + g.kp + g.ki * t  # df/du, N s/m
-        offset = g.ki * a1 - g.kd * v1 / t  # f(0), N
-        u_on_manifold = (t * sigma + h * v1) / (t + h)  # s(u) = 0: sigma_1 = 0, eq. (2)
-        f_star = stiffness * u_on_manifold + offset  # eq. (11) with the proxy on its manifold
-        lower = self.lower_bound
-        f = min(max(f_star, lower), g.force_bound)  # eq. (13): F sat(f*/F), one-sided if raised
-        u = (f - offset) / stiffness  # f_k = kd addot_k + kp adot_k + ki a_k, eq. (8)
-
-        addot = (u - v1) / t
-        self._terms = ControllerTerms(
-            saturated=not lower <= f_star <= g.force_bound,
-            proxy_position=measurement + u,  # adot = x_p - x
-            proxy_integral=a1 + t * u,
-            sliding_variable=sigma,
-            proxy_sliding_variable=sigma - u - h * addot,  # eq. (6)
-            unsaturated_output=f_star,
+        previous = PbsmcState(
+            self._a1, self._adot1, error if self._error_prev is None else self._error_prev
         )
-        self._a1, self._adot1 = a1 + t * u, u
+        update = pbsmc_update(
+            (g.lambda_, g.force_bound, g.kp, g.ki, g.kd), self._lower, previous, error, dt
+        )
+        state = update.state
+        self._terms = ControllerTerms(
+            saturated=update.output != update.unsaturated,
+            proxy_position=measurement + state.rate,  # adot = x_p - x
+            proxy_integral=state.integral,
+            sliding_variable=update.sigma,
+            proxy_sliding_variable=update.proxy_sigma,
+            unsaturated_output=update.unsaturated,
+        )
+        self._a1, self._adot1 = state.integral, state.rate
         self._error_prev = error
-        return f
+        return update.output
+
+
+class PbsmcBatch:
+    """B PBSMC loops stepped together, each with gains of its own: the batched controller.
+
+    The same law as :class:`PbsmcController` (the same :func:`pbsmc_update`), over (B,) arrays.
+    A loop not ``active`` at a step keeps its state (its sample was not used), and
+    :meth:`reset` takes a mask, so loops restart independently, as a node's law does after a gap.
+    """
+
+    kind = PBSMC
+
+    def __init__(self, controllers: Sequence[PbsmcController]) -> None:
+        """The batch of the gains and lower bounds of ``controllers``, all at rest."""
+        if not controllers:
+            msg = "a batch needs at least one controller"
+            raise ValueError(msg)
+
+        def column(values: Sequence[float]) -> FloatArray:
+            return np.array(values, dtype=np.float64)
+
+        gains = [c.gains for c in controllers]
+        self._gains = (
+            column([g.lambda_ for g in gains]),
+            column([g.force_bound for g in gains]),
+            column([g.kp for g in gains]),
+            column([g.ki for g in gains]),
+            column([g.kd for g in gains]),
+        )
+        self._lower = column([c.lower_bound for c in controllers])
+        zeros = np.zeros(len(controllers))
+        self._state = PbsmcState(zeros, zeros.copy(), zeros.copy())
+        self._fresh = np.ones(len(controllers), dtype=bool)  # no step since the reset
+        self.saturated: BoolArray = np.zeros(len(controllers), dtype=bool)  # at the last step
+
+    @property
+    def size(self) -> int:
+        """B, the number of loops."""
+        return int(self._lower.shape[0])
+
+    def reset(self, mask: BoolArray | None = None) -> None:
+        """Put the loops of ``mask`` (all, by default) at rest, as :meth:`PbsmcController.reset`."""
+        keep = np.zeros(self.size, dtype=bool) if mask is None else ~mask
+        self._state = PbsmcState(*(np.where(keep, v, 0.0) for v in self._state))
+        self._fresh = ~keep | self._fresh
+
+    def step(
+        self, reference: FloatArray, measurement: FloatArray, dt: FloatArray, active: BoolArray
+    ) -> FloatArray:
+        """Step the ``active`` loops by their ``dt`` (s); f (B,), N (an inactive loop's: unused)."""
+        error = reference - measurement
+        previous = self._state._replace(error=select(self._fresh, error, self._state.error))
+        t = np.where(active, dt, 1.0)  # an inactive loop's dt may be 0
+        update = pbsmc_update(self._gains, self._lower, previous, error, t)
+        self._state = PbsmcState(
+            *(
+                np.where(active, new, old)
+                for new, old in zip(update.state, self._state, strict=True)
+            )
+        )
+        self._fresh &= ~active
+        self.saturated = update.output != update.unsaturated
+        return update.output

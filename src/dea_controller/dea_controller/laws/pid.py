@@ -8,13 +8,19 @@ integrator does not integrate errors that would push it further into that limit,
 integral term itself is kept inside the output limits. Without it (``anti_windup=False``) the
 integrator winds up during saturation and the loop overshoots on recovery.
 
+The update is written once (:func:`pid_update`), for one loop (:class:`PidController`) and for
+a batch of loops with gains of their own (:class:`PidBatch`).
+
 Units: e in m, dt in s, output in N; kp N/m, ki N/(m s), kd N s/m.
 """
 
 from __future__ import annotations
 
-import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Generic, NamedTuple
+
+import numpy as np
 
 from dea_controller.laws.base import (
     ControllerTerms,
@@ -23,6 +29,7 @@ from dea_controller.laws.base import (
     require_non_negative,
 )
 from dea_controller.laws.catalogue import PID
+from dea_controller.laws.elementwise import BoolArray, FloatArray, Value, clamp, exp, select
 
 
 @dataclass(frozen=True)
@@ -62,6 +69,56 @@ class OutputLimits:
     def clamp(self, value: float) -> float:
         """``value`` limited to the interval."""
         return min(max(value, self.lower), self.upper)
+
+
+class PidState(NamedTuple, Generic[Value]):
+    """What the law keeps from one sample to the next."""
+
+    integral: Value  # the I term itself, N (so a change of ki is bumpless)
+    derivative: Value  # filtered de/dt, m/s
+    error: Value  # e_k = x_d - x, m
+
+
+class PidUpdate(NamedTuple, Generic[Value]):
+    """One sample's output and terms."""
+
+    output: Value  # clamped, N
+    unsaturated: Value  # before the clamp, N
+    p_term: Value  # N
+    d_term: Value  # N
+    state: PidState[Value]
+
+
+def pid_update(
+    gains: tuple[Value, Value, Value],
+    limits: OutputLimits,
+    anti_windup: bool,
+    derivative_time_constant: float,
+    previous: PidState[Value],
+    error: Value,
+    dt: Value,
+) -> PidUpdate[Value]:
+    """One PID step: ``gains`` (kp, ki, kd), ``error`` e_k (m), ``dt`` (s) since the last sample.
+
+    Pass the error itself as ``previous.error`` on a law's first step (no rate to take).
+    """
+    kp, ki, kd = gains
+    lower, upper = limits.lower, limits.upper
+    raw_rate = (error - previous.error) / dt
+    # first-order low-pass, discretised exactly for the measured dt
+    tau = derivative_time_constant
+    alpha = 1.0 if tau == 0.0 else 1.0 - exp(-dt / tau)
+    derivative = previous.derivative + alpha * (raw_rate - previous.derivative)
+    p_term = kp * error
+    d_term = kd * derivative
+    integral = previous.integral + ki * error * dt
+    unsaturated = p_term + integral + d_term
+    output = clamp(unsaturated, lower, upper)
+    if anti_windup:
+        # no integration that would push the output further into the limit it sits at
+        pushing = ((unsaturated > upper) & (error > 0.0)) | ((unsaturated < lower) & (error < 0.0))
+        integral = select(pushing, previous.integral, clamp(integral, lower, upper))
+    return PidUpdate(output, unsaturated, p_term, d_term, PidState(integral, derivative, error))
 
 
 class PidController:
@@ -133,33 +190,87 @@ class PidController:
     def step(self, reference: float, measurement: float, dt: float) -> float:
         """Advance one sample; return the clamped output, N."""
         check_step_inputs(reference, measurement, dt)
-        g, limits = self._gains, self._limits
+        g = self._gains
         error = reference - measurement
-        if self._error_prev is not None:
-            raw_rate = (error - self._error_prev) / dt
-            # first-order low-pass, discretised exactly for the measured dt
-            alpha = 1.0 if self._tau_d == 0.0 else 1.0 - math.exp(-dt / self._tau_d)
-            self._derivative += alpha * (raw_rate - self._derivative)
-        self._error_prev = error
-
-        p_term = g.kp * error
-        d_term = g.kd * self._derivative
-        integral = self._integral + g.ki * error * dt
-        unsaturated = p_term + integral + d_term
-        output = limits.clamp(unsaturated)
-        saturated = output != unsaturated
-        if self._anti_windup:
-            pushing_up = unsaturated > limits.upper and error > 0.0
-            pushing_down = unsaturated < limits.lower and error < 0.0
-            if not (pushing_up or pushing_down):
-                self._integral = limits.clamp(integral)
-        else:
-            self._integral = integral
-        self._terms = ControllerTerms(
-            saturated=saturated,
-            unsaturated_output=unsaturated,
-            p_term=p_term,
-            i_term=self._integral,
-            d_term=d_term,
+        previous = PidState(
+            self._integral,
+            self._derivative,
+            error if self._error_prev is None else self._error_prev,
         )
-        return output
+        update = pid_update(
+            (g.kp, g.ki, g.kd), self._limits, self._anti_windup, self._tau_d, previous, error, dt
+        )
+        self._integral, self._derivative, self._error_prev = update.state
+        self._terms = ControllerTerms(
+            saturated=update.output != update.unsaturated,
+            unsaturated_output=update.unsaturated,
+            p_term=update.p_term,
+            i_term=self._integral,
+            d_term=update.d_term,
+        )
+        return update.output
+
+
+class PidBatch:
+    """B PID loops stepped together, each with gains of its own: the batched controller.
+
+    The same law as :class:`PidController` (the same :func:`pid_update`), over (B,) arrays; the
+    loops share their output limits, anti-windup and D filter. A loop not ``active`` at a step
+    keeps its state, and :meth:`reset` takes a mask.
+    """
+
+    kind = PID
+
+    def __init__(self, controllers: Sequence[PidController]) -> None:
+        """The batch of ``controllers``' gains, all at rest; ValueError if they differ otherwise."""
+        if not controllers:
+            msg = "a batch needs at least one controller"
+            raise ValueError(msg)
+        first = controllers[0]
+        shared = (first.limits, first.anti_windup, first.derivative_time_constant)
+        if any(
+            (c.limits, c.anti_windup, c.derivative_time_constant) != shared for c in controllers
+        ):
+            msg = "a PID batch shares its output limits, anti_windup and derivative_time_constant"
+            raise ValueError(msg)
+        self._limits, self._anti_windup, self._tau_d = shared
+        self._gains = tuple(
+            np.array([getattr(c.gains, name) for c in controllers], dtype=np.float64)
+            for name in ("kp", "ki", "kd")
+        )
+        zeros = np.zeros(len(controllers))
+        self._state = PidState(zeros, zeros.copy(), zeros.copy())
+        self._fresh = np.ones(len(controllers), dtype=bool)  # no step since the reset
+        self.saturated: BoolArray = np.zeros(len(controllers), dtype=bool)  # at the last step
+
+    @property
+    def size(self) -> int:
+        """B, the number of loops."""
+        return int(self._fresh.shape[0])
+
+    def reset(self, mask: BoolArray | None = None) -> None:
+        """Clear the loops of ``mask`` (all, by default), as :meth:`PidController.reset`."""
+        keep = np.zeros(self.size, dtype=bool) if mask is None else ~mask
+        self._state = PidState(*(np.where(keep, v, 0.0) for v in self._state))
+        self._fresh = ~keep | self._fresh
+
+    def step(
+        self, reference: FloatArray, measurement: FloatArray, dt: FloatArray, active: BoolArray
+    ) -> FloatArray:
+        """Step the ``active`` loops by their ``dt`` (s); the outputs (B,), N."""
+        error = reference - measurement
+        previous = self._state._replace(error=select(self._fresh, error, self._state.error))
+        t = np.where(active, dt, 1.0)  # an inactive loop's dt may be 0
+        kp, ki, kd = self._gains
+        update = pid_update(
+            (kp, ki, kd), self._limits, self._anti_windup, self._tau_d, previous, error, t
+        )
+        self._state = PidState(
+            *(
+                np.where(active, new, old)
+                for new, old in zip(update.state, self._state, strict=True)
+            )
+        )
+        self._fresh &= ~active
+        self.saturated = update.output != update.unsaturated
+        return update.output

@@ -19,8 +19,20 @@ from typing import Protocol
 from dea_controller.laws.base import Controller
 from dea_controller.laws.catalogue import OPEN_LOOP, PBSMC, PID
 from dea_controller.laws.open_loop import OpenLoopController
-from dea_controller.laws.pbsmc import DEFAULT_PBSMC_GAINS, PbsmcController, PbsmcGains
-from dea_controller.laws.pid import DEFAULT_PID_GAINS, OutputLimits, PidController, PidGains
+from dea_controller.laws.pbsmc import (
+    DEFAULT_PBSMC_GAINS,
+    PbsmcBatch,
+    PbsmcController,
+    PbsmcGains,
+)
+from dea_controller.laws.pid import (
+    DEFAULT_PID_GAINS,
+    OutputLimits,
+    PidBatch,
+    PidController,
+    PidGains,
+)
+from dea_controller.loop.batch_loop import BatchController
 from dea_controller.loop.voltage_map import VoltageMap
 from dea_interfaces.parameters import ParameterSpec, ParameterValue
 from dea_plant_sim.model import DeaModelParams, quasi_static_voltage
@@ -241,3 +253,22 @@ def build_controller(
     return law.build(
         {**defaults, **values}, voltage_map if voltage_map is not None else VoltageMap()
     )
+
+
+def build_batch_controller(
+    controller: str, gain_sets: Sequence[ParameterValues], voltage_map: VoltageMap | None = None
+) -> BatchController:
+    """One loop per set of ``gain_sets`` (each over the defaults), for batch_loop.simulate_batch.
+
+    Each loop's law is built (and validated) as :func:`build_controller` builds it, so a loop of
+    the batch is the controller a node with those parameters runs. The open loop has no
+    batched form (it has no state, and nothing to search): ValueError.
+
+    """
+    controllers = [build_controller(controller, values, voltage_map) for values in gain_sets]
+    if controller == PBSMC:
+        return PbsmcBatch([c for c in controllers if isinstance(c, PbsmcController)])
+    if controller == PID:
+        return PidBatch([c for c in controllers if isinstance(c, PidController)])
+    msg = f"{controller} has no batched form (there is one for {PBSMC} and {PID})"
+    raise ValueError(msg)

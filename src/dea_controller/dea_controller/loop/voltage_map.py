@@ -17,7 +17,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from dea_controller.laws.base import require_non_negative, require_positive
+from dea_controller.laws.elementwise import BoolArray, FloatArray
 from dea_interfaces.contract import DEFAULT_MAX_VOLTAGE
 
 DEFAULT_ACTUATION_GAIN = 6.26e-10  # N/V^2: Table 1's d = 0.626 mN/kV^2
@@ -64,3 +67,10 @@ class VoltageMap:
         wanted = math.sqrt(max(force, 0.0) / self.actuation_gain)
         clipped = min(max(wanted, self.min_voltage), self.max_voltage)
         return clipped, clipped != wanted
+
+    def voltages(self, forces: FloatArray) -> tuple[FloatArray, BoolArray]:
+        """:meth:`voltage` element-wise: the voltages (V) and where the limits clipped them."""
+        finite = np.isfinite(forces)
+        wanted = np.sqrt(np.maximum(np.where(finite, forces, 0.0), 0.0) / self.actuation_gain)
+        clipped = np.minimum(np.maximum(wanted, self.min_voltage), self.max_voltage)
+        return np.where(finite, clipped, self.min_voltage), ~finite | (clipped != wanted)
