@@ -41,7 +41,7 @@ quick: setup
 	@source env.sh && python -m pytest -m "(not system or lockstep) and not wallclock"
 
 bench: setup
-	@source env.sh && python bench/loop_bench.py && python bench/blas_threads_bench.py && python bench/bag_metrics_bench.py && python bench/delay_robustness.py && python bench/reference_lead.py && python bench/reliability.py && python bench/play_bench.py && python bench/batch_bench.py
+	@source env.sh && python bench/loop_bench.py && python bench/blas_threads_bench.py && python bench/bag_metrics_bench.py && python bench/delay_robustness.py && python bench/reference_lead.py && python bench/reliability.py && python bench/play_bench.py && python bench/batch_bench.py && python bench/batch_loop_bench.py
 
 lock: setup
 	@source env.sh && pip install -q -r requirements/requirements.in && python tools/lock.py

@@ -41,6 +41,7 @@ setup(
             f"regimes = {PACKAGE}.experiments.regimes_cli:main",
             f"latency_profile = {PACKAGE}.analysis.latency_profile_cli:main",
             f"sweep = {PACKAGE}.experiments.sweep:main",
+            f"robustness_map = {PACKAGE}.experiments.robustness:main",
         ],
     },
 )
