@@ -132,8 +132,8 @@ def test_a_noise_free_sensor_gives_the_noise_free_loop() -> None:
 
 
 def test_bad_batches_are_refused_with_a_reason() -> None:
-    """Mismatched sizes, a reference outside the input limits, the open loop, a PID batch with
-    mixed anti-windup: ValueError naming the problem."""
+    """Mismatched sizes, a reference outside the input limits, an empty batch, the open loop, a
+    PID batch with mixed anti-windup: ValueError naming the problem."""
     two = build_batch_controller(PBSMC, [{}, {}])
     with pytest.raises(ValueError, match="2 loops and there are 3 plants"):
         simulate_batch(two, SINE, 0.1, [DeaModelParams()] * 3)
@@ -142,6 +142,8 @@ def test_bad_batches_are_refused_with_a_reason() -> None:
     far = dataclasses.replace(SINE, offset=0.05)
     with pytest.raises(ValueError, match="within \\[reference_min, reference_max\\]"):
         simulate_batch(two, far, 0.1, [DeaModelParams()] * 2)
+    with pytest.raises(ValueError, match="at least one controller"):
+        build_batch_controller(PID, [])
     with pytest.raises(ValueError, match="no batched form"):
         build_batch_controller(OPEN_LOOP, [{}])
     with pytest.raises(ValueError, match="shares its output limits, anti_windup"):

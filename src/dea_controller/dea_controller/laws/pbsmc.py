@@ -36,8 +36,9 @@ from typing import Generic, NamedTuple
 import numpy as np
 
 from dea_controller.laws.base import ControllerTerms, check_step_inputs, require_positive
+from dea_controller.laws.batch import LawBatch, State
 from dea_controller.laws.catalogue import PBSMC
-from dea_controller.laws.elementwise import BoolArray, FloatArray, Value, clamp, select
+from dea_controller.laws.elementwise import FloatArray, Value, clamp
 
 _STABILITY = " (the stability condition of the paper's Appendix A: all gains positive)"
 
@@ -196,64 +197,28 @@ class PbsmcController:
         return update.output
 
 
-class PbsmcBatch:
+class PbsmcBatch(LawBatch):
     """B PBSMC loops stepped together, each with gains of its own: the batched controller.
 
-    The same law as :class:`PbsmcController` (the same :func:`pbsmc_update`), over (B,) arrays.
-    A loop not ``active`` at a step keeps its state (its sample was not used), and
-    :meth:`reset` takes a mask, so loops restart independently, as a node's law does after a gap.
+    The same law as :class:`PbsmcController` (the same :func:`pbsmc_update`), over (B,)
+    arrays; the bookkeeping (inactive loops, resets by mask) is :class:`~.batch.LawBatch`'s.
     """
 
     kind = PBSMC
 
     def __init__(self, controllers: Sequence[PbsmcController]) -> None:
         """The batch of the gains and lower bounds of ``controllers``, all at rest."""
-        if not controllers:
-            msg = "a batch needs at least one controller"
-            raise ValueError(msg)
-
-        def column(values: Sequence[float]) -> FloatArray:
-            return np.array(values, dtype=np.float64)
-
+        super().__init__(len(controllers), len(PbsmcState._fields))
         gains = [c.gains for c in controllers]
-        self._gains = (
-            column([g.lambda_ for g in gains]),
-            column([g.force_bound for g in gains]),
-            column([g.kp for g in gains]),
-            column([g.ki for g in gains]),
-            column([g.kd for g in gains]),
+        self._gains = tuple(
+            np.array([getattr(g, name) for g in gains], dtype=np.float64)
+            for name in ("lambda_", "force_bound", "kp", "ki", "kd")
         )
-        self._lower = column([c.lower_bound for c in controllers])
-        zeros = np.zeros(len(controllers))
-        self._state = PbsmcState(zeros, zeros.copy(), zeros.copy())
-        self._fresh = np.ones(len(controllers), dtype=bool)  # no step since the reset
-        self.saturated: BoolArray = np.zeros(len(controllers), dtype=bool)  # at the last step
+        self._lower = np.array([c.lower_bound for c in controllers], dtype=np.float64)
 
-    @property
-    def size(self) -> int:
-        """B, the number of loops."""
-        return int(self._lower.shape[0])
-
-    def reset(self, mask: BoolArray | None = None) -> None:
-        """Put the loops of ``mask`` (all, by default) at rest, as :meth:`PbsmcController.reset`."""
-        keep = np.zeros(self.size, dtype=bool) if mask is None else ~mask
-        self._state = PbsmcState(*(np.where(keep, v, 0.0) for v in self._state))
-        self._fresh = ~keep | self._fresh
-
-    def step(
-        self, reference: FloatArray, measurement: FloatArray, dt: FloatArray, active: BoolArray
-    ) -> FloatArray:
-        """Step the ``active`` loops by their ``dt`` (s); f (B,), N (an inactive loop's: unused)."""
-        error = reference - measurement
-        previous = self._state._replace(error=select(self._fresh, error, self._state.error))
-        t = np.where(active, dt, 1.0)  # an inactive loop's dt may be 0
-        update = pbsmc_update(self._gains, self._lower, previous, error, t)
-        self._state = PbsmcState(
-            *(
-                np.where(active, new, old)
-                for new, old in zip(update.state, self._state, strict=True)
-            )
-        )
-        self._fresh &= ~active
-        self.saturated = update.output != update.unsaturated
-        return update.output
+    def _update(
+        self, previous: State, error: FloatArray, dt: FloatArray
+    ) -> tuple[FloatArray, FloatArray, State]:
+        h, upper, kp, ki, kd = self._gains
+        update = pbsmc_update((h, upper, kp, ki, kd), self._lower, PbsmcState(*previous), error, dt)
+        return update.output, update.unsaturated, tuple(update.state)

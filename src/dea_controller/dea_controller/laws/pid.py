@@ -28,8 +28,9 @@ from dea_controller.laws.base import (
     require_finite,
     require_non_negative,
 )
+from dea_controller.laws.batch import LawBatch, State
 from dea_controller.laws.catalogue import PID
-from dea_controller.laws.elementwise import BoolArray, FloatArray, Value, clamp, exp, select
+from dea_controller.laws.elementwise import FloatArray, Value, clamp, exp, select
 
 
 @dataclass(frozen=True)
@@ -211,21 +212,19 @@ class PidController:
         return update.output
 
 
-class PidBatch:
+class PidBatch(LawBatch):
     """B PID loops stepped together, each with gains of its own: the batched controller.
 
     The same law as :class:`PidController` (the same :func:`pid_update`), over (B,) arrays; the
-    loops share their output limits, anti-windup and D filter. A loop not ``active`` at a step
-    keeps its state, and :meth:`reset` takes a mask.
+    loops share their output limits, anti-windup and D filter. The bookkeeping (inactive loops,
+    resets by mask) is :class:`~.batch.LawBatch`'s.
     """
 
     kind = PID
 
     def __init__(self, controllers: Sequence[PidController]) -> None:
         """The batch of ``controllers``' gains, all at rest; ValueError if they differ otherwise."""
-        if not controllers:
-            msg = "a batch needs at least one controller"
-            raise ValueError(msg)
+        super().__init__(len(controllers), len(PidState._fields))
         first = controllers[0]
         shared = (first.limits, first.anti_windup, first.derivative_time_constant)
         if any(
@@ -238,39 +237,18 @@ class PidBatch:
             np.array([getattr(c.gains, name) for c in controllers], dtype=np.float64)
             for name in ("kp", "ki", "kd")
         )
-        zeros = np.zeros(len(controllers))
-        self._state = PidState(zeros, zeros.copy(), zeros.copy())
-        self._fresh = np.ones(len(controllers), dtype=bool)  # no step since the reset
-        self.saturated: BoolArray = np.zeros(len(controllers), dtype=bool)  # at the last step
 
-    @property
-    def size(self) -> int:
-        """B, the number of loops."""
-        return int(self._fresh.shape[0])
-
-    def reset(self, mask: BoolArray | None = None) -> None:
-        """Clear the loops of ``mask`` (all, by default), as :meth:`PidController.reset`."""
-        keep = np.zeros(self.size, dtype=bool) if mask is None else ~mask
-        self._state = PidState(*(np.where(keep, v, 0.0) for v in self._state))
-        self._fresh = ~keep | self._fresh
-
-    def step(
-        self, reference: FloatArray, measurement: FloatArray, dt: FloatArray, active: BoolArray
-    ) -> FloatArray:
-        """Step the ``active`` loops by their ``dt`` (s); the outputs (B,), N."""
-        error = reference - measurement
-        previous = self._state._replace(error=select(self._fresh, error, self._state.error))
-        t = np.where(active, dt, 1.0)  # an inactive loop's dt may be 0
+    def _update(
+        self, previous: State, error: FloatArray, dt: FloatArray
+    ) -> tuple[FloatArray, FloatArray, State]:
         kp, ki, kd = self._gains
         update = pid_update(
-            (kp, ki, kd), self._limits, self._anti_windup, self._tau_d, previous, error, t
+            (kp, ki, kd),
+            self._limits,
+            self._anti_windup,
+            self._tau_d,
+            PidState(*previous),
+            error,
+            dt,
         )
-        self._state = PidState(
-            *(
-                np.where(active, new, old)
-                for new, old in zip(update.state, self._state, strict=True)
-            )
-        )
-        self._fresh &= ~active
-        self.saturated = update.output != update.unsaturated
-        return update.output
+        return update.output, update.unsaturated, tuple(update.state)
