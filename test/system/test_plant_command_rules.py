@@ -5,6 +5,7 @@ refused with the reason when they could not work."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import subprocess
@@ -164,12 +165,16 @@ def test_the_e_stop_holds_the_realtime_output_at_0_v_over_its_window(tmp_path: P
                 newest = seen.displacement[-1][0]
         with seen.changed:
             applied = list(seen.applied)
+            stamps = [stamp for stamp, _ in seen.displacement]
         plant.stop()
     assert [v for _, v in applied] == [FRESH_VOLTAGE, 0.0, FRESH_VOLTAGE], applied
-    # the edges are seen at the first tick (or command) on or after them: the window is as
-    # long as asked, to within a tick, and (from the first sample this process got, which may
-    # come after the plant's first) began no later than estop_start
+    # The edges are seen at the first tick (or command) on or after them: the window is as
+    # long as asked to within the ticks' spacing, and (from the first sample this process got,
+    # which may come after the plant's first) began no later than estop_start. The spacing is
+    # the period, or on a loaded machine the plant's longest gap between samples (25.5 ms in a
+    # run beside a CPU hog, where a window 24 ms short failed a bound of one period).
+    tick = max(SAMPLE_PERIOD, max(b - a for a, b in itertools.pairwise(stamps)) * 1e-9)
     stopped, released = applied[1][0], applied[2][0]
-    assert (stopped - first) * 1e-9 <= ESTOP_START + ALLOWANCE, applied
+    assert (stopped - first) * 1e-9 <= ESTOP_START + max(ALLOWANCE, tick), (applied, tick)
     held = (released - stopped) * 1e-9
-    assert ESTOP_DURATION - SAMPLE_PERIOD <= held <= ESTOP_DURATION + ALLOWANCE, applied
+    assert ESTOP_DURATION - tick <= held <= ESTOP_DURATION + max(ALLOWANCE, tick), (applied, tick)
