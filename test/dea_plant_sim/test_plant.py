@@ -430,12 +430,16 @@ def test_an_external_force_pushes_the_actuator_like_the_actuation_force_it_equal
 
 
 def test_a_sensors_levels_and_noise_sequence_give_its_readings() -> None:
-    """noise_sequence and levels, element-wise, give what successive measure calls give (rails
-    and NaN included), without advancing the sensor's own noise."""
+    """noise_sequence and levels, element-wise, give what successive measure calls give (rails,
+    halves rounded up, and NaN included), without advancing the sensor's own noise."""
     sensor = LaserSensor(noise_std=5e-6, seed=4, bits=12)
     positions = np.concatenate([np.linspace(-0.03, 0.03, 997), [0.0, 0.02, -0.02]])
     noise = sensor.noise_sequence(positions.size)
     readings = sensor.levels(positions + noise)
     assert [sensor.measure(float(x)) for x in positions] == readings.tolist()
+    # positions exactly half an LSB between two levels (binary fractions: no rounding on the way)
+    exact = LaserSensor(range_min=0.0, range_max=1.0, bits=3, noise_std=0.0)
+    halves = (np.arange(7) + 0.5) * exact.resolution
+    assert [exact.measure(float(x)) for x in halves] == exact.levels(halves).tolist()
     assert np.isnan(sensor.levels(np.array([np.nan]))[0])
     assert np.array_equal(LaserSensor(noise_std=0.0).noise_sequence(3), np.zeros(3))

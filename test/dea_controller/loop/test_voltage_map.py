@@ -57,8 +57,8 @@ def test_bad_map_parameters_are_refused(kwargs: dict[str, float]) -> None:
 
 def test_voltages_are_voltage_element_wise() -> None:
     """The batched map gives what the scalar one gives, the non-finite and negative included."""
-    vmap = VoltageMap(min_voltage=100.0, max_voltage=3000.0)
     forces = np.array([-1.0, 0.0, 1e-6, 2e-3, 1.0, math.nan, math.inf, -math.inf])
-    volts, clipped = vmap.voltages(forces)
-    for force, volt, clip in zip(forces, volts, clipped, strict=True):
-        assert (volt, clip) == vmap.voltage(float(force))
+    for vmap in (VoltageMap(), VoltageMap(min_voltage=100.0, max_voltage=3000.0)):
+        volts, clipped = vmap.voltages(forces)
+        for force, volt, clip in zip(forces, volts, clipped, strict=True):
+            assert (volt, clip) == vmap.voltage(float(force))
