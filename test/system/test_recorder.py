@@ -7,28 +7,21 @@ import resource
 import signal
 import subprocess
 import sys
-import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
-import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import GetParameters, ListParameters
-from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.context import Context
-from rclpy.executors import MultiThreadedExecutor
-from rclpy.node import Node
 from rosbags.highlevel import AnyReader
 
 from dea_controller.analysis.bag_metrics import DISPLACEMENT
 from dea_controller.analysis.metrics_cli import metrics_main
-from dea_controller.experiments.processes import NodeProcess, ros_arguments
+from dea_controller.experiments.processes import NodeProcess, middleware_environment, ros_arguments
 from dea_controller.experiments.run_monitor import BackgroundNode, RunMonitor
 from dea_controller.experiments.sweep import (
     Run,
@@ -53,6 +46,7 @@ from dea_interfaces.msg import Displacement
 from dea_interfaces.qos import LOOP_QOS
 
 from .harness import env_for, new_domain_id
+from .parameter_server import ParameterServer
 
 pytestmark = pytest.mark.lockstep  # runs on the simulated clock only
 
@@ -179,19 +173,24 @@ def test_kill_9_of_the_recorder_leaves_all_but_its_last_chunk(
     )
 
 
+def start_recorder(tmp_path: Path, domain: int, **parameters: object) -> NodeProcess:
+    """A recorder on ``domain`` reporting its status every 0.1 s, logging to recorder.log."""
+    return NodeProcess(
+        "dea_controller",
+        "recorder",
+        {"status_period": 0.1, **parameters},
+        log_path=tmp_path / "recorder.log",
+        env=env_for(domain),
+    )
+
+
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_sigint_and_sigterm_close_the_bag(tmp_path: Path, signum: int) -> None:
     """A signalled recorder exits 0 and leaves metadata.yaml: a finished, readable bag."""
     domain = new_domain_id()
     bag = tmp_path / "bag"
     monitor = RunMonitor(domain)
-    recorder = NodeProcess(
-        "dea_controller",
-        "recorder",
-        {"output": str(bag), "status_period": 0.1},
-        log_path=tmp_path / "recorder.log",
-        env=env_for(domain),
-    )
+    recorder = start_recorder(tmp_path, domain, output=str(bag))
     try:
         assert monitor.wait_for_status(lambda s: s.reports > 0, 30.0), recorder.output()
         os.kill(recorder.pid, signum)
@@ -225,13 +224,7 @@ def test_niceness_lowers_the_message_thread_only(tmp_path: Path) -> None:
         pytest.skip("this process already runs at nice 19: nothing could be lowered")
     domain = new_domain_id()
     monitor = RunMonitor(domain)
-    recorder = NodeProcess(
-        "dea_controller",
-        "recorder",
-        {"output": str(tmp_path / "bag"), "status_period": 0.1, "niceness": 19},
-        log_path=tmp_path / "recorder.log",
-        env=env_for(domain),
-    )
+    recorder = start_recorder(tmp_path, domain, output=str(tmp_path / "bag"), niceness=19)
     try:
         assert monitor.wait_for_status(lambda s: s.reports > 0, 30.0), recorder.output()
         nice = thread_nice_values(recorder.pid)
@@ -242,74 +235,16 @@ def test_niceness_lowers_the_message_thread_only(tmp_path: Path) -> None:
     assert 19 in nice.values(), nice
 
 
-class ForgetfulParameterServer:
-    """A node whose parameter services never answer the first list request (one gain, 2.5).
-
-    Its own list_parameters and get_parameters services stand in for rclpy's: the first list
-    request's callback is held until the server closes, as a request whose answer was lost
-    (the services are reentrant on a multi-threaded executor, so later requests are answered).
-    """
-
-    NAME = "forgetful_node"
-
-    def __init__(self, domain_id: int) -> None:
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = Node(self.NAME, context=self.context, start_parameter_services=False)
-        self.list_requests = 0
-        self._release = threading.Event()
-        group = ReentrantCallbackGroup()
-        self.node.create_service(
-            ListParameters, "~/list_parameters", self._on_list, callback_group=group
-        )
-        self.node.create_service(
-            GetParameters, "~/get_parameters", self._on_get, callback_group=group
-        )
-        self._executor = MultiThreadedExecutor(num_threads=2, context=self.context)
-        self._executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._executor.spin, daemon=True)
-        self._thread.start()
-
-    def _on_list(
-        self, _request: ListParameters.Request, response: ListParameters.Response
-    ) -> ListParameters.Response:
-        self.list_requests += 1
-        if self.list_requests == 1:
-            self._release.wait()
-        response.result.names = ["gain"]
-        return response
-
-    def _on_get(
-        self, request: GetParameters.Request, response: GetParameters.Response
-    ) -> GetParameters.Response:
-        assert list(request.names) == ["gain"]
-        response.values = [ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=2.5)]
-        return response
-
-    def close(self) -> None:
-        """Answer the held request and leave the domain."""
-        self._release.set()
-        self._executor.shutdown(timeout_sec=5.0)
-        self.context.try_shutdown()
-        self._thread.join(timeout=5)
-
-
 def test_a_parameter_read_left_unanswered_is_asked_again(tmp_path: Path) -> None:
     """A node that never answers the recorder's first parameter request (as when the answer is
     lost: the service may answer before its response writer has matched the recorder's reader)
     is asked again: its parameters reach the status and the bag, and the log says it asked again.
     Before, a read was asked once, and a CI run failed after 30 s without a controller's."""
     domain = new_domain_id()
-    server = ForgetfulParameterServer(domain)
+    server = ParameterServer(domain, held=1)
     monitor = RunMonitor(domain)
     bag = tmp_path / "bag"
-    recorder = NodeProcess(
-        "dea_controller",
-        "recorder",
-        {"output": str(bag), "status_period": 0.1},
-        log_path=tmp_path / "recorder.log",
-        env=env_for(domain),
-    )
+    recorder = start_recorder(tmp_path, domain, output=str(bag))
     try:
         status = monitor.wait_for_status(lambda s: server.NAME in s.parameters, 30.0)
         assert status is not None, recorder.output()
@@ -321,6 +256,48 @@ def test_a_parameter_read_left_unanswered_is_asked_again(tmp_path: Path) -> None
     assert requests >= 2
     assert node_parameters(read_bag(bag, {}))[server.NAME] == {"gain": 2.5}
     assert f"/{server.NAME} has not answered a parameter read" in recorder.output()
+
+
+SILENT_SERVER = Path(__file__).with_name("parameter_server.py")  # a script: a process of its own
+
+
+def test_a_node_that_dies_before_answering_is_logged_and_recording_goes_on(
+    tmp_path: Path,
+) -> None:
+    """A peer process that holds every parameter request and is then killed (SIGKILL): the
+    recorder logs that it left before its parameters were read, keeps recording and reporting,
+    and closes a bag without its parameters."""
+    domain = new_domain_id()
+    monitor = RunMonitor(domain)
+    bag = tmp_path / "bag"
+    server = subprocess.Popen(
+        [sys.executable, str(SILENT_SERVER), str(domain)],
+        stdout=subprocess.PIPE,
+        text=True,
+        env={**os.environ, **middleware_environment(), **env_for(domain)},
+    )
+    recorder = start_recorder(tmp_path, domain, output=str(bag))
+    try:
+        assert server.stdout is not None
+        assert server.stdout.readline().startswith("list request"), recorder.output()
+        server.kill()
+        server.wait(timeout=10)
+        left = f"/{ParameterServer.NAME} left before its parameters were read"
+        # DDS drops a killed participant once its lease (20 s by default) runs out
+        deadline = time.monotonic() + 60.0
+        while left not in recorder.output():  # the log is a file: nothing to wait on but it
+            assert time.monotonic() < deadline, recorder.output()
+            time.sleep(0.05)
+        reports = monitor.status.reports
+        assert monitor.wait_for_status(lambda s: s.reports > reports, 10.0), recorder.output()
+        recorder.interrupt()
+        code = recorder.wait(15.0)
+    finally:
+        server.kill()
+        recorder.stop()
+        monitor.close()
+    assert code == 0, recorder.output()
+    assert ParameterServer.NAME not in node_parameters(read_bag(bag, {}))
 
 
 @contextmanager

@@ -22,7 +22,7 @@ What ``ros2 bag record -s mcap`` would write, plus what it takes to reproduce th
   through its parameter services and kept in the bag, with ``custom_data`` (``key=value``
   strings, e.g. the git commit and controller type) in metadata.yaml's custom_data. A read not
   answered within ``PARAMETER_RETRY_PERIOD`` is asked again (a warning in the log), at
-  doubling intervals, for as long as the node's services are there.
+  doubling intervals, for as long as the node is there; one that leaves unanswered is logged.
 - Every ``status_period`` it publishes ``/diagnostics``: per topic, the messages written, the
   header stamp of the newest one and the publishers matched, so a supervisor can start the
   loop once the recorder hears every publisher, follow the run and see a topic stall.
@@ -467,7 +467,17 @@ class RecorderNode(Node):
     def _read_new_nodes_parameters(self) -> None:
         me = self.get_fully_qualified_name()
         now = time.monotonic()
-        for name, namespace in self.get_node_names_and_namespaces():
+        nodes = self.get_node_names_and_namespaces()
+        present = {f"{namespace.rstrip('/')}/{name}" for name, namespace in nodes}
+        for fqn in [n for n in self._parameter_reads if n not in present]:
+            # gone before it answered: its clients leave the wait set; the bag goes without its
+            # parameters (a node of that name that comes back is read anew)
+            gone = self._parameter_reads.pop(fqn)
+            for client in (gone.lister, gone.getter):
+                self.destroy_client(client)
+            if gone.requests:
+                self.get_logger().warning(f"{fqn} left before its parameters were read")
+        for name, namespace in nodes:
             fqn = f"{namespace.rstrip('/')}/{name}"
             if fqn == me or fqn in self._parameters_read:
                 continue
