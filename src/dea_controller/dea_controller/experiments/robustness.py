@@ -32,6 +32,7 @@ import csv
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -81,13 +82,13 @@ class RobustnessMap:
     nominal_e_m: FloatArray
     nominal_e_rms: FloatArray
 
-    @property
+    @cached_property
     def distance(self) -> FloatArray:
         """(N,) how far each plant is from Table 1: exp(RMS of the log factors) - 1."""
         distance: FloatArray = np.expm1(np.sqrt(np.mean(np.log(self.factors) ** 2, axis=1)))
         return distance
 
-    @property
+    @cached_property
     def reach(self) -> FloatArray:
         """(N,) the voltage that holds the reference's peak at equilibrium, over the limit."""
         peak = OFFSET + AMPLITUDE
