@@ -23,8 +23,13 @@ from rclpy.qos import QoSProfile
 from dea_controller.experiments.processes import NodeProcess, find_executable
 from dea_controller.experiments.run_monitor import BackgroundNode
 from dea_hardware.wire_tap import free_udp_port
-from dea_interfaces.contract import APPLIED_VOLTAGE_TOPIC, DISPLACEMENT_TOPIC, stamp_to_ns
-from dea_interfaces.msg import Displacement, VoltageCommand
+from dea_interfaces.contract import (
+    APPLIED_VOLTAGE_TOPIC,
+    CONTROLLER_STATE_TOPIC,
+    DISPLACEMENT_TOPIC,
+    stamp_to_ns,
+)
+from dea_interfaces.msg import ControllerState, Displacement, VoltageCommand
 
 from .harness import env_for, new_domain_id, udp_port_range
 
@@ -120,6 +125,8 @@ class Seen:
 
     applied: list[tuple[int, float]] = field(default_factory=list)  # (stamp ns, V)
     displacement: list[tuple[int, float]] = field(default_factory=list)
+    stopped: list[tuple[int, bool]] = field(default_factory=list)  # samples' output_stopped
+    states: list[tuple[int, int]] = field(default_factory=list)  # controller's input_status
     diagnostics: list[dict[str, str]] = field(default_factory=list)  # the driver's, as dicts
     levels: list[int] = field(default_factory=list)
     changed: threading.Condition = field(default_factory=threading.Condition)
@@ -165,6 +172,18 @@ class DriverSide(BackgroundNode):
             Displacement,
             DISPLACEMENT_TOPIC,
             keep(self.seen.displacement, lambda m: (stamp_to_ns(m.header.stamp), m.position)),
+            DEEP,
+        )
+        n.create_subscription(
+            Displacement,
+            DISPLACEMENT_TOPIC,
+            keep(self.seen.stopped, lambda m: (stamp_to_ns(m.header.stamp), m.output_stopped)),
+            DEEP,
+        )
+        n.create_subscription(
+            ControllerState,
+            CONTROLLER_STATE_TOPIC,
+            keep(self.seen.states, lambda m: (stamp_to_ns(m.header.stamp), m.input_status)),
             DEEP,
         )
         n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)

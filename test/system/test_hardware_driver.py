@@ -34,6 +34,7 @@ from dea_hardware.scaling import RigScaling
 from dea_hardware.wire import FRAME_SIZE, Sample, encode_sample, slip_encode
 from dea_hardware.wire_tap import udp_kernel_drops
 from dea_interfaces.contract import APPLIED_VOLTAGE_TOPIC, DISPLACEMENT_TOPIC, REFERENCE_TOPIC
+from dea_interfaces.msg import ControllerState
 
 from .hardware_harness import (
     DRIVER,
@@ -498,9 +499,30 @@ def test_a_serial_port_that_vanishes_is_zero_volts_and_the_node_keeps_running(
         assert elapsed <= TIMEOUT + SAMPLE_PERIOD + ALLOWANCE
 
 
+def flagged_and_rested(seen: Seen, after_ns: int, count: int) -> bool:
+    """``count`` samples stamped after ``after_ns`` say output_stopped, and the controller's
+    states answering them say OUTPUT_STOPPED (its law rests)."""
+    flagged = {st for st, stop in seen.stopped if st > after_ns and stop}
+    rested = {st for st, status in seen.states if status & ControllerState.OUTPUT_STOPPED}
+    return len(flagged & rested) >= count
+
+
+def answered_unflagged_after(seen: Seen, after_ns: int, count: int) -> bool:
+    """The last ``count`` samples after ``after_ns`` carry no stop flag, nor their answers."""
+    samples = [(st, stop) for st, stop in seen.stopped if st > after_ns]
+    states = [(st, status) for st, status in seen.states if st > after_ns]
+    return (
+        len(samples) >= count
+        and len(states) >= count
+        and not any(stop for _, stop in samples[-count:])
+        and not any(status & ControllerState.OUTPUT_STOPPED for _, status in states[-count:])
+    )
+
+
 def test_emergency_stop_holds_zero_volts_until_reset(tmp_path: Path) -> None:
     """The service and the topic latch 0 V while the controller keeps commanding; only
-    ~/reset lets the output back up.
+    ~/reset lets the output back up. Meanwhile the samples say the output is stopped and the
+    controller rests its law on them; after the reset neither says so.
 
     Each "latched from here" moment is taken from the stop's own effect, never from a 0 V
     frame (the controller may command 0 V itself): the service's answer (it comes after the
@@ -520,10 +542,13 @@ def test_emergency_stop_holds_zero_volts_until_reset(tmp_path: Path) -> None:
         assert answer.success
         assert seen.wait(lambda s: held_at_zero(s, latched, 500), 10.0), run.logs()
         assert seen.wait(stopped, 5.0)
+        # the samples say the output is stopped, and the controller rests on them
+        assert seen.wait(lambda s: flagged_and_rested(s, latched, 200), 10.0), run.logs()
         side.call(Trigger, f"/{DRIVER}/reset", Trigger.Request())
         reset = time.time_ns()
         assert seen.wait(lambda s: any(st > reset and v > 100.0 for st, v in s.applied), 10.0)
         assert seen.wait(lambda s: not stopped(s), 5.0)
+        assert seen.wait(lambda s: answered_unflagged_after(s, reset, 200), 10.0), run.logs()
         publisher = side.node.create_publisher(Bool, "dea/emergency_stop", 10)
         assert seen.wait(lambda _s: publisher.get_subscription_count() > 0, 10.0)
         publisher.publish(Bool(data=True))

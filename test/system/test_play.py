@@ -322,3 +322,19 @@ def test_an_empty_bag_plays_as_nothing_and_ends(tmp_path: Path) -> None:
     played = play(bag, [], {**os.environ, **env_for(new_domain_id())})
     assert played.returncode == 0, played.stdout + played.stderr
     assert "played 0 messages" in played.stdout + played.stderr
+
+
+def test_a_bag_whose_message_definition_changed_is_refused_with_the_reason(
+    old_displacement_bag: Path,
+) -> None:
+    """A Displacement recorded before output_stopped: play exits 2 naming the topic and both
+    field lists; with that topic left out (--topics /clock) it plays the rest."""
+    env = {**os.environ, **env_for(new_domain_id())}
+    refused = play(old_displacement_bag, [], env)
+    assert refused.returncode == 2, refused.stdout + refused.stderr
+    said = refused.stdout + refused.stderr
+    assert "/dea/displacement: its dea_interfaces/msg/Displacement was recorded" in said
+    assert "this build's has header, position, output_stopped" in said
+    played = play(old_displacement_bag, ["--topics", "/clock"], env)
+    assert played.returncode == 0, played.stdout + played.stderr
+    assert "played 1 messages" in played.stdout + played.stderr

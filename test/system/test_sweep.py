@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from ament_index_python.packages import get_package_share_directory
 
@@ -25,8 +26,9 @@ from dea_controller.experiments.sweep import (
     run_sweep,
 )
 from dea_controller.experiments.sweep_plan import RunSpec, plan
-from dea_controller.laws.catalogue import PBSMC, PID
+from dea_controller.laws.catalogue import PID
 from dea_controller.recording.bag_reader import node_parameters, read_bag
+from dea_interfaces.msg import ControllerState
 from dea_plant_sim.model import DeaModelParams
 
 from .harness import new_domain_id, sweep_cli
@@ -274,10 +276,15 @@ def test_the_recorded_saturating_step_and_e_stop_give_the_ros_free_regimes_figur
         domain_base=new_domain_id(),
         out=out,
     )
+    estop_params = tmp_path / "estop.yaml"
+    estop_params.write_text(
+        (share["dea_plant_sim"] / "config" / "estop.yaml").read_text()
+        + "pid_controller:\n  ros__parameters:\n    anti_windup: false\n"
+    )
     (estop,) = run_sweep(
-        plan(["pbsmc"], "sine", [1.0]),
+        plan(["pid"], "sine", [1.0]),
         tmp_path / "estop",
-        SweepOptions(params_file=share["dea_plant_sim"] / "config" / "estop.yaml"),
+        SweepOptions(params_file=estop_params),
         domain_base=new_domain_id(),
         out=out,
     )
@@ -293,11 +300,32 @@ def test_the_recorded_saturating_step_and_e_stop_give_the_ros_free_regimes_figur
     assert step.settling_time == pytest.approx(expected.settling_time, abs=1e-9)
     assert (step.e_m, step.e_rms) == pytest.approx((expected.e_m, expected.e_rms), rel=1e-6)
     estop_scenario = by_name["e-stop"]
-    pbsmc = Law("PBSMC", PBSMC)
-    expected = measure(estop_scenario, pbsmc, estop_scenario.run(pbsmc))
+    expected = measure(estop_scenario, pid_no_aw, estop_scenario.run(pid_no_aw))
     assert estop.peak_after == pytest.approx(expected.peak_after, rel=1e-6)
     assert estop.recovery_time == pytest.approx(expected.recovery_time, abs=1e-9)
     assert (estop.e_m, estop.e_rms) == pytest.approx((expected.e_m, expected.e_rms), rel=1e-6)
+    unreported = by_name["e-stop, unreported"]
+    wound_up = measure(unreported, pid_no_aw, unreported.run(pid_no_aw))
+    assert (wound_up.recovery_time or 0.0) > 3 * (expected.recovery_time or 0.0)  # it tells
+    # the samples of the stop's half second, and only those, are flagged and rested on
+    bag = read_bag(
+        Path(estop.bag),
+        {
+            "/dea/displacement": ["header.stamp.sec", "header.stamp.nanosec", "output_stopped"],
+            "/dea/controller_state": ["header.stamp.sec", "header.stamp.nanosec", "input_status"],
+        },
+    )
+
+    def stamps(topic: str) -> np.ndarray:
+        f = bag.fields[topic]
+        return f["header.stamp.sec"] * 1_000_000_000 + f["header.stamp.nanosec"]
+
+    samples = stamps("/dea/displacement")[bag.fields["/dea/displacement"]["output_stopped"]]
+    status = bag.fields["/dea/controller_state"]["input_status"].astype(int)
+    rested = stamps("/dea/controller_state")[(status & ControllerState.OUTPUT_STOPPED) != 0]
+    expected_stamps = np.arange(1250, 1750) * 1_000_000  # 1 kHz, [1.25, 1.75) s
+    np.testing.assert_array_equal(np.sort(samples), expected_stamps)
+    np.testing.assert_array_equal(np.sort(rested), expected_stamps)
 
 
 @pytest.mark.lockstep

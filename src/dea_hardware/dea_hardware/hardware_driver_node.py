@@ -8,6 +8,9 @@ reference generator, controllers and recorder cannot tell the two apart. It adds
   sent to the device, after the safety layer and the DAC's quantisation, stamped when sent
   (with ``wait_for_subscribers``, from the run's start: the 0 V frames before it are not);
 - ``/diagnostics``: link state, sample rate, frames dropped by reason, faults, counters;
+- ``output_stopped`` on every sample taken while a latched fault holds the output at 0 V (the
+  emergency stop, a sensor or internal fault): the controllers rest on such samples and restart
+  their law after the reset, instead of winding it up against the stopped output;
 - the emergency stop: the services ``~/emergency_stop`` and ``~/reset`` (``std_srvs/Trigger``)
   and the topic ``dea/emergency_stop`` (``std_msgs/Bool``, ``true`` stops; only the service
   resets).
@@ -62,7 +65,7 @@ from dea_hardware.driver import (
 from dea_hardware.gil_free_publisher import GilFreePublisher
 from dea_hardware.links import LinkError
 from dea_hardware.outbox import Outbox
-from dea_hardware.safety import Fault, SafetyLayer
+from dea_hardware.safety import LATCHED, Fault, SafetyLayer
 from dea_hardware.settings import BACKENDS, DriverSettings, group_parameters
 from dea_interfaces.actuator_run import RUN_PARAMETERS, RunWindow
 from dea_interfaces.command_freshness import (
@@ -546,6 +549,8 @@ class HardwareDriverNode(LifecycleNode):
                 set_stamp(msg.header.stamp, now_ns)
                 msg.header.frame_id = self._frame_id
                 msg.position = reading.position
+                # latched off (e-stop, sensor or internal fault): the controllers rest on it
+                msg.output_stopped = bool(exchange.faults & LATCHED)
                 with self._gate_lock:  # before it is out: its answer may come at once
                     self._gate.published(now_ns)
                 self._outbox.put(functools.partial(self._displacement_out.publish, msg))

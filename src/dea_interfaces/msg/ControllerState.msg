@@ -30,5 +30,6 @@ uint8 INPUT_OK = 0
 uint8 MEASUREMENT_REJECTED = 1   # non-finite or outside [measurement_min, measurement_max]
 uint8 REFERENCE_REJECTED = 2     # non-finite or outside [reference_min, reference_max]
 uint8 REFERENCE_MISSING = 4      # no reference covers this stamp (realtime mode holds the last)
+uint8 OUTPUT_STOPPED = 8         # the sample said the amplifier's output was stopped: law not stepped
 uint8 input_status               # bit set of the flags above
 uint32 rejected_inputs           # inputs rejected since the controller started

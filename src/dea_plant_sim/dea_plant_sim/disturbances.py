@@ -5,8 +5,9 @@ Times are s of plant time, from the run's first sample (lockstep: trajectory tim
 - A push: ``push_force`` N along +x (negative: against the actuation force) over
   [``push_start``, ``push_start + push_duration``), as a load or a finger would.
 - An e-stop: the amplifier's output held at 0 V over [``estop_start``, ``estop_start +
-  estop_duration``) whatever it is commanded, and the controller is not told (a driver's or a
-  hand's emergency stop): what the law winds up meanwhile shows when the output comes back.
+  estop_duration``) whatever it is commanded (a driver's or a hand's emergency stop); the
+  samples taken meanwhile say so (``Displacement.output_stopped``, as the hardware driver's do
+  under a latched stop), and the controller rests its law on them.
 - Dropouts: from ``dropout_start`` on, the sensor is silent for ``dropout_length`` s out of every
   ``dropout_every`` s: no sample is taken or published, the plant runs on under the command in
   force, and the controller steps over the gap, as on a rig whose sensor or device stalls.
@@ -118,7 +119,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "estop_start",
         0.0,
-        "s after the run's first sample the e-stop holds the output at 0 V (unseen by the law)",
+        "s after the run's first sample the e-stop holds the output at 0 V (its samples flagged)",
         read_only=True,
     ),
     ParameterSpec("estop_duration", 0.0, "s the e-stop lasts (0 = no e-stop)", read_only=True),

@@ -155,6 +155,15 @@ class DeaPlant:
             raise ValueError(msg)
         self._si = dataclasses.replace(self._si, external_force=float(force))
 
+    @property
+    def output_stopped(self) -> bool:
+        """Whether the amplifier's output is stopped now (an emergency stop): never, here.
+
+        A plant whose amplifier can be stopped says so here, as ``plant_sim`` and the hardware
+        driver flag their samples (``Displacement.output_stopped``).
+        """
+        return False
+
     def measure(self) -> float:
         """Return the sensor reading of the current position (m)."""
         return self._sensor.measure(self.position)

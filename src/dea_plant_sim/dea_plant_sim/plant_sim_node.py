@@ -176,6 +176,8 @@ class PlantSimNode(Node):
         set_stamp(msg.header.stamp, stamp_ns)
         msg.header.frame_id = self._frame_id
         msg.position = self._plant.measure()
+        # the e-stop in force at the sample is what the plant applies over the step after it
+        msg.output_stopped = self._disturbances.stopped_at(self._plant.time)
         return msg
 
     # -- lockstep -----------------------------------------------------------------------------

@@ -126,10 +126,10 @@ def test_an_event_is_measured_after_it_ends_and_eq17_as_the_sweep_takes_it() -> 
     assert before.peak_after is None
 
 
-def e_stop_overshoots(laws: list[Law]) -> dict[str, float]:
-    """Per law: its largest excursion above the reference after an e-stop it never saw, as a
-    share of the reference's range."""
-    scenario = Scenario("e-stop", SINE, 1.0, 3.0, disturbances=ESTOP)
+def e_stop_overshoots(laws: list[Law], *, reported: bool = False) -> dict[str, float]:
+    """Per law: its largest excursion above the reference after an e-stop, as a share of the
+    reference's range; the samples say the output is stopped if ``reported``."""
+    scenario = Scenario("e-stop", SINE, 1.0, 3.0, disturbances=ESTOP, stop_reported=reported)
     overshoots = {}
     for result, rec in run_regimes([scenario], laws):
         after = rec.time >= EVENT_END
@@ -152,6 +152,22 @@ def test_after_an_e_stop_it_never_saw_pbsmc_approaches_the_reference_overdamped(
     assert overshoots[slow.label] < SETTLING_BAND < overshoots[fast.label]
     assert overshoots[PID_NO_AW.label] > 0.5
     assert overshoots[PID_LAW.label] < overshoots[PID_NO_AW.label] / 5
+
+
+def test_an_e_stop_the_samples_report_leaves_no_law_wound_up() -> None:
+    """The same stop, its samples flagged (as plant_sim's and the driver's are): the laws rest
+    on them and restart after it. The PID without anti-windup, which wound up to more than half
+    the range's overshoot, now overshoots less than a third as much and is back in the 2 %
+    band within 0.1 s; the PID with anti-windup overshoots less than unreported."""
+    laws = [PBSMC_LAW, PID_LAW, PID_NO_AW]
+    unreported = e_stop_overshoots(laws)
+    reported = e_stop_overshoots(laws, reported=True)
+    assert reported[PID_NO_AW.label] < unreported[PID_NO_AW.label] / 3
+    assert reported[PID_LAW.label] < unreported[PID_LAW.label]
+    scenario = Scenario("e-stop", SINE, 1.0, 3.0, disturbances=ESTOP)
+    result = measure(scenario, PID_NO_AW, scenario.run(PID_NO_AW))
+    assert result.recovery_time is not None
+    assert result.recovery_time < 0.1
 
 
 def test_a_push_against_the_actuator_is_rejected_by_every_law_once_it_ends() -> None:
@@ -197,7 +213,7 @@ def test_the_command_line_writes_the_table_and_a_figure_per_scenario(
     assert table.count("| saturating step |") == 3
     assert "PID, no anti-windup" in table
     figures = sorted(p.name for p in (tmp_path / "out").glob("regime_*.png"))
-    assert len(figures) == 6
+    assert len(figures) == 7
     assert "regime_e_stop.png" in figures
     out = capsys.readouterr().out
     assert "regimes:" in out

@@ -7,7 +7,9 @@ import math
 import pytest
 
 from dea_controller.laws.base import ControllerTerms
+from dea_controller.laws.catalogue import PID
 from dea_controller.loop.answer import InputLimits, InputStatus, SampleAnswerer
+from dea_controller.loop.law_builders import build_controller
 from dea_controller.loop.reference import ReferenceSample
 from dea_controller.loop.voltage_map import VoltageMap
 from dea_interfaces.msg import ControllerState
@@ -52,6 +54,7 @@ def test_the_status_flags_are_the_controller_state_messages() -> None:
     assert InputStatus.MEASUREMENT_REJECTED == ControllerState.MEASUREMENT_REJECTED
     assert InputStatus.REFERENCE_REJECTED == ControllerState.REFERENCE_REJECTED
     assert InputStatus.REFERENCE_MISSING == ControllerState.REFERENCE_MISSING
+    assert InputStatus.OUTPUT_STOPPED == ControllerState.OUTPUT_STOPPED
     assert InputStatus.OK == ControllerState.INPUT_OK
 
 
@@ -114,6 +117,51 @@ def test_a_law_that_refuses_or_returns_a_non_finite_output_holds_the_last_output
     outputs = [a.answer(k * MS, 0.0) for k in (2, 3, 4)]
     assert [o.output for o in outputs if o is not None] == [0.002, 0.002, 0.002]
     assert a.law_log.total == 1  # the refusal; non-finite outputs are held silently
+
+
+def test_a_sample_taken_with_the_output_stopped_rests_the_law_and_the_next_restarts_it() -> None:
+    """Flagged samples: 0 N (the lowest voltage), the flag in the status, no step of the law;
+    the first unflagged sample after them restarts it (0 N, dt 0), the next steps by 1 ms."""
+    a = answerer([0.002, 0.003, 0.004])
+    a.answer(0, 1e-5)
+    assert a.answer(1 * MS, 1e-5).output == 0.002  # type: ignore[union-attr]
+    for k in (2, 3, 4):
+        stopped = a.answer(k * MS, 2e-5, output_stopped=True)
+        assert stopped is not None
+        assert (stopped.output, stopped.voltage, stopped.dt) == (0.0, 0.0, 0.0)
+        assert stopped.status == InputStatus.OUTPUT_STOPPED
+    law = a.controller
+    assert isinstance(law, Recording)
+    assert len(law.steps) == 1
+    restarted = a.answer(5 * MS, 1e-5)
+    assert restarted is not None
+    assert (restarted.output, restarted.dt, restarted.status) == (0.0, 0.0, InputStatus.OK)
+    assert law.resets == 5  # the first sample, each stopped one, the restart
+    assert a.answer(6 * MS, 1e-5).output == 0.003  # type: ignore[union-attr]
+    assert law.steps[-1][2] == pytest.approx(1e-3)
+
+
+def test_nothing_wound_up_before_or_during_a_stop_acts_after_it() -> None:
+    """A PID without anti-windup wound up by a large error, then stopped samples: from the
+    release on it answers exactly as a fresh one whose first sample is the release's."""
+
+    def fresh() -> SampleAnswerer:
+        law = build_controller(PID, {"anti_windup": False}, VoltageMap())
+        a = SampleAnswerer(law, VoltageMap(), InputLimits())
+        for k in range(0, 40):
+            a.add_reference(k * MS, ReferenceSample(1e-4, 0.0, 0.0))
+        return a
+
+    wound, clean = fresh(), fresh()
+    for k in range(10):
+        wound.answer(k * MS, 0.0)  # 0.1 mm short: the integral grows
+    for k in range(10, 20):
+        wound.answer(k * MS, 0.0, output_stopped=True)
+    after = [(20 + k, 2e-5 * k) for k in range(15)]
+    got = [wound.answer(k * MS, x) for k, x in after]
+    want = [clean.answer(k * MS, x) for k, x in after]
+    assert [g.voltage for g in got if g] == [w.voltage for w in want if w]
+    assert any(w.voltage > 0 for w in want if w)
 
 
 def test_a_gap_longer_than_max_dt_restarts_the_law() -> None:

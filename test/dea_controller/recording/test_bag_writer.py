@@ -111,7 +111,11 @@ def test_flushed_messages_survive_a_crash_and_are_recovered(tmp_path: Path) -> N
     bag.set_node_parameters("plant_sim", {"mode": "lockstep", "k": 32.196})
 
     def write(i: int) -> None:
-        message = cls(header=header(stamp=time(sec=0, nanosec=i), frame_id="x"), position=i)
+        message = cls(
+            header=header(stamp=time(sec=0, nanosec=i), frame_id="x"),
+            position=i,
+            output_stopped=False,
+        )
         bag.write("/dea/displacement", i, store.serialize_cdr(message, DISPLACEMENT_TYPE))
 
     for i in range(500):
@@ -196,7 +200,9 @@ def displacement_writer(bag: BagWriter) -> Callable[[int], None]:
 
     def write(i: int) -> None:
         stamp = time(sec=0, nanosec=i)
-        message = cls(header=header(stamp=stamp, frame_id="x" * 1000), position=float(i))
+        message = cls(
+            header=header(stamp=stamp, frame_id="x" * 1000), position=float(i), output_stopped=False
+        )
         bag.write("/dea/displacement", i, store.serialize_cdr(message, DISPLACEMENT_TYPE))
 
     return write

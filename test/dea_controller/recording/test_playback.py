@@ -15,12 +15,14 @@ from dea_controller.recording.bag_writer import write_loop_bag
 from dea_controller.recording.playback import (
     COMMAND_TOPICS,
     bag_topics,
+    changed_definitions,
     check_rate,
     choose_topics,
     due_after,
     messages,
 )
 
+OLD_DISPLACEMENT = "std_msgs/Header header\nfloat64 position\n"  # test/conftest.py's
 DISPLACEMENT, REFERENCE, COMMAND = "/dea/displacement", "/dea/reference", "/dea/voltage_command"
 
 
@@ -54,6 +56,22 @@ def test_the_commands_are_withheld_unless_named(bag: Path) -> None:
     )
     with pytest.raises(ValueError, match="not in the bag: /dea/applied_voltage"):
         choose_topics(topics, ["dea/applied_voltage"])
+
+
+def test_a_topic_whose_message_definition_changed_since_it_was_recorded_is_refused(
+    bag: Path, old_displacement_bag: Path
+) -> None:
+    """A Displacement recorded before output_stopped was added: its bytes would not decode in
+    this build's nodes, so it is refused with both field lists; the same build's bag, and the
+    old bag's other topic, are not."""
+    assert changed_definitions(bag_topics(bag), sorted(bag_topics(bag))) == []
+    topics = bag_topics(old_displacement_bag)
+    assert topics[DISPLACEMENT].definition.startswith(OLD_DISPLACEMENT)
+    (reason,) = changed_definitions(topics, [DISPLACEMENT, "/clock"])
+    assert reason.startswith(f"{DISPLACEMENT}: its dea_interfaces/msg/Displacement was recorded")
+    assert "fields header, position;" in reason
+    assert "has header, position, output_stopped" in reason
+    assert changed_definitions(topics, ["/clock"]) == []
 
 
 def test_the_messages_are_the_recorded_bytes_in_time_order(bag: Path) -> None:

@@ -8,8 +8,11 @@ such regime:
 
 - ``saturating step``: a 0.3 mm step from rest, near the stroke at 4 kV: the amplifier
   saturates on the way up (overshoot, 2 % settling time);
-- ``e-stop``: 1 Hz sine, the amplifier held at 0 V for 0.5 s by an emergency stop the law does
-  not see (a driver's e-stop), then released: what the law wound up meanwhile;
+- ``e-stop``: 1 Hz sine, the amplifier held at 0 V for 0.5 s by an emergency stop, then
+  released; the samples say the output is stopped (``Displacement.output_stopped``, as
+  ``plant_sim`` and the hardware driver flag them), so the law rests and restarts after it;
+- ``e-stop, unreported``: the same stop from a source whose samples do not say so (a driver
+  that cannot tell): what the law winds up against the stopped output;
 - ``push``: 1 Hz sine, a 3 mN force pulling the membrane back for 0.5 s (a load, a finger);
 - ``dropouts``: 1 Hz sine, the sensor silent for 20 ms every 200 ms (the law steps over each
   gap, as a node that missed samples does);
@@ -120,9 +123,10 @@ def paper_laws() -> tuple[Law, ...]:
 class EventPlant(DeaPlant):
     """Table 1's plant (or another) under the scenario's events, on its own clock.
 
-    ``disturbances``: a push, an e-stop (0 V whatever the command, unseen by the law) and
-    sensor dropouts, as ``plant_sim`` applies them (the dropouts through :func:`dropouts`);
-    ``sensor``: the plant's (the laser's, by default).
+    ``disturbances``: a push, an e-stop (0 V whatever the command) and sensor dropouts, as
+    ``plant_sim`` applies them (the dropouts through :func:`dropouts`); ``sensor``: the plant's
+    (the laser's, by default); ``reports_stop``: whether its samples say the output is stopped
+    (:attr:`output_stopped`), as ``plant_sim``'s do.
     """
 
     def __init__(
@@ -131,9 +135,16 @@ class EventPlant(DeaPlant):
         *,
         disturbances: Disturbances | None = None,
         sensor: LaserSensor | None = None,
+        reports_stop: bool = True,
     ) -> None:
         super().__init__(params, sensor=sensor)
         self._disturbances = disturbances if disturbances is not None else Disturbances()
+        self._reports_stop = reports_stop
+
+    @property
+    def output_stopped(self) -> bool:
+        """The e-stop in force now (what the next step applies), if the plant reports it."""
+        return self._reports_stop and self._disturbances.stopped_at(self.time)
 
     def step(self, voltage: float, dt: float) -> None:
         """Step as the plant does, with the events in force at the step's start."""
@@ -165,10 +176,13 @@ class Scenario:
     disturbances: Disturbances = field(default_factory=Disturbances)
     sample_rate: float = 1000.0  # Hz
     step: bool = False  # measured as a step response, not by eq. (17)
+    stop_reported: bool = True  # the samples say when an e-stop holds the output
 
     def run(self, law: Law) -> LoopRecord:
         """The loop with ``law`` through this scenario."""
-        plant = EventPlant(self.plant, disturbances=self.disturbances)
+        plant = EventPlant(
+            self.plant, disturbances=self.disturbances, reports_stop=self.stop_reported
+        )
         silences = self.disturbances.dropout_every > 0.0
         return simulate(
             build_controller(law.kind, law.values, VOLTAGE_MAP),
@@ -194,6 +208,14 @@ def scenarios(perturbed: DeaModelParams) -> list[Scenario]:
         ),
         # at 1 Hz, as long as a sweep's run (default_duration: 3 s)
         Scenario("e-stop", sine, 1.0, default_duration(1.0), disturbances=ESTOP),
+        Scenario(
+            "e-stop, unreported",
+            sine,
+            1.0,
+            default_duration(1.0),
+            disturbances=ESTOP,
+            stop_reported=False,
+        ),
         Scenario("push", sine, 1.0, default_duration(1.0), disturbances=PUSH),
         Scenario("dropouts", sine, 1.0, default_duration(1.0), disturbances=DROPOUTS),
         Scenario("perturbed plant, 1 Hz", sine, 1.0, default_duration(1.0), plant=perturbed),

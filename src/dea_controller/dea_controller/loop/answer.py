@@ -11,6 +11,10 @@ so the loop the tests and the tuner simulate is the one the nodes run:
 - the first sample, and the first after a gap longer than ``max_dt``, restarts the law: 0 N out,
   no dt to step by; otherwise the law steps by the dt measured between the samples' stamps;
 - a law that refuses its inputs, or returns a non-finite output, holds the last output;
+- a sample taken while the amplifier's output was stopped (an emergency stop or a latched
+  fault: the sample says so) is answered with 0 N and does not step the law, whose commands
+  the amplifier would not apply; the first sample after the release restarts it, so nothing
+  wound up against the stopped output acts on the actuator when it comes back;
 - the output (N) becomes a voltage (V) through the voltage map, within its limits.
 
 Stamps are integer ns on the samples' clock; positions m, forces N, voltages V.
@@ -37,6 +41,7 @@ class InputStatus(enum.IntFlag):
     MEASUREMENT_REJECTED = 1  # non-finite or outside [measurement_min, measurement_max]
     REFERENCE_REJECTED = 2  # non-finite or outside [reference_min, reference_max]
     REFERENCE_MISSING = 4  # no reference covers the stamp: the nearest received is held
+    OUTPUT_STOPPED = 8  # the sample says the amplifier's output was stopped: the law rests
 
 
 @dataclass(frozen=True)
@@ -141,11 +146,18 @@ class SampleAnswerer:
         """Whether a sample at ``stamp_ns`` is newer than every sample answered."""
         return self.last_stamp is None or stamp_ns > self.last_stamp
 
-    def answer(self, stamp_ns: int, measurement: float) -> Answer | None:
-        """The answer to a sample, or None if it is not newer than the last one answered."""
+    def answer(
+        self, stamp_ns: int, measurement: float, *, output_stopped: bool = False
+    ) -> Answer | None:
+        """The answer to a sample, or None if it is not newer than the last one answered.
+
+        ``output_stopped``: the sample's flag, the amplifier's output stopped when it was taken.
+        """
         if not self.is_new(stamp_ns):
             return None
         status, reference = self._reference_at(stamp_ns + self.reference_lead_ns)
+        if output_stopped:
+            status |= InputStatus.OUTPUT_STOPPED
         if not self.limits.measurement_ok(measurement):
             status |= InputStatus.MEASUREMENT_REJECTED
             self._measurement_log.bad(
@@ -157,7 +169,10 @@ class SampleAnswerer:
         if status & (InputStatus.MEASUREMENT_REJECTED | InputStatus.REFERENCE_REJECTED):
             self.rejected += 1
         usable = math.isfinite(reference) and not status & InputStatus.MEASUREMENT_REJECTED
-        output, dt = self._step(stamp_ns, reference, measurement, usable)
+        if output_stopped:
+            output, dt = self._rest()
+        else:
+            output, dt = self._step(stamp_ns, reference, measurement, usable)
         voltage, clipped = self.voltage_map.voltage(output)
         self.last_stamp = stamp_ns
         self.references.discard_before(stamp_ns)
@@ -191,6 +206,13 @@ class SampleAnswerer:
             held = self._last_valid_reference
             reference = held.position if held is not None else math.nan
         return status, reference
+
+    def _rest(self) -> tuple[float, float]:
+        """0 N, no step, while the output is stopped; the next usable sample restarts the law."""
+        self.controller.reset()  # its terms say it rests, none wound up from before the stop
+        self._last_step_stamp = None
+        self._output = 0.0
+        return 0.0, 0.0
 
     def _step(
         self, stamp_ns: int, reference: float, measurement: float, usable: bool

@@ -55,7 +55,8 @@ def simulate(
     """Run the loop for ``duration`` s at ``sample_rate`` Hz from rest; return every sample.
 
     Each sample is answered by a :class:`~dea_controller.loop.answer.SampleAnswerer`, as in a
-    controller node, against the reference sampled at the same instant (``reference_lead`` s
+    controller node (flagged as the plant's :attr:`~dea_plant_sim.plant.DeaPlant.output_stopped`
+    says when it is taken), against the reference sampled at the same instant (``reference_lead`` s
     later with a lead, as the node's parameter of that name does). The command of sample
     k is held over [t_k, t_k+1), or with ``command_delay`` d > 0 over [t_k+d, t_k+d+1) (0 V
     before the first): a loop whose commands arrive d samples late, as a slow transport makes
@@ -113,7 +114,7 @@ def simulate(
             record["output"][k] = output
             record["voltage"][k] = in_flight[-1][1] if in_flight else applied
         else:
-            answer = answerer.answer(stamp, measurement)
+            answer = answerer.answer(stamp, measurement, output_stopped=plant.output_stopped)
             assert answer is not None  # every stamp is newer than the last
             output = answer.output
             record["output"][k] = output

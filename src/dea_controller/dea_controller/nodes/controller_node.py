@@ -6,6 +6,10 @@ stamp (from ``dea/reference``, published ahead of time and buffered). The contro
 a ROS-free object (:mod:`dea_controller.laws`); a :class:`ControlLaw` says which
 parameters it has and how to build and update it.
 
+A sample flagged ``output_stopped`` (the amplifier's output latched at 0 V: the driver's
+e-stop or a latched fault) is answered with 0 N and does not step the law; the first sample
+after the release restarts it (:class:`~dea_controller.loop.answer.SampleAnswerer`).
+
 Timing: the controller measures dt from the displacement stamps. With ``use_sim_time`` (the
 lockstep mode) a sample whose reference has not arrived yet waits for it, so a run is
 deterministic; on the wall clock the last reference is held instead and the state says so.
@@ -229,7 +233,9 @@ class ControllerNode(Node):
         self._answer(msg)
 
     def _answer(self, msg: Displacement) -> None:
-        answer = self._answerer.answer(self._stamp_of(msg), msg.position)
+        answer = self._answerer.answer(
+            self._stamp_of(msg), msg.position, output_stopped=msg.output_stopped
+        )
         if answer is None:
             return
         # One command and one state message, refilled for every answer: publish() serializes

@@ -581,7 +581,7 @@ def write_loop_bag(
             DISPLACEMENT_TOPIC,
             DISPLACEMENT_TYPE,
             displacement,
-            lambda c, h, x: c(header=h, position=x),
+            lambda c, h, x: c(header=h, position=x, output_stopped=False),
         ),
         (
             REFERENCE_TOPIC,

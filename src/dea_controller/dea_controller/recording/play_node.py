@@ -29,6 +29,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from dea_controller.recording.bag_reader import BagError
 from dea_controller.recording.playback import (
     bag_topics,
+    changed_definitions,
     check_rate,
     choose_topics,
     due_after,
@@ -68,6 +69,9 @@ class PlayNode(Node):
             self._topics, withheld = choose_topics(available, options.topics)
         except (BagError, ValueError) as error:
             raise NodeStartError(str(error)) from error
+        changed = changed_definitions(available, self._topics)
+        if changed:
+            raise NodeStartError("; ".join(changed))
         for topic in withheld:
             self.get_logger().warning(
                 f"not playing {topic}: a command topic, which would act on a live rig "

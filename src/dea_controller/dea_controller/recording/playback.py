@@ -5,6 +5,10 @@ voltage command would drive a live amplifier), unless the topics are named, when
 are played, commands included. Each message keeps its recorded bytes (CDR, not decoded) and its
 recorded time (the bag's log time, ns); the wall-clock instant it is due is the time since the
 first played message divided by the rate.
+
+A topic is played only if its type's fields are those this build's nodes read: a message whose
+definition changed since it was recorded (a field added) would reach them as bytes they cannot
+decode, and be lost there without a word. :func:`changed_definitions` says which, and why.
 """
 
 from __future__ import annotations
@@ -14,12 +18,15 @@ from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from rosbags.interfaces import Qos
+from rosbags.interfaces import MessageDefinitionFormat, Qos
 from rosbags.rosbag2 import Reader
+from rosbags.typesys import get_types_from_msg
 
 from dea_controller.recording.bag_reader import BagError, check_bag
+from dea_controller.recording.bag_writer import MessageTypeNotFoundError, typestore_for
 from dea_interfaces.contract import EMERGENCY_STOP_TOPIC, VOLTAGE_COMMAND_TOPIC, absolute
 
+MSG_DEFINITION = MessageDefinitionFormat.MSG  # ros2msg text, the one kind compared
 # topics a replay must not publish unless asked by name: what they carry acts on the rig
 COMMAND_TOPICS = frozenset({absolute(VOLTAGE_COMMAND_TOPIC), absolute(EMERGENCY_STOP_TOPIC)})
 
@@ -32,6 +39,7 @@ class BagTopic:
     msgtype: str  # e.g. "dea_interfaces/msg/Displacement"
     offered_qos: tuple[Qos, ...]
     count: int
+    definition: str = ""  # the message definition recorded with it (ros2msg text)
 
 
 def bag_topics(path: Path) -> dict[str, BagTopic]:
@@ -45,7 +53,11 @@ def bag_topics(path: Path) -> dict[str, BagTopic]:
                 known = topics.get(connection.topic)
                 count = connection.msgcount + (known.count if known else 0)
                 topics[connection.topic] = BagTopic(
-                    connection.topic, connection.msgtype, tuple(offered), count
+                    connection.topic,
+                    connection.msgtype,
+                    tuple(offered),
+                    count,
+                    connection.msgdef.data if connection.msgdef.format is MSG_DEFINITION else "",
                 )
     except Exception as error:  # rosbags raises its own errors for a bag it cannot read
         raise BagError(f"{path}: {error}") from error
@@ -69,6 +81,38 @@ def choose_topics(
         msg = f"not in the bag: {', '.join(missing)} (it has {', '.join(sorted(available))})"
         raise ValueError(msg)
     return chosen, []
+
+
+def _field_names(fields: Sequence[tuple[str, object]]) -> list[str]:
+    return [name for name, _ in fields]
+
+
+def changed_definitions(available: Mapping[str, BagTopic], topics: Sequence[str]) -> list[str]:
+    """Why each of ``topics`` cannot be played to this build's nodes, a line per topic.
+
+    A topic is listed when its type's fields, as recorded, are not those installed; not when
+    it was recorded without its definition, or its type is not installed (publishing says so).
+    """
+    reasons = []
+    for topic in topics:
+        recorded = available[topic]
+        if not recorded.definition:
+            continue
+        try:
+            installed = typestore_for([recorded.msgtype]).fielddefs[recorded.msgtype][1]
+        except (MessageTypeNotFoundError, KeyError):
+            continue
+        types = get_types_from_msg(recorded.definition, recorded.msgtype)
+        fields = types[recorded.msgtype][1]
+        if fields != installed:
+            reasons.append(
+                f"{topic}: its {recorded.msgtype} was recorded with the fields "
+                f"{', '.join(_field_names(fields))}; this build's has "
+                f"{', '.join(_field_names(installed))}, so its nodes could not decode the "
+                "recorded bytes (play it with the build that recorded it, or leave the topic "
+                "out with --topics)"
+            )
+    return reasons
 
 
 def check_rate(rate: float) -> float:
