@@ -14,8 +14,11 @@ from dea_controller.experiments.tuning import (
     BOUNDS,
     FAILED,
     VOLTAGE_MAP,
+    candidate_costs,
     case_errors,
+    case_score,
     cost,
+    default_gains,
     held_out_cases,
     main,
     open_loop_errors,
@@ -48,13 +51,18 @@ def test_the_search_only_ever_simulates_training_cases(monkeypatch: pytest.Monke
     """Every case the search evaluates is a training case: the held-out scores come from gains
     tuned without them."""
     seen: list[str] = []
-    simulate_case = tuning.case_errors
+    simulate_case, simulate_batch = tuning.case_errors, tuning.batch_case_errors
 
     def recording(kind, gains, case, seed=0, reference_lead=0.0):  # type: ignore[no-untyped-def]
         seen.append(case.name)
         return simulate_case(kind, gains, case, seed, reference_lead)
 
+    def recording_batch(kind, gain_sets, runs):  # type: ignore[no-untyped-def]
+        seen.extend(case.name for case, _ in runs)
+        return simulate_batch(kind, gain_sets, runs)
+
     monkeypatch.setattr(tuning, "case_errors", recording)
+    monkeypatch.setattr(tuning, "batch_case_errors", recording_batch)
     few = [c for c in training_cases() if c.name.startswith("sine 4 Hz")]
     tune("pid", few, start=POOR_PID, popsize=2, maxiter=1, seed=1)
     held_out_names = {c.name for c in held_out_cases()}
@@ -94,6 +102,31 @@ def test_a_seeded_search_finds_the_same_gains_on_local_processes() -> None:
     assert there.evaluations == here.evaluations
 
 
+def test_the_batched_cost_of_each_candidate_is_its_one_at_a_time_cost() -> None:
+    """A search's batch of five (a soft, the default, a stiff, an odd and a refused PID): each
+    candidate's cost is what its own loops, one at a time under the same latency draws, give
+    (to 1e-9), FAILED for the refused one; on the 4 Hz sine in lockstep and under both measured
+    profiles, two draws each."""
+    cases = with_seeds([c for c in training_cases() if c.name.startswith("sine 4 Hz")], (0, 1))
+    candidates = [
+        POOR_PID,
+        default_gains("pid"),
+        {"kp": 300.0, "ki": 3e5, "kd": 0.01},
+        {"kp": 3e3, "ki": 1e2, "kd": 1.0},
+        {"kp": -1.0, "ki": 1.0, "kd": 1.0},
+    ]
+    batched = candidate_costs(candidates, "pid", cases)
+    one_at_a_time = []
+    for gains in candidates:
+        try:
+            one_at_a_time.append(max(case_score("pid", gains, case) for case in cases))
+        except ValueError:
+            one_at_a_time.append(FAILED)
+    assert batched == pytest.approx([min(c, FAILED) for c in one_at_a_time], rel=1e-9)
+    assert batched[4] == FAILED
+    assert batched[0] > batched[1]
+
+
 def test_a_loop_that_fails_costs_the_most() -> None:
     bad = {"lambda_": 0.002, "force_bound": -1.0, "kp": 1, "ki": 1, "kd": 1}
     assert cost("pbsmc", bad, lockstep_4hz()) == FAILED
@@ -131,6 +164,34 @@ def test_the_command_line_writes_a_parameter_file_for_the_node(
     assert "held-out cases:" in printed
     assert "| sine 0.2 Hz, lockstep |" in printed
     assert "latency draws the search never saw (seeds 10-19)" in printed
+
+
+@pytest.mark.parametrize("draws", ["0", "11"])
+def test_draws_outside_the_search_seeds_are_refused(draws: str) -> None:
+    """--draws 1-10: seed 10 on is the fresh draws' the result is scored on."""
+    with pytest.raises(SystemExit):
+        main(["pid", "--quick", "--draws", draws])
+
+
+def test_draws_set_the_latency_seeds_the_search_scores_on(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """--draws 5: every wall-clock training case the search gets has seeds 0-4, lockstep 0."""
+
+    class SearchReachedError(Exception):
+        pass
+
+    given: list[tuning.Case] = []
+
+    def capture(kind, cases, **_):  # type: ignore[no-untyped-def]
+        given.extend(cases)
+        raise SearchReachedError
+
+    monkeypatch.setattr(tuning, "tune", capture)
+    with pytest.raises(SearchReachedError):
+        main(["pid", "--draws", "5"])
+    assert {c.seeds for c in given if c.profile is not None} == {(0, 1, 2, 3, 4)}
+    assert {c.seeds for c in given if c.profile is None} == {(0,)}
 
 
 def test_the_search_carries_on_from_the_gains_of_a_parameter_file(

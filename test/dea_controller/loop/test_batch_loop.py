@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
+import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+import dea_controller.experiments
 from dea_controller.laws.catalogue import OPEN_LOOP, PBSMC, PID
 from dea_controller.loop.answer import InputLimits
-from dea_controller.loop.batch_loop import BatchLoopRecord, simulate_batch
+from dea_controller.loop.batch_loop import BatchLoopRecord, CommandSchedule, simulate_batch
 from dea_controller.loop.closed_loop import LoopRecord, simulate
+from dea_controller.loop.latency_profile import LatencyProfile, LatencySampler, draw_sequence
 from dea_controller.loop.law_builders import LAWS, build_batch_controller, build_controller
 from dea_controller.loop.reference import SineTrajectory, TriangleTrajectory
 from dea_controller.loop.voltage_map import VoltageMap
@@ -19,6 +24,7 @@ from dea_plant_sim.plant import DeaPlant
 from dea_plant_sim.sensor import LaserSensor
 
 SINE = SineTrajectory(1.0e-4, 1.5e-4, 4.0)
+PROFILES = Path(dea_controller.experiments.__file__).parent / "latency_profiles"
 
 
 def plants(count: int, seed: int) -> list[DeaModelParams]:
@@ -56,6 +62,7 @@ def assert_same_loop(batch: BatchLoopRecord, i: int, single: LoopRecord) -> None
     volts = np.max(np.abs(batch.voltage[i] - single.voltage))
     assert volts <= 1e-9, volts
     np.testing.assert_array_equal(batch.saturated[i], single.saturated)
+    np.testing.assert_array_equal(batch.answered[i], single.answered)
 
 
 @pytest.mark.parametrize("kind", [PBSMC, PID])
@@ -105,6 +112,73 @@ def test_held_measurements_and_restarts_follow_the_nodes_rules(kind: str) -> Non
     assert restarted.sum(axis=1).min() >= 3, restarted.sum(axis=1)
 
 
+# 0.3 ms, a miss, 2.5 ms (past two periods: the next commands wait for it), 0, 1.2, 0.4 ms
+PATTERN = (3e-4, None, 2.5e-3, 0.0, 1.2e-3, 4e-4)
+
+
+def cycling(pattern: tuple[float | None, ...]) -> LatencySampler:
+    """A sampler that repeats ``pattern``."""
+    draws = itertools.cycle(pattern)
+    return lambda: next(draws)
+
+
+def test_the_schedule_lands_each_command_in_its_period_never_before_the_one_before() -> None:
+    """Samples at 0-4 ms drawn 0.3 ms, missed, 2.5 ms, 0 and 0.4 ms: arrivals 0.3 ms, -, 4.5,
+    4.5 (held back by the 2.5 ms one) and 4.5 ms; period 0 gets one command, period 4 three,
+    in their samples' order; with a command delay of one sample each arrives 1 ms later."""
+    draws = np.array([[3e-4, math.nan, 2.5e-3, 0.0, 4e-4]])
+    stamps = np.arange(5, dtype=np.int64) * 1_000_000
+    plan = CommandSchedule.plan(draws, stamps, 1_000_000, 0)
+    np.testing.assert_array_equal(plan.answered[0], [True, False, True, True, True])
+    arrivals = plan.arrival[0, plan.answered[0]]
+    np.testing.assert_array_equal(arrivals, [300_000, 4_500_000, 4_500_000, 4_500_000])
+    np.testing.assert_array_equal(plan.count[0], [1, 0, 0, 0, 3])
+    np.testing.assert_array_equal(plan.order[0, plan.first[0, 4] : plan.first[0, 4] + 3], [2, 3, 4])
+    later = CommandSchedule.plan(draws, stamps, 1_000_000, 1)
+    np.testing.assert_array_equal(later.count[0], [0, 1, 0, 0, 0])  # the rest land after 5 ms
+
+
+@pytest.mark.parametrize("kind", [PBSMC, PID])
+@pytest.mark.parametrize("command_delay", [0, 2])
+def test_a_replayed_latency_equals_its_one_at_a_time_simulation(
+    kind: str, command_delay: int
+) -> None:
+    """Four loops: the shipped realtime and rig latency profiles (misses included), lockstep,
+    and a pattern with a miss and a command held back by a slow one (two and three commands in
+    one period). Loop by loop the batch is the scalar closed loop under the same draws."""
+    profiles = [
+        LatencyProfile.load(PROFILES / f"{name}.json")
+        for name in ("plant_sim_realtime", "emulated_rig")
+    ]
+
+    def samplers() -> list[LatencySampler | None]:
+        return [profiles[0].sampler(0), profiles[1].sampler(1), None, cycling(PATTERN)]
+
+    params, gains = plants(4, seed=8), gain_sets(kind, 4, seed=9)
+    n = 751  # 0.75 s at 1 kHz, both ends
+    draws = np.stack([np.zeros(n) if s is None else draw_sequence(s, n) for s in samplers()])
+    batch = simulate_batch(
+        build_batch_controller(kind, gains),
+        SINE,
+        0.75,
+        params,
+        latency=draws,
+        command_delay=command_delay,
+    )
+    for i, sampler in enumerate(samplers()):
+        single = simulate(
+            build_controller(kind, gains[i]),
+            SINE,
+            0.75,
+            plant=DeaPlant(params[i]),
+            latency=sampler,
+            command_delay=command_delay,
+        )
+        assert_same_loop(batch, i, single)
+    assert not batch.answered[3].all()  # the pattern's misses, and the rig's
+    assert batch.answered[2].all()  # lockstep
+
+
 def test_a_loop_does_not_depend_on_the_rest_of_the_batch() -> None:
     """The same plant and gains, alone and in a batch of eight others: the same numbers, bit for
     bit (so a batch split across processes or machines gives what one process gives)."""
@@ -146,5 +220,13 @@ def test_bad_batches_are_refused_with_a_reason() -> None:
         build_batch_controller(PID, [])
     with pytest.raises(ValueError, match="no batched form"):
         build_batch_controller(OPEN_LOOP, [{}])
+    with pytest.raises(ValueError, match=r"latency must be \(101,\) or \(2, 101\) draws"):
+        simulate_batch(two, SINE, 0.1, [DeaModelParams()] * 2, latency=np.zeros(100))
+    with pytest.raises(ValueError, match="NaN \\(missed\\) or finite and >= 0 s"):
+        simulate_batch(two, SINE, 0.1, [DeaModelParams()] * 2, latency=np.full(101, -1e-3))
+    with pytest.raises(ValueError, match=r"got -0.001 \(sample 2\)"):
+        draw_sequence(cycling((0.0, 0.0, -1e-3)), 5)
+    with pytest.raises(ValueError, match="command_delay must be >= 0"):
+        simulate_batch(two, SINE, 0.1, [DeaModelParams()] * 2, command_delay=-1)
     with pytest.raises(ValueError, match="shares its output limits, anti_windup"):
         build_batch_controller(PID, [{"anti_windup": True}, {"anti_windup": False}])

@@ -31,14 +31,16 @@ from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
+import numpy as np
 from ament_index_python.packages import get_package_share_directory
 
 from dea_controller.analysis.identify_cli import plant_params_file
 from dea_controller.analysis.metrics import TrackingErrors, tracking_errors, whole_periods
 from dea_controller.laws.catalogue import CONTROLLER_EXECUTABLES, OPEN_LOOP
+from dea_controller.loop.batch_loop import simulate_batch
 from dea_controller.loop.closed_loop import simulate
-from dea_controller.loop.latency_profile import LatencyProfile
-from dea_controller.loop.law_builders import LAWS, build_controller
+from dea_controller.loop.latency_profile import FloatArray, LatencyProfile
+from dea_controller.loop.law_builders import LAWS, build_batch_controller, build_controller
 from dea_controller.loop.reference import SineTrajectory, Trajectory, TriangleTrajectory
 from dea_controller.loop.voltage_map import VoltageMap
 from dea_controller.recording.bag_writer import parameters_file, read_parameters_file
@@ -50,6 +52,7 @@ from dea_plant_sim.plant import DeaPlant
 
 AMPLITUDE, OFFSET = 1.0e-4, 1.5e-4  # m: the reference generator's defaults
 VOLTAGE_MAP = VoltageMap()
+SAMPLE_RATE = 1000.0  # Hz: every case's, as the nodes' default
 FAILED = 1e3  # the cost of a loop that left the model's domain
 PROFILES = Path(__file__).parent / "latency_profiles"
 WALL_CLOCK_PROFILES = ("plant_sim_realtime", "emulated_rig")
@@ -174,6 +177,7 @@ def case_errors(
         build_controller(kind, gains, VOLTAGE_MAP),
         case.trajectory,
         (case.periods + 1) * case.period,
+        sample_rate=SAMPLE_RATE,
         plant=DeaPlant(case.plant),
         voltage_map=VOLTAGE_MAP,
         latency=None if case.profile is None else case.profile.sampler(seed),
@@ -200,22 +204,77 @@ def with_seeds(cases: Sequence[Case], seeds: tuple[int, ...]) -> list[Case]:
     return [c if c.profile is None else dataclasses.replace(c, seeds=seeds) for c in cases]
 
 
+def batch_case_errors(
+    kind: str, gain_sets: Sequence[Mapping[str, float]], runs: Sequence[tuple[Case, int]]
+) -> list[list[TrackingErrors | None]]:
+    """:func:`case_errors` of each gain set on each (case, seed) of ``runs``, None where it failed.
+
+    Every run of every gain set is one loop of a single batched simulation (the runs must be
+    of one duration), equal to the one-at-a-time loop to rounding
+    (:func:`~dea_controller.loop.batch_loop.simulate_batch`), under the same latency draws.
+    """
+    durations = {(case.periods + 1) * case.period for case, _ in runs}
+    if len(durations) != 1:
+        msg = f"one batch runs cases of one duration, got {sorted(durations)} s"
+        raise ValueError(msg)
+    (duration,) = durations
+    samples = round(duration * SAMPLE_RATE) + 1
+    loops = [(case, seed, gains) for case, seed in runs for gains in gain_sets]
+    record = simulate_batch(
+        build_batch_controller(kind, [gains for _, _, gains in loops], VOLTAGE_MAP),
+        [case.trajectory for case, _, _ in loops],
+        duration,
+        [case.plant for case, _, _ in loops],
+        sample_rate=SAMPLE_RATE,
+        voltage_map=VOLTAGE_MAP,
+        latency=np.stack(
+            [
+                np.zeros(samples) if case.profile is None else _draws(case.profile, seed, samples)
+                for case, seed, _ in loops
+            ]
+        ),
+    )
+    errors: list[TrackingErrors | None] = []
+    for b, (case, _, _) in enumerate(loops):
+        window = whole_periods(record.time, case.period, skip=1)
+        e = tracking_errors(record.measurement[b, window], record.reference[b, window])
+        errors.append(None if record.failed[b] else e)
+    width = len(gain_sets)
+    return [errors[r * width : (r + 1) * width] for r in range(len(runs))]
+
+
+@cache
+def _draws(profile: LatencyProfile, seed: int, samples: int) -> FloatArray:
+    """A profile's draws for a case (the same for every candidate: drawn once)."""
+    draws = profile.draws(seed, samples)
+    draws.flags.writeable = False
+    return draws
+
+
+def open_loop_share(errors: TrackingErrors | None, reference: TrackingErrors) -> float:
+    """The larger of e_m and e_rms as shares of the open loop's; ``FAILED`` for a failed loop."""
+    if errors is None:
+        return FAILED
+    score = max(
+        errors.max_error_percent / reference.max_error_percent,
+        errors.rms_error_percent / reference.rms_error_percent,
+    )
+    return score if math.isfinite(score) else FAILED
+
+
 def draw_scores(
     kind: str, gains: Mapping[str, float], case: Case, reference_lead: float = 0.0
 ) -> list[tuple[TrackingErrors, float]]:
     """Per draw of the case: e_m, e_rms and the larger of the two as shares of the open loop's.
 
-    Raises RuntimeError or ValueError when the loop fails (unstable, or gains the law refuses).
+    One loop at a time (the lead is the answerer's). Raises RuntimeError or ValueError when the
+    loop fails (unstable, or gains the law refuses).
     """
     reference = open_loop_errors(case)
     draws = []
     for seed in case.seeds:
         e = case_errors(kind, gains, case, seed, reference_lead)
-        score = max(
-            e.max_error_percent / reference.max_error_percent,
-            e.rms_error_percent / reference.rms_error_percent,
-        )
-        draws.append((e, score if math.isfinite(score) else FAILED))
+        draws.append((e, open_loop_share(e, reference)))
     return draws
 
 
@@ -233,20 +292,43 @@ def case_score(
 
 
 def cost(kind: str, gains: Mapping[str, float], cases: Sequence[Case]) -> float:
-    """The worst :func:`case_score` over ``cases`` (stops at the first failure)."""
-    worst = 0.0
-    for case in cases:
-        worst = max(worst, case_score(kind, gains, case))
-        if worst >= FAILED:
-            return FAILED
-    return worst
+    """The worst :func:`case_score` over ``cases``: ``FAILED`` if any case fails."""
+    (only,) = candidate_costs([gains], kind, cases)
+    return only
+
+
+def _builds(kind: str, gains: Mapping[str, float]) -> bool:
+    try:
+        build_controller(kind, gains, VOLTAGE_MAP)
+    except ValueError:  # gains the law refuses
+        return False
+    return True
 
 
 def candidate_costs(
     candidates: Sequence[Mapping[str, float]], kind: str, cases: Sequence[Case]
 ) -> list[float]:
-    """:func:`cost` of each candidate, in order (a search's batch, one loop at a time)."""
-    return [cost(kind, gains, cases) for gains in candidates]
+    """:func:`cost` of each candidate, in order (a search's batch).
+
+    The cases of one duration, with all their draws, are one batched simulation of every
+    candidate still standing (one that failed an earlier batch costs ``FAILED`` and is not
+    simulated further); a candidate's cost is its own, whatever else is in the batch.
+    """
+    worst = {i: 0.0 for i, gains in enumerate(candidates) if _builds(kind, gains)}
+    by_duration: dict[float, list[Case]] = {}
+    for case in cases:
+        by_duration.setdefault((case.periods + 1) * case.period, []).append(case)
+    for group in by_duration.values():
+        standing = [i for i, w in worst.items() if w < FAILED]
+        if not standing:
+            break
+        runs = [(case, seed) for case in group for seed in case.seeds]
+        errors = batch_case_errors(kind, [candidates[i] for i in standing], runs)
+        for (case, _), run_errors in zip(runs, errors, strict=True):
+            reference = open_loop_errors(case)
+            for i, e in zip(standing, run_errors, strict=True):
+                worst[i] = max(worst[i], open_loop_share(e, reference))
+    return [min(worst.get(i, FAILED), FAILED) for i in range(len(candidates))]
 
 
 @dataclass(frozen=True)
@@ -335,19 +417,28 @@ def score_table(
         "|---|---|" + "---|" * len(names),
     ]
     worst = dict.fromkeys(names, 0.0)
+    built = [name for name in names if _builds(kind, gain_sets[name])]
     for case in cases:
         reference = open_loop_errors(case)
+        runs = [(case, seed) for seed in case.seeds]
+        draws = batch_case_errors(kind, [gain_sets[n] for n in built], runs) if built else []
         cells = []
         for name in names:
-            try:
-                draws = draw_scores(kind, gain_sets[name], case)
-            except (RuntimeError, ValueError) as error:
-                cells.append(f"fails ({type(error).__name__})")
+            if name not in built:
+                cells.append("refused")
                 worst[name] = FAILED
                 continue
-            e, score = draws[0][0], max(score for _, score in draws)
+            errors = [run[built.index(name)] for run in draws]
+            first = errors[0]
+            if first is None or any(e is None for e in errors):
+                cells.append("fails")
+                worst[name] = FAILED
+                continue
+            score = max(open_loop_share(e, reference) for e in errors)
             worst[name] = max(worst[name], score)
-            cells.append(f"{e.max_error_percent:.2f} / {e.rms_error_percent:.2f} ({score:.3f})")
+            cells.append(
+                f"{first.max_error_percent:.2f} / {first.rms_error_percent:.2f} ({score:.3f})"
+            )
         lines.append(
             f"| {case.name} | {reference.max_error_percent:.2f} / "
             f"{reference.rms_error_percent:.2f} | " + " | ".join(cells) + " |"
@@ -383,8 +474,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="parameter file whose gains the search starts from (default: the node's defaults), "
         "e.g. an earlier run's output, to carry a search on",
     )
+    parser.add_argument(
+        "--draws",
+        type=int,
+        default=len(LATENCY_SEEDS),
+        help="latency draws per wall-clock training case (seeds 0..N-1; the search's cost is "
+        f"the worst of them; at most {FRESH_SEEDS[0]}: the fresh draws begin there)",
+    )
     add_cluster_arguments(parser)
     args = parser.parse_args(argv)
+    if not 1 <= args.draws <= FRESH_SEEDS[0]:
+        parser.error(
+            f"--draws must be 1-{FRESH_SEEDS[0]} (seeds from {FRESH_SEEDS[0]} on score the "
+            f"result on draws the search never saw), got {args.draws}"
+        )
     # the plant's 8 x 8 exponentials gain nothing from BLAS threads, and two searches side by
     # side with OpenBLAS's threads each spent 1.5 ms instead of 0.05 ms per exponential
     limit_blas_threads()
@@ -398,7 +501,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not set(given) & set(start):
             parser.error(f"{args.start}: no {CONTROLLER_EXECUTABLES[args.kind]} gains in it")
         start.update({n: float(v) for n, v in given.items() if n in start})
-    training = training_cases()
+    training = with_seeds(training_cases(), tuple(range(args.draws)))
     if args.quick:
         training = [c for c in training if c.name == "sine 4 Hz, lockstep"]
 

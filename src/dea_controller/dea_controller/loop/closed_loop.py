@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from dea_controller.laws.base import Controller
 from dea_controller.loop.answer import InputLimits, SampleAnswerer
-from dea_controller.loop.latency_profile import LatencySampler
+from dea_controller.loop.latency_profile import LatencySampler, checked_draw
 from dea_controller.loop.reference import Trajectory
 from dea_controller.loop.voltage_map import VoltageMap
 from dea_plant_sim.plant import DeaPlant
@@ -105,10 +105,7 @@ def simulate(
         record["reference"][k] = trajectory.sample(stamp * 1e-9).position
         measurement = plant.measure()
         record["measurement"][k] = measurement
-        delay = latency() if latency is not None else 0.0
-        if delay is not None and not (math.isfinite(delay) and delay >= 0.0):
-            msg = f"a latency draw must be None or finite and >= 0 s, got {delay!r} (sample {k})"
-            raise ValueError(msg)
+        delay = checked_draw(latency(), k) if latency is not None else 0.0
         if delay is None:  # never answered: the law does not see the sample
             answered[k] = False
             record["output"][k] = output

@@ -21,11 +21,33 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from dea_interfaces.loop_timing import HISTOGRAM_BIN
 
 # What a draw gives: the latency in s, or None for a sample never answered.
 LatencySampler = Callable[[], float | None]
+FloatArray = NDArray[np.float64]
+
+
+def draw_sequence(sampler: LatencySampler, n: int) -> FloatArray:
+    """N draws of ``sampler`` (s; NaN for None, a missed sample), as the batched loop takes them.
+
+    Raises ValueError naming the sample of a draw that is neither None nor finite and >= 0.
+    """
+    draws = np.empty(n)
+    for k in range(n):
+        delay = checked_draw(sampler(), k)
+        draws[k] = math.nan if delay is None else delay
+    return draws
+
+
+def checked_draw(delay: float | None, sample: int) -> float | None:
+    """``delay`` if it is a draw (None, or finite and >= 0 s); ValueError naming ``sample``."""
+    if delay is not None and not (math.isfinite(delay) and delay >= 0.0):
+        msg = f"a latency draw must be None or finite and >= 0 s, got {delay!r} (sample {sample})"
+        raise ValueError(msg)
+    return delay
 
 
 @dataclass(frozen=True)
@@ -85,6 +107,10 @@ class LatencyProfile:
             return (index + offset) * width
 
         return draw
+
+    def draws(self, seed: int, n: int) -> FloatArray:
+        """The first n draws of :meth:`sampler` of ``seed`` as an array (s; NaN: missed)."""
+        return draw_sequence(self.sampler(seed), n)
 
     @classmethod
     def from_stats(
