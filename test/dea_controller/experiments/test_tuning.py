@@ -100,6 +100,7 @@ def test_a_seeded_search_finds_the_same_gains_on_local_processes() -> None:
     assert there.gains == here.gains
     assert there.cost == here.cost
     assert there.evaluations == here.evaluations
+    assert not here.converged  # two generations of a spread population: stopped by maxiter
 
 
 def test_the_batched_cost_of_each_candidate_is_its_one_at_a_time_cost() -> None:

@@ -341,6 +341,9 @@ class Tuning:
     start_cost: float | None  # of the given starting gains
     evaluations: int
     seconds: float
+    # scipy's criterion held (the population's costs within tol of their mean), not the budget
+    # or maxiter that ended the search
+    converged: bool = False
 
 
 def tune(
@@ -394,6 +397,7 @@ def tune(
         start_cost=start_cost,
         evaluations=found.evaluations,
         seconds=found.seconds,
+        converged=found.converged,
     )
 
 
@@ -531,7 +535,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(
         f"{args.kind}: training cost {tuning.cost:.3f} (the start: {tuning.start_cost:.3f}; "
         f"the share of the open loop's error left in the worst case) after "
-        f"{tuning.evaluations} evaluations, {tuning.seconds:.0f} s"
+        f"{tuning.evaluations} evaluations, {tuning.seconds:.0f} s; "
+        + (
+            "converged (scipy's criterion: the spread of the population's costs under 1 % of "
+            "their mean)"
+            if tuning.converged
+            else "stopped by --maxiter or --budget, not converged"
+        )
     )
     gain_sets = {"defaults": defaults, "tuned": tuning.gains}
     if start != defaults:
