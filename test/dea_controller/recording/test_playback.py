@@ -3,6 +3,7 @@ and times as recorded, in order, and when each is due."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -72,6 +73,16 @@ def test_a_topic_whose_message_definition_changed_since_it_was_recorded_is_refus
     assert "fields header, position;" in reason
     assert "has header, position, output_stopped" in reason
     assert changed_definitions(topics, ["/clock"]) == []
+
+
+def test_a_recorded_definition_that_cannot_be_parsed_is_refused_not_a_crash(bag: Path) -> None:
+    """A topic whose recorded definition is garbage (a damaged bag): a reason naming it and the
+    parser's complaint, instead of rosbags' exception out of play."""
+    topics = dict(bag_topics(bag))
+    topics[DISPLACEMENT] = dataclasses.replace(topics[DISPLACEMENT], definition="%%%\n")
+    (reason,) = changed_definitions(topics, [DISPLACEMENT, REFERENCE])
+    assert reason.startswith(f"{DISPLACEMENT}: the dea_interfaces/msg/Displacement definition")
+    assert "cannot be read (TypesysError: Could not parse:" in reason
 
 
 def test_the_messages_are_the_recorded_bytes_in_time_order(bag: Path) -> None:

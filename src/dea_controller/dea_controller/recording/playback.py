@@ -21,6 +21,7 @@ from pathlib import Path
 from rosbags.interfaces import MessageDefinitionFormat, Qos
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_types_from_msg
+from rosbags.typesys.base import TypesysError
 
 from dea_controller.recording.bag_reader import BagError, check_bag
 from dea_controller.recording.bag_writer import MessageTypeNotFoundError, typestore_for
@@ -90,7 +91,8 @@ def _field_names(fields: Sequence[tuple[str, object]]) -> list[str]:
 def changed_definitions(available: Mapping[str, BagTopic], topics: Sequence[str]) -> list[str]:
     """Why each of ``topics`` cannot be played to this build's nodes, a line per topic.
 
-    A topic is listed when its type's fields, as recorded, are not those installed; not when
+    A topic is listed when its type's fields, as recorded, are not those installed, or its
+    recorded definition cannot be parsed; not when
     it was recorded without its definition, or its type is not installed (publishing says so).
     """
     reasons = []
@@ -102,8 +104,15 @@ def changed_definitions(available: Mapping[str, BagTopic], topics: Sequence[str]
             installed = typestore_for([recorded.msgtype]).fielddefs[recorded.msgtype][1]
         except (MessageTypeNotFoundError, KeyError):
             continue
-        types = get_types_from_msg(recorded.definition, recorded.msgtype)
-        fields = types[recorded.msgtype][1]
+        try:
+            fields = get_types_from_msg(recorded.definition, recorded.msgtype)[recorded.msgtype][1]
+        except (TypesysError, KeyError) as error:  # a bag damaged or written by another tool
+            reasons.append(
+                f"{topic}: the {recorded.msgtype} definition recorded with it cannot be read "
+                f"({type(error).__name__}: {str(error).splitlines()[0]}), so neither can its "
+                "messages (leave the topic out with --topics)"
+            )
+            continue
         if fields != installed:
             reasons.append(
                 f"{topic}: its {recorded.msgtype} was recorded with the fields "
