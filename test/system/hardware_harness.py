@@ -153,39 +153,29 @@ class DriverSide(BackgroundNode):
         super().__init__("test_hardware_side", domain_id)
         self.seen = Seen()
 
-        def keep(target: list[Any], value: Callable[[Any], Any]) -> Callable[[Any], None]:
+        def keep(fields: dict[str, list[tuple[int, Any]]]) -> Callable[[Any], None]:
+            """Append (stamp ns, the field) of each message to each field's list."""
+
             def callback(msg: Any) -> None:
+                stamp = stamp_to_ns(msg.header.stamp)
                 with self.seen.changed:
-                    target.append(value(msg))
+                    for name, target in fields.items():
+                        target.append((stamp, getattr(msg, name)))
                     self.seen.changed.notify_all()
 
             return callback
 
-        n = self.node
-        n.create_subscription(
-            VoltageCommand,
-            APPLIED_VOLTAGE_TOPIC,
-            keep(self.seen.applied, lambda m: (stamp_to_ns(m.header.stamp), m.voltage)),
-            DEEP,
-        )
-        n.create_subscription(
-            Displacement,
-            DISPLACEMENT_TOPIC,
-            keep(self.seen.displacement, lambda m: (stamp_to_ns(m.header.stamp), m.position)),
-            DEEP,
-        )
-        n.create_subscription(
-            Displacement,
-            DISPLACEMENT_TOPIC,
-            keep(self.seen.stopped, lambda m: (stamp_to_ns(m.header.stamp), m.output_stopped)),
-            DEEP,
-        )
-        n.create_subscription(
-            ControllerState,
-            CONTROLLER_STATE_TOPIC,
-            keep(self.seen.states, lambda m: (stamp_to_ns(m.header.stamp), m.input_status)),
-            DEEP,
-        )
+        seen, n = self.seen, self.node
+        for msg_type, topic, fields in (
+            (VoltageCommand, APPLIED_VOLTAGE_TOPIC, {"voltage": seen.applied}),
+            (
+                Displacement,
+                DISPLACEMENT_TOPIC,
+                {"position": seen.displacement, "output_stopped": seen.stopped},
+            ),
+            (ControllerState, CONTROLLER_STATE_TOPIC, {"input_status": seen.states}),
+        ):
+            n.create_subscription(msg_type, topic, keep(fields), DEEP)
         n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:

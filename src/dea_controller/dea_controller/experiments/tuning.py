@@ -236,9 +236,11 @@ def batch_case_errors(
     )
     errors: list[TrackingErrors | None] = []
     for b, (case, _, _) in enumerate(loops):
+        if record.failed[b]:
+            errors.append(None)
+            continue
         window = whole_periods(record.time, case.period, skip=1)
-        e = tracking_errors(record.measurement[b, window], record.reference[b, window])
-        errors.append(None if record.failed[b] else e)
+        errors.append(tracking_errors(record.measurement[b, window], record.reference[b, window]))
     width = len(gain_sets)
     return [errors[r * width : (r + 1) * width] for r in range(len(runs))]
 
