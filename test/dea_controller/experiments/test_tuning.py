@@ -22,13 +22,15 @@ from dea_controller.experiments.tuning import (
     held_out_cases,
     main,
     open_loop_errors,
+    perturbed_plant,
     training_cases,
     tune,
+    weak_plant,
     with_seeds,
 )
 from dea_controller.loop.closed_loop import simulate
 from dea_controller.loop.law_builders import build_controller
-from dea_plant_sim.model import DeaModelParams
+from dea_plant_sim.model import DeaModelParams, quasi_static_voltage
 
 POOR_PID = {"kp": 2.0, "ki": 200.0, "kd": 1e-3}  # a hundred times too soft
 
@@ -38,13 +40,25 @@ def lockstep_4hz() -> list[tuning.Case]:
 
 
 def test_training_covers_lockstep_and_both_measured_profiles_and_held_out_is_apart() -> None:
-    """Every training reference runs in lockstep and replaying both latency profiles; the
-    held-out cases share no name with them and hold the perturbed plant, which training lacks."""
+    """Every training reference runs in lockstep and replaying both latency profiles, on Table 1
+    and on the weak plant; the held-out cases share no name with them and hold the perturbed
+    plant, which training lacks."""
     training, held_out = training_cases(), held_out_cases()
     assert {c.condition for c in training} == {"lockstep", "plant_sim_realtime", "emulated_rig"}
     assert {c.name for c in training}.isdisjoint(c.name for c in held_out)
-    assert all(c.plant == DeaModelParams() for c in training)
-    assert any(c.plant != DeaModelParams() for c in held_out)
+    assert {c.plant for c in training} == {DeaModelParams(), weak_plant()}
+    assert perturbed_plant() in {c.plant for c in held_out} - {c.plant for c in training}
+
+
+def test_the_weak_training_plant_needs_nearly_the_whole_amplifier() -> None:
+    """The weak plant holds the reference's peak at equilibrium only at 95-99 % of the
+    amplifier's voltage (Table 1: 86 %), so a force bound below the amplifier's force binds in
+    training; the held-out perturbed plant is another plant."""
+    peak = tuning.OFFSET + tuning.AMPLITUDE
+    limit = VOLTAGE_MAP.max_voltage
+    assert 0.95 < quasi_static_voltage(peak, weak_plant().to_si()) / limit < 0.99
+    assert quasi_static_voltage(peak, DeaModelParams().to_si()) / limit < 0.9
+    assert weak_plant() not in (DeaModelParams(), perturbed_plant())
 
 
 def test_the_search_only_ever_simulates_training_cases(monkeypatch: pytest.MonkeyPatch) -> None:

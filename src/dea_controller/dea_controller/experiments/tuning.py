@@ -5,10 +5,12 @@ as a parameter file for the controller node and prints how they score.
 
 Both laws get the same optimiser (scipy's differential evolution over the gains' logarithms,
 fixed seed, within ``BOUNDS``), the same budget and the same cost, on the same *training*
-cases: the reference generator's default sine at 0.5, 1 and 4 Hz on Table 1's plant (its laser
-with the datasheet's noise), each run in lockstep and replaying the two wall-clock latency
-profiles measured on this project's loops (:mod:`dea_controller.loop.latency_profile`:
-``plant_sim`` in realtime, and the emulated rig), misses included, each profile in three draws
+cases: the reference generator's default sine at 0.5, 1 and 4 Hz on Table 1's plant and at 1 and
+4 Hz on a weaker plant whose reference peak needs 97 % of the amplifier's voltage
+(``dea_plant_sim/config/weak_plant.yaml``; the laser with the datasheet's noise), each run in
+lockstep and replaying the two wall-clock latency profiles measured on this project's loops
+(:mod:`dea_controller.loop.latency_profile`: ``plant_sim`` in realtime, and the emulated rig),
+misses included, each profile in three draws
 (``LATENCY_SEEDS``). The cost is the worst, over the cases and draws, of e_m and e_rms (eq. 17,
 over whole periods after the first) each divided by the open loop's on the same reference and
 plant in lockstep: the share of the open-loop error the law leaves in its worst case. Nothing of
@@ -106,11 +108,27 @@ def latency_profile(name: str) -> LatencyProfile:
     return LatencyProfile.load(PROFILES / f"{name}.json")
 
 
+def _shipped_plant(name: str) -> DeaModelParams:
+    share = Path(get_package_share_directory("dea_plant_sim"))
+    return plant_params_file(share / "config" / f"{name}.yaml")
+
+
 @cache
 def perturbed_plant() -> DeaModelParams:
     """The plant of ``dea_plant_sim/config/perturbed_plant.yaml``: Table 1 moved by 2-33 %."""
-    share = Path(get_package_share_directory("dea_plant_sim"))
-    return plant_params_file(share / "config" / "perturbed_plant.yaml")
+    return _shipped_plant("perturbed_plant")
+
+
+@cache
+def weak_plant() -> DeaModelParams:
+    """The plant of ``dea_plant_sim/config/weak_plant.yaml``, for training.
+
+    Eleven parameters moved by 8-15 %, the actuation down, so the reference's peak needs 97 %
+    of the amplifier's voltage (Table 1: 86 %). Training on Table 1 alone, the search lowered
+    PBSMC's force bound below the amplifier's force, which costs nothing there and binds on
+    any plant that needs the full stroke (held out: the perturbed plant, e_m 7.2 -> 17.0 %).
+    """
+    return _shipped_plant("weak_plant")
 
 
 def _under_every_condition(
@@ -143,9 +161,15 @@ def _sine(frequency: float, plant: DeaModelParams, label: str = "") -> list[Case
 
 
 def training_cases() -> list[Case]:
-    """Sines at 0.5, 1 and 4 Hz on Table 1, in lockstep and under both latency profiles."""
+    """Sines at 0.5, 1 and 4 Hz on Table 1 and at 1 and 4 Hz on :func:`weak_plant`.
+
+    Each in lockstep and under both latency profiles.
+    """
     table_1 = DeaModelParams()
-    return [c for f in (0.5, 1.0, 4.0) for c in _sine(f, table_1)]
+    return [
+        *(c for f in (0.5, 1.0, 4.0) for c in _sine(f, table_1)),
+        *(c for f in (1.0, 4.0) for c in _sine(f, weak_plant(), ", weak plant")),
+    ]
 
 
 def held_out_cases() -> list[Case]:
