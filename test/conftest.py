@@ -1,5 +1,11 @@
 """Shared test set-up: the workspace's packages come from install/ (``source env.sh``)."""
 
+import json
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -36,3 +42,84 @@ def old_displacement_bag(tmp_path: Path) -> Path:
             data = store.serialize_cdr(types[msgtype](**message), msgtype)
             writer.write(connection, 0, data)
     return path
+
+
+@pytest.fixture(scope="session")
+def dask_scheduler(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    """The address of a real Dask cluster: a scheduler and 2 single-threaded worker processes.
+
+    Started once for the session, as a lab would start one (``dask scheduler``, ``dask worker``).
+    """
+    workers = 2
+    dask = Path(sys.executable).with_name("dask")
+    info = tmp_path_factory.mktemp("dask") / "scheduler.json"
+    env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
+    common = {"stdout": subprocess.DEVNULL, "stderr": subprocess.STDOUT, "env": env}
+    scheduler = subprocess.Popen(
+        [
+            str(dask),
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--no-dashboard",
+            "--scheduler-file",
+            str(info),
+        ],
+        **common,
+    )
+    processes = [scheduler]
+    try:
+        deadline = time.monotonic() + 60.0
+        while not info.exists():  # the scheduler writes it once it listens
+            assert scheduler.poll() is None, "the Dask scheduler exited"
+            assert time.monotonic() < deadline, "the Dask scheduler never came up"
+            time.sleep(0.05)
+        address = json.loads(info.read_text())["address"]
+        processes.append(
+            subprocess.Popen(
+                [
+                    str(dask),
+                    "worker",
+                    address,
+                    "--nworkers",
+                    str(workers),
+                    "--nthreads",
+                    "1",
+                    "--no-dashboard",
+                    "--host",
+                    "127.0.0.1",
+                ],
+                **common,
+            )
+        )
+        from distributed import Client
+
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(workers, timeout=120)
+        yield address
+    finally:
+        for process in reversed(processes):
+            process.terminate()
+            process.wait(timeout=30)
+
+
+def _transitions(address: str) -> int:
+    from distributed import Client
+
+    with Client(address, timeout="30s") as client:
+        count: int = client.run_on_scheduler(
+            lambda dask_scheduler: dask_scheduler.transition_counter
+        )
+    return count
+
+
+@pytest.fixture(scope="session")
+def dask_transitions() -> Callable[[str], int]:
+    """How many task state transitions the Dask scheduler at an address has made so far.
+
+    It grows with every task the cluster runs: a test compares it before and after a call to
+    see the work went to the cluster.
+    """
+    return _transitions

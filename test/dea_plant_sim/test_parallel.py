@@ -3,15 +3,6 @@ and workers started as processes of their own) gives the same costs, and the sam
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
-import sys
-import time
-from collections.abc import Iterator
-from contextlib import contextmanager
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -58,66 +49,9 @@ def test_an_unreachable_scheduler_is_a_runtime_error_naming_it() -> None:
         ChunkedMap(np.multiply, (0.0,), scheduler="tcp://127.0.0.1:9")
 
 
-@contextmanager
-def dask_cluster(tmp_path: Path, workers: int = 2) -> Iterator[str]:
-    """A Dask scheduler and ``workers`` single-threaded worker processes; its address."""
-    dask = Path(sys.executable).with_name("dask")
-    info = tmp_path / "scheduler.json"
-    env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
-    common = {"stdout": subprocess.DEVNULL, "stderr": subprocess.STDOUT, "env": env}
-    scheduler = subprocess.Popen(
-        [
-            str(dask),
-            "scheduler",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            "0",
-            "--no-dashboard",
-            "--scheduler-file",
-            str(info),
-        ],
-        **common,
-    )
-    processes = [scheduler]
-    try:
-        deadline = time.monotonic() + 60.0
-        while not info.exists():  # the scheduler writes it once it listens
-            assert scheduler.poll() is None, "the Dask scheduler exited"
-            assert time.monotonic() < deadline, "the Dask scheduler never came up"
-            time.sleep(0.05)
-        address = json.loads(info.read_text())["address"]
-        processes.append(
-            subprocess.Popen(
-                [
-                    str(dask),
-                    "worker",
-                    address,
-                    "--nworkers",
-                    str(workers),
-                    "--nthreads",
-                    "1",
-                    "--no-dashboard",
-                    "--host",
-                    "127.0.0.1",
-                ],
-                **common,
-            )
-        )
-        from distributed import Client
-
-        with Client(address, timeout="30s") as client:
-            client.wait_for_workers(workers, timeout=120)
-        yield address
-    finally:
-        for process in reversed(processes):
-            process.terminate()
-            process.wait(timeout=30)
-
-
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")  # candidates that pull in
 def test_a_seeded_fit_is_the_same_here_on_processes_and_on_a_dask_cluster(
-    tmp_path: Path,
+    dask_scheduler: str,
 ) -> None:
     """identify with seed 2 on three parameters, a few generations: the fit (every parameter,
     the loss, the evaluations) is identical in this process, on 2 local processes and on a
@@ -125,12 +59,11 @@ def test_a_seeded_fit_is_the_same_here_on_processes_and_on_a_dask_cluster(
     settings = {"free": FREE, "seed": 2, "popsize": 4, "maxiter": 4, "budget": 3600.0}
     here = identify(RECORDS, **settings)  # type: ignore[arg-type]
     on_processes = identify(RECORDS, workers=2, **settings)  # type: ignore[arg-type]
-    with dask_cluster(tmp_path) as address:
-        on_dask = identify(RECORDS, scheduler=address, **settings)  # type: ignore[arg-type]
-        # a function the workers can import (theirs is the project's environment, not pytest's)
-        with ChunkedMap(np.multiply, (3.0,), scheduler=address) as costs:
-            assert costs.parts == 2
-            assert np.array_equal(costs([1.0, 2.0, 3.0]), [3.0, 6.0, 9.0])
+    on_dask = identify(RECORDS, scheduler=dask_scheduler, **settings)  # type: ignore[arg-type]
+    # a function the workers can import (theirs is the project's environment, not pytest's)
+    with ChunkedMap(np.multiply, (3.0,), scheduler=dask_scheduler) as costs:
+        assert costs.parts == 2
+        assert np.array_equal(costs([1.0, 2.0, 3.0]), [3.0, 6.0, 9.0])
     for fit in (on_processes, on_dask):
         assert fit.params == here.params
         assert fit.loss == here.loss

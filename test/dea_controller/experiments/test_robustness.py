@@ -4,6 +4,7 @@ the same wherever they run, and the command's table, CSV and figure."""
 from __future__ import annotations
 
 import csv
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -65,14 +66,22 @@ def test_a_plants_errors_are_those_of_its_own_closed_loop() -> None:
             assert rows[b, 1, i, 0] == pytest.approx(e.rms_error_percent, abs=1e-9)
 
 
-def test_the_map_is_the_same_on_two_processes_and_its_own_plant_is_table_1() -> None:
-    """Two local processes give the one-process numbers bit for bit; the nominal errors are
-    Table 1's plant's; a plant out of the amplifier's reach (d at 0.6 of Table 1's) has both
-    laws' e_m more than doubled."""
+def test_the_map_is_the_same_on_two_processes_and_on_dask_and_its_own_plant_is_table_1(
+    dask_scheduler: str,
+    dask_transitions: Callable[[str], int],
+) -> None:
+    """Two local processes and a real Dask cluster (a scheduler and 2 worker processes) give
+    the one-process numbers bit for bit; the nominal errors are Table 1's plant's; a plant out
+    of the amplifier's reach (d at 0.6 of Table 1's) has both laws' e_m more than doubled."""
     one = robustness_map(6, seed=4, frequencies=(4.0,))
-    two = robustness_map(6, seed=4, frequencies=(4.0,), workers=2)
-    np.testing.assert_array_equal(one.e_m, two.e_m)
-    np.testing.assert_array_equal(one.e_rms, two.e_rms)
+    on_processes = robustness_map(6, seed=4, frequencies=(4.0,), workers=2)
+    before = dask_transitions(dask_scheduler)
+    on_dask = robustness_map(6, seed=4, frequencies=(4.0,), scheduler=dask_scheduler)
+    assert dask_transitions(dask_scheduler) > before  # the plants were run there
+    for other in (on_processes, on_dask):
+        np.testing.assert_array_equal(one.e_m, other.e_m)
+        np.testing.assert_array_equal(one.e_rms, other.e_rms)
+        np.testing.assert_array_equal(one.nominal_e_m, other.nominal_e_m)
     nominal = plant_errors([np.ones(one.factors.shape[1])], [4.0]).reshape(2, len(LAWS), 1)
     np.testing.assert_array_equal(one.nominal_e_m, nominal[0])
     assert plant(np.ones(one.factors.shape[1])) == DeaModelParams()

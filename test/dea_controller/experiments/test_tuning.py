@@ -4,6 +4,7 @@ for the node, and refuses what it cannot tune."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -105,15 +106,25 @@ def test_the_search_improves_a_poor_start() -> None:
     assert cost("pid", found.gains, cases) == pytest.approx(found.cost)
 
 
-def test_a_seeded_search_finds_the_same_gains_on_local_processes() -> None:
-    """Two generations scored in this process and on 2 spawned processes: the same gains, the
-    same cost, the same evaluations (each candidate's cost is its own)."""
+def test_a_seeded_search_finds_the_same_gains_on_local_processes_and_on_dask(
+    dask_scheduler: str,
+    dask_transitions: Callable[[str], int],
+) -> None:
+    """Two generations scored in this process, on 2 spawned processes and on a real Dask
+    cluster (a scheduler and 2 worker processes): the same gains, the same cost, the same
+    evaluations (each candidate's cost is its own)."""
     cases = lockstep_4hz()
     here = tune("pid", cases, start=POOR_PID, popsize=2, maxiter=2, seed=3)
-    there = tune("pid", cases, start=POOR_PID, popsize=2, maxiter=2, seed=3, workers=2)
-    assert there.gains == here.gains
-    assert there.cost == here.cost
-    assert there.evaluations == here.evaluations
+    on_processes = tune("pid", cases, start=POOR_PID, popsize=2, maxiter=2, seed=3, workers=2)
+    before = dask_transitions(dask_scheduler)
+    on_dask = tune(
+        "pid", cases, start=POOR_PID, popsize=2, maxiter=2, seed=3, scheduler=dask_scheduler
+    )
+    assert dask_transitions(dask_scheduler) > before  # the candidates were scored there
+    for there in (on_processes, on_dask):
+        assert there.gains == here.gains
+        assert there.cost == here.cost
+        assert there.evaluations == here.evaluations
     assert not here.converged  # two generations of a spread population: stopped by maxiter
 
 
