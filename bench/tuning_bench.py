@@ -2,10 +2,11 @@
 
 A candidate is a PID or PBSMC gain set drawn within the search's bounds (``tuning.BOUNDS``,
 log-uniform, seeded) and its cost is what ``tune_gains`` minimises: the worst share of the open
-loop's error over the training cases (0.5, 1 and 4 Hz, in lockstep and replaying both measured
-latency profiles, three draws each: 21 closed loops, 47,271 samples). Times, in one run:
+loop's error over the training cases (0.5, 1 and 4 Hz on Table 1's plant, 1 and 4 Hz on the
+weak plant, in lockstep and replaying both measured latency profiles, three draws each: 35 closed
+loops, 66,535 samples). Times, in one run:
 
-- one at a time: each candidate's 21 loops through ``closed_loop.simulate``
+- one at a time: each candidate's 35 loops through ``closed_loop.simulate``
   (``tuning.case_score``, what ``tune_gains`` ran before);
 - batched: a generation's candidates through ``tuning.candidate_costs`` (the cases of one
   duration, every draw of them, one ``batch_loop.simulate_batch`` of every candidate);

@@ -220,16 +220,18 @@ def test_repeating_lockstep_runs_is_refused() -> None:
     assert "--repeat is for the wall clock" in done.stderr
 
 
-def test_ctrl_c_stops_the_sweep_with_the_run_under_way(tmp_path: Path) -> None:
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_ctrl_c_stops_the_sweep_with_the_runs_under_way(tmp_path: Path, jobs: int) -> None:
     """SIGINT to the sweep alone (as a supervisor sends it) while its first run records: the
-    sweep exits with 130 and says so (not a traceback), the second run never starts, and no
-    node of either run is left."""
+    sweep exits with 130 and says so (not a traceback), the run after the ``jobs`` under way
+    never starts, and no node of any run is left."""
     out = tmp_path / "sweep"
     base = new_domain_id()
+    controllers = ["pbsmc", "pid", "open_loop"][: jobs + 1]
     sweep = subprocess.Popen(
         [
             str(find_executable("dea_controller", "sweep")),
-            *("--controllers", "pbsmc", "pid", "--frequencies", "0.1"),
+            *("--controllers", *controllers, "--frequencies", "0.1", "--jobs", str(jobs)),
             *("--output", str(out), "--domain-base", str(base)),
         ],
         stdout=subprocess.PIPE,
@@ -250,8 +252,57 @@ def test_ctrl_c_stops_the_sweep_with_the_run_under_way(tmp_path: Path) -> None:
             sweep.kill()
     assert sweep.returncode == 130, stderr
     assert "interrupted" in stderr
-    assert not (out / "pid_sine_0.1hz").exists()
-    assert not processes_on_domains({domain_for(base, 0), domain_for(base, 1)})
+    assert not (out / f"{controllers[-1]}_sine_0.1hz").exists()
+    assert not processes_on_domains({domain_for(base, i) for i in range(len(controllers))})
+
+
+@pytest.mark.lockstep
+def test_lockstep_runs_at_once_give_the_data_of_runs_one_at_a_time(tmp_path: Path) -> None:
+    """``--jobs 3`` (three runs at once, each on its own domain) against ``--jobs 1``: every
+    sample, command and reference of every bag equal bit for bit, and the same table."""
+    args = ("--controllers", "open_loop", "pid", "pbsmc", "--frequencies", "4")
+    done = {
+        jobs: sweep_cli(*args, "--jobs", str(jobs), "--output", str(tmp_path / f"jobs{jobs}"))
+        for jobs in (1, 3)
+    }
+    for result in done.values():
+        assert result.returncode == 0, result.stdout + result.stderr
+    assert "3 at once" in done[3].stdout
+    summaries = {
+        jobs: json.loads((tmp_path / f"jobs{jobs}" / "summary.json").read_text()) for jobs in done
+    }
+    wanted = {
+        "/dea/displacement": ["header.stamp.sec", "header.stamp.nanosec", "position"],
+        "/dea/voltage_command": ["header.stamp.sec", "header.stamp.nanosec", "voltage"],
+        "/dea/reference": ["header.stamp.sec", "header.stamp.nanosec", "position"],
+    }
+    for one, together in zip(summaries[1]["runs"], summaries[3]["runs"], strict=True):
+        assert one["controller"] == together["controller"]
+        assert (one["e_m"], one["e_rms"]) == (together["e_m"], together["e_rms"])
+        a = read_bag(Path(one["bag"]), wanted).fields
+        b = read_bag(Path(together["bag"]), wanted).fields
+        assert set(a) == set(b) == set(wanted)
+        for topic, names in wanted.items():
+            # as sets: a lockstep sample re-sent while its answer was late is the same message
+            rows = [
+                sorted(set(zip(*(f[topic][n].tolist() for n in names), strict=True)))
+                for f in (a, b)
+            ]
+            assert rows[0] == rows[1], topic
+            assert len(rows[0]) > 100, topic
+    table = [line for line in done[1].stdout.splitlines() if line.startswith("| ")]
+    assert table
+    assert table == [line for line in done[3].stdout.splitlines() if line.startswith("| ")]
+
+
+def test_runs_at_once_on_the_wall_clock_are_refused() -> None:
+    """``--jobs 2 --realtime`` is refused with why; so is ``--jobs 0``."""
+    done = sweep_cli("--realtime", "--jobs", "2", "--output", "/nonexistent/sweep")
+    assert done.returncode == 2
+    assert "wall-clock runs go one at a time" in done.stderr
+    done = sweep_cli("--jobs", "0", "--output", "/nonexistent/sweep")
+    assert done.returncode == 2
+    assert "--jobs must be >= 1" in done.stderr
 
 
 @pytest.mark.lockstep

@@ -15,8 +15,10 @@ lockstep (in ``lockstep/``): the summary gives each controller's median and wors
 per frequency against its lockstep figure, and how many repetitions rang.
 
 A run whose node fails to start, exits, or stops publishing ends with an error naming the node;
-the sweep goes on with the next run, and every process of a run is stopped before the next
-starts.
+the sweep goes on with the next run. Lockstep runs go ``--jobs`` at once (one per CPU, up to
+four, by default), each on a ROS domain of its own: a lockstep run's data do not depend on its
+timing, so the table is the same bit for bit. Wall-clock runs go one at a time, and every
+process of a run is stopped before the next starts.
 """
 
 from __future__ import annotations
@@ -27,8 +29,10 @@ import os
 import shlex
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, TextIO
@@ -77,6 +81,9 @@ STATUS_PERIOD = 0.25  # s between the recorder's status reports during a sweep
 EXIT_ACK_TIMEOUT = 10.0
 # s a node has after SIGINT (its acknowledgement wait included) before it is killed
 STOP_TIMEOUT = EXIT_ACK_TIMEOUT + 5.0
+# lockstep runs at once at most by default (``--jobs``): each is four processes whose ping-pong
+# leaves a core idle between hops; 12 x 4 processes starting together would only contend
+MAX_JOBS = 4
 # --plant: the node that stands for the actuator (same topics), as (package, executable)
 PLANT_EXECUTABLES = {
     "sim": ("dea_plant_sim", "plant_sim"),
@@ -193,8 +200,9 @@ class Run:
         options: SweepOptions,
         custom_data: dict[str, str],
         progress: Callable[[float], None],
+        interrupted: threading.Event | None = None,
     ) -> None:
-        """Prepare the run; :meth:`execute` runs it."""
+        """Prepare the run; :meth:`execute` runs it (no node starts once ``interrupted`` is set)."""
         self.spec = spec
         self.bag = bag
         self.logs = logs
@@ -202,6 +210,7 @@ class Run:
         self.options = options
         self.custom_data = custom_data
         self.progress = progress
+        self.interrupted = interrupted
         self.sim = options.mode == "lockstep"
         self.plant = PLANT_EXECUTABLES[options.plant]
         self.nodes: dict[str, NodeProcess] = {}
@@ -222,6 +231,8 @@ class Run:
         }
 
     def _start(self, package: str, executable: str, parameters: dict[str, object]) -> None:
+        if self.interrupted is not None and self.interrupted.is_set():
+            raise RunFailedError(f"{executable} not started: the sweep was interrupted")
         env = {
             "ROS_DOMAIN_ID": str(self.domain_id),
             "ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get(
@@ -497,6 +508,11 @@ class Run:
         return counts
 
 
+def default_jobs(mode: str) -> int:
+    """Runs at once by default: in lockstep one per CPU, up to ``MAX_JOBS``; on the wall clock 1."""
+    return 1 if mode != "lockstep" else max(1, min(os.cpu_count() or 1, MAX_JOBS))
+
+
 def run_sweep(
     runs: Sequence[RunSpec],
     sweep_dir: Path,
@@ -504,19 +520,38 @@ def run_sweep(
     *,
     domain_base: int | None = None,
     out: TextIO = sys.stdout,
+    jobs: int = 1,
 ) -> list[RunResult]:
-    """Run each of ``runs``, one bag each in ``sweep_dir``; a failed run does not stop the rest."""
+    """Run each of ``runs``, one bag each in ``sweep_dir``; a failed run does not stop the rest.
+
+    ``jobs`` runs at once, each on its own ROS domain (lockstep only: a lockstep run's data do
+    not depend on its timing, so they are those of one run at a time; a wall-clock run shares
+    the machine with nothing). The results, and what is printed, keep the order of ``runs``.
+    ValueError for ``jobs`` below 1, or above 1 on the wall clock.
+    """
+    if jobs < 1:
+        msg = f"jobs must be >= 1, got {jobs}"
+        raise ValueError(msg)
+    if jobs > 1 and options.mode != "lockstep":
+        msg = "wall-clock runs go one at a time (a second run would take the loop's CPU)"
+        raise ValueError(msg)
     sweep_dir.mkdir(parents=True, exist_ok=True)
     logs = sweep_dir / "logs"
     logs.mkdir(exist_ok=True)
     base = os.getpid() if domain_base is None else domain_base
     commit = git_commit(Path.cwd())
-    interactive = out.isatty()
-    results: list[RunResult] = []
-    for index, spec in enumerate(runs):
+    interactive = out.isatty() and jobs == 1  # one progress bar at a time
+    interrupted = threading.Event()
+    active: set[Run] = set()
+    guard = threading.Lock()
+
+    def label_of(index: int, spec: RunSpec) -> str:
         label = f"[{index + 1}/{len(runs)}] {spec.controller} {spec.waveform}"
         label += "" if spec.waveform == "step" else f" {spec.frequency:g} Hz"
-        label += f" #{spec.repetition}" if spec.repetition else ""
+        return label + (f" #{spec.repetition}" if spec.repetition else "")
+
+    def execute(index: int, spec: RunSpec) -> RunResult:
+        label = label_of(index, spec)
 
         def progress(fraction: float, label: str = label) -> None:
             if interactive:
@@ -534,8 +569,10 @@ def run_sweep(
             "plant": options.plant,
             "git_commit": commit,
         }
-        run = Run(spec, bag, logs, domain_for(base, index), options, custom, progress)
+        run = Run(spec, bag, logs, domain_for(base, index), options, custom, progress, interrupted)
         start = time.monotonic()
+        with guard:
+            active.add(run)
         monitor = RunMonitor(run.domain_id)
         try:
             run.execute(monitor)
@@ -544,47 +581,82 @@ def run_sweep(
         finally:
             run.stop_all()
             monitor.close()
-        result.published = run.published()
-        if result.error is None:
-            try:
-                metrics = bag_metrics(bag, with_ringing=True)
-            except BagError as error:
-                result.error = f"metrics: {error}"
-            else:
-                result.e_m, result.e_rms = metrics.e_m, metrics.e_rms
-                result.samples = metrics.samples
-                if metrics.ringing is not None:
-                    result.ringing, result.rings = metrics.ringing.score, metrics.ringing.rings
-                result.overshoot, result.settling_time = metrics.overshoot, metrics.settling_time
-                result.peak_after, result.recovery_time = metrics.peak_after, metrics.recovery_time
-                # topics the recorder subscribed that nobody published on are left out
-                result.written = {t: n for t, n in metrics.messages.items() if n}
-                if run.monitored and (live := live_errors(bag)) is not None:
-                    result.live_e_m, result.live_e_rms = live
+            with guard:
+                active.discard(run)
+        _measure(run, result)
         result.wall_time = time.monotonic() - start
-        results.append(result)
-        if interactive:
-            out.write("\r\033[K")
-        paper = spec.paper()
-        if result.error:
-            out.write(f"{label}: FAILED after {result.wall_time:.1f} s: {result.error}\n")
-        else:
-            ringing = "unscored" if result.ringing is None else f"{result.ringing:.2f} %"
-            ringing += " (RINGS)" if result.rings else ""
-            out.write(
-                f"{label}: e_m {result.e_m:.2f} %, e_rms {result.e_rms:.2f} %"
-                + (f" (paper {paper[0]:.2f} / {paper[1]:.2f})" if paper else "")
-                + "".join(f", {note}" for note in response_notes(result))
-                + (
-                    f", live {result.live_e_m:.2f} / {result.live_e_rms:.2f} (tracking_monitor)"
-                    if result.live_e_m is not None and result.live_e_rms is not None
-                    else ""
-                )
-                + f", ringing {ringing}, {result.samples} samples, "
-                + f"{result.wall_time:.1f} s; {recorded(result)}\n"
-            )
-        out.flush()
+        return result
+
+    results: list[RunResult] = []
+    if jobs == 1:
+        for index, spec in enumerate(runs):
+            results.append(execute(index, spec))
+            if interactive:
+                out.write("\r\033[K")
+            _report(label_of(index, spec), results[-1], out)
+        return results
+    with ThreadPoolExecutor(jobs, thread_name_prefix="sweep_run") as pool:
+        futures = [pool.submit(execute, index, spec) for index, spec in enumerate(runs)]
+        try:
+            for index, (spec, future) in enumerate(zip(runs, futures, strict=True)):
+                results.append(future.result())
+                _report(label_of(index, spec), results[-1], out)
+        except KeyboardInterrupt:
+            # no run starts a node from now on; the runs under way fail at once with their
+            # nodes stopped, and the pool's exit waits for them
+            interrupted.set()
+            for future in futures:
+                future.cancel()
+            with guard:
+                for run in list(active):
+                    run.stop_all()
+            raise
     return results
+
+
+def _measure(run: Run, result: RunResult) -> None:
+    """Fill ``result`` from the run's stats files and, if it completed, from its bag."""
+    result.published = run.published()
+    if result.error is not None:
+        return
+    try:
+        metrics = bag_metrics(run.bag, with_ringing=True)
+    except BagError as error:
+        result.error = f"metrics: {error}"
+        return
+    result.e_m, result.e_rms = metrics.e_m, metrics.e_rms
+    result.samples = metrics.samples
+    if metrics.ringing is not None:
+        result.ringing, result.rings = metrics.ringing.score, metrics.ringing.rings
+    result.overshoot, result.settling_time = metrics.overshoot, metrics.settling_time
+    result.peak_after, result.recovery_time = metrics.peak_after, metrics.recovery_time
+    # topics the recorder subscribed that nobody published on are left out
+    result.written = {t: n for t, n in metrics.messages.items() if n}
+    if run.monitored and (live := live_errors(run.bag)) is not None:
+        result.live_e_m, result.live_e_rms = live
+
+
+def _report(label: str, result: RunResult, out: TextIO) -> None:
+    """One line per finished run: its figures, or why it failed."""
+    paper = result.spec.paper()
+    if result.error:
+        out.write(f"{label}: FAILED after {result.wall_time:.1f} s: {result.error}\n")
+    else:
+        ringing = "unscored" if result.ringing is None else f"{result.ringing:.2f} %"
+        ringing += " (RINGS)" if result.rings else ""
+        out.write(
+            f"{label}: e_m {result.e_m:.2f} %, e_rms {result.e_rms:.2f} %"
+            + (f" (paper {paper[0]:.2f} / {paper[1]:.2f})" if paper else "")
+            + "".join(f", {note}" for note in response_notes(result))
+            + (
+                f", live {result.live_e_m:.2f} / {result.live_e_rms:.2f} (tracking_monitor)"
+                if result.live_e_m is not None and result.live_e_rms is not None
+                else ""
+            )
+            + f", ringing {ringing}, {result.samples} samples, "
+            + f"{result.wall_time:.1f} s; {recorded(result)}\n"
+        )
+    out.flush()
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -671,6 +743,13 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="a tracking_monitor in every run: e_m / e_rms live, period by period, on "
         "dea/tracking_errors, recorded in the bag and printed beside the bag's figures",
+    )
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        metavar="N",
+        help="lockstep runs at once, each on its own ROS domain (default: one per CPU, up to "
+        f"{MAX_JOBS}); the wall clock runs one at a time",
     )
     parser.add_argument(
         "--stall-timeout",
@@ -771,6 +850,14 @@ def _sweep(argv: Sequence[str] | None) -> int:
         launchers[executable] = tuple(shlex.split(command))
     if args.params_file is not None and not args.params_file.is_file():
         parser.error(f"--params-file {args.params_file}: no such file")
+    if args.jobs is not None and args.jobs < 1:
+        parser.error(f"--jobs must be >= 1, got {args.jobs}")
+    if args.jobs is not None and args.jobs > 1 and realtime:
+        parser.error(
+            "--jobs is for lockstep: wall-clock runs go one at a time (a second run would "
+            "take the loop's CPU)"
+        )
+    jobs = default_jobs("lockstep") if args.jobs is None else args.jobs
     options = SweepOptions(
         mode="realtime" if realtime else "lockstep",
         plant=args.plant,
@@ -789,10 +876,13 @@ def _sweep(argv: Sequence[str] | None) -> int:
         once = plan(args.controllers, args.waveform, args.frequencies, args.duration)
         print(f"sweep: {len(once)} runs in lockstep first, bags in {sweep_dir / 'lockstep'}")
         baseline = replace(options, mode="lockstep", plant="sim", realtime_priority=0)
-        lockstep = run_sweep(once, sweep_dir / "lockstep", baseline, domain_base=args.domain_base)
-    print(f"sweep: {len(runs)} runs, {options.mode}, bags in {sweep_dir}")
+        lockstep = run_sweep(
+            once, sweep_dir / "lockstep", baseline, domain_base=args.domain_base, jobs=jobs
+        )
+    at_once = "" if realtime or jobs == 1 else f", {jobs} at once"
+    print(f"sweep: {len(runs)} runs, {options.mode}{at_once}, bags in {sweep_dir}")
     base = None if args.domain_base is None else args.domain_base + len(lockstep)
-    results = run_sweep(runs, sweep_dir, options, domain_base=base)
+    results = run_sweep(runs, sweep_dir, options, domain_base=base, jobs=1 if realtime else jobs)
     elapsed = time.monotonic() - start
     return _write_up(results, sweep_dir, options, args.waveform, elapsed, lockstep)
 
