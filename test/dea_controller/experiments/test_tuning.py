@@ -7,6 +7,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -153,6 +154,32 @@ def test_the_batched_cost_of_each_candidate_is_its_one_at_a_time_cost() -> None:
     assert batched[0] > batched[1]
 
 
+def test_the_mean_statistic_scores_each_case_by_its_draws_mean_and_the_cost_by_its_worst_case() -> (
+    None
+):
+    """With ``mean``, a candidate's cost is the worst over the cases of the mean over each
+    case's draws (one at a time, to 1e-9), never above the ``worst`` cost; a failed draw still
+    fails its case; an unknown statistic is refused before anything runs."""
+    cases = with_seeds([c for c in training_cases() if c.name.startswith("sine 4 Hz")], (0, 1, 2))
+    candidates = [default_gains("pid"), {"kp": 300.0, "ki": 3e5, "kd": 0.01}]
+    means = candidate_costs(candidates, "pid", cases, "mean")
+    worsts = candidate_costs(candidates, "pid", cases, "worst")
+    for gains, by_mean, by_worst in zip(candidates, means, worsts, strict=True):
+        per_case = [
+            float(np.mean([share for _, share in tuning.draw_scores("pid", gains, case)]))
+            for case in cases
+        ]
+        assert by_mean == pytest.approx(max(per_case), rel=1e-9)
+        assert by_mean <= by_worst
+    assert means[0] < worsts[0]  # the draws differ under a profile
+    assert tuning.draw_statistic([0.1, FAILED, 0.2], "mean") == FAILED
+    assert tuning.draw_statistic([0.1, 0.3], "mean") == pytest.approx(0.2)
+    with pytest.raises(ValueError, match="statistic must be one of worst, mean"):
+        candidate_costs(candidates, "pid", cases, "median")
+    with pytest.raises(ValueError, match="statistic must be one of"):
+        tune("pid", cases, statistic="median")
+
+
 def test_a_loop_that_fails_costs_the_most() -> None:
     bad = {"lambda_": 0.002, "force_bound": -1.0, "kp": 1, "ki": 1, "kd": 1}
     assert cost("pbsmc", bad, lockstep_4hz()) == FAILED
@@ -190,6 +217,31 @@ def test_the_command_line_writes_a_parameter_file_for_the_node(
     assert "held-out cases:" in printed
     assert "| sine 0.2 Hz, lockstep |" in printed
     assert "latency draws the search never saw (seeds 10-19)" in printed
+    assert "scores: the worst of each case's draws" in printed
+    assert "training (worst)" in printed
+    assert "held-out (mean)" in printed
+
+
+def test_the_command_line_searches_on_the_statistic_it_is_given(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--draw-statistic mean reaches the search and the score tables; an unknown one is
+    refused by the parser."""
+    seen: list[str] = []
+    real = tuning.tune
+
+    def recording(*args, statistic="worst", **kwargs):  # type: ignore[no-untyped-def]
+        seen.append(statistic)
+        return real(*args, statistic=statistic, **kwargs)
+
+    monkeypatch.setattr(tuning, "tune", recording)
+    out = tmp_path / "pid.yaml"
+    args = ["pid", "--quick", "--maxiter", "1", "--popsize", "2", "--output", str(out)]
+    assert main([*args, "--draw-statistic", "mean"]) == 0
+    assert seen == ["mean"]
+    assert "scores: the mean of each case's draws" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main([*args, "--draw-statistic", "median"])
 
 
 @pytest.mark.parametrize("draws", ["0", "11"])

@@ -66,6 +66,8 @@ LATENCY_SEEDS = (0, 1, 2)
 # its figure flatters the gains it found (0.140 for PID's, 0.19-0.20 for the same gains rounded
 # to three or four figures); these tell what the gains hold on new draws.
 FRESH_SEEDS = tuple(range(10, 20))
+# how a case's draws make its score (draw_statistic); the cost is the worst case's score
+DRAW_STATISTICS = ("worst", "mean")
 
 # log10 bounds of the searched gains (SI units)
 BOUNDS: dict[str, dict[str, tuple[float, float]]] = {
@@ -317,9 +319,32 @@ def case_score(
         return FAILED
 
 
-def cost(kind: str, gains: Mapping[str, float], cases: Sequence[Case]) -> float:
-    """The worst :func:`case_score` over ``cases``: ``FAILED`` if any case fails."""
-    (only,) = candidate_costs([gains], kind, cases)
+def draw_statistic(shares: Sequence[float], statistic: str = "worst") -> float:
+    """A case's score from its draws' shares: their worst, or their mean; ``FAILED`` if any is.
+
+    ``worst`` is what the defaults were tuned on; ``mean`` scores a wall-clock condition by what
+    its draws give on average (a case's worst draw is set by the profile's longest burst of
+    missed samples, which moves with the draw and with the gains' last digits: docs/tuning.md).
+    """
+    if statistic not in DRAW_STATISTICS:
+        msg = f"statistic must be one of {', '.join(DRAW_STATISTICS)}, got {statistic!r}"
+        raise ValueError(msg)
+    if not shares:
+        msg = "a case needs at least one draw"
+        raise ValueError(msg)
+    if any(share >= FAILED for share in shares):
+        return FAILED
+    return max(shares) if statistic == "worst" else math.fsum(shares) / len(shares)
+
+
+def cost(
+    kind: str, gains: Mapping[str, float], cases: Sequence[Case], statistic: str = "worst"
+) -> float:
+    """The worst case score over ``cases`` (each :func:`draw_statistic` of its draws).
+
+    ``FAILED`` if any case fails.
+    """
+    (only,) = candidate_costs([gains], kind, cases, statistic)
     return only
 
 
@@ -332,7 +357,10 @@ def _builds(kind: str, gains: Mapping[str, float]) -> bool:
 
 
 def candidate_costs(
-    candidates: Sequence[Mapping[str, float]], kind: str, cases: Sequence[Case]
+    candidates: Sequence[Mapping[str, float]],
+    kind: str,
+    cases: Sequence[Case],
+    statistic: str = "worst",
 ) -> list[float]:
     """:func:`cost` of each candidate, in order (a search's batch).
 
@@ -340,6 +368,7 @@ def candidate_costs(
     candidate still standing (one that failed an earlier batch costs ``FAILED`` and is not
     simulated further); a candidate's cost is its own, whatever else is in the batch.
     """
+    draw_statistic([0.0], statistic)  # refuses an unknown statistic before any simulation
     worst = {i: 0.0 for i, gains in enumerate(candidates) if _builds(kind, gains)}
     by_duration: dict[float, list[Case]] = {}
     for case in cases:
@@ -350,10 +379,14 @@ def candidate_costs(
             break
         runs = [(case, seed) for case in group for seed in case.seeds]
         errors = batch_case_errors(kind, [candidates[i] for i in standing], runs)
-        for (case, _), run_errors in zip(runs, errors, strict=True):
+        owners = [k for k, case in enumerate(group) for _ in case.seeds]  # each run's case
+        shares: dict[tuple[int, int], list[float]] = {}
+        for k, (case, _), run_errors in zip(owners, runs, errors, strict=True):
             reference = open_loop_errors(case)
             for i, e in zip(standing, run_errors, strict=True):
-                worst[i] = max(worst[i], open_loop_share(e, reference))
+                shares.setdefault((i, k), []).append(open_loop_share(e, reference))
+        for (i, _), case_shares in shares.items():
+            worst[i] = max(worst[i], draw_statistic(case_shares, statistic))
     return [min(worst.get(i, FAILED), FAILED) for i in range(len(candidates))]
 
 
@@ -384,10 +417,12 @@ def tune(
     progress: Callable[[float, float, dict[str, float]], None] | None = None,
     workers: int = 1,
     scheduler: str | None = None,
+    statistic: str = "worst",
 ) -> Tuning:
     """Search the gains of ``kind`` (``pbsmc`` or ``pid``) minimising :func:`cost`.
 
-    On ``cases``, :func:`training_cases` by default. Each generation's candidates are scored
+    On ``cases``, :func:`training_cases` by default, each case scored by ``statistic`` over its
+    draws (:func:`draw_statistic`). Each generation's candidates are scored
     as one batch, split over ``workers`` local processes or the workers of the Dask cluster at
     ``scheduler`` (:class:`~dea_plant_sim.parallel.ChunkedMap`): the same gains for a seed
     wherever they run.
@@ -399,9 +434,10 @@ def tune(
     if not training:
         msg = "no cases to tune on"
         raise ValueError(msg)
-    start_cost = None if start is None else cost(kind, dict(start), training)
+    draw_statistic([0.0], statistic)  # refuses an unknown statistic before the search
+    start_cost = None if start is None else cost(kind, dict(start), training, statistic)
     with ChunkedMap(
-        candidate_costs, (kind, training), workers=workers, scheduler=scheduler
+        candidate_costs, (kind, training, statistic), workers=workers, scheduler=scheduler
     ) as scores:
         found = log_space_search(
             None,
@@ -434,12 +470,15 @@ def default_gains(kind: str) -> dict[str, float]:
 
 
 def score_table(
-    kind: str, gain_sets: Mapping[str, Mapping[str, float]], cases: Sequence[Case]
+    kind: str,
+    gain_sets: Mapping[str, Mapping[str, float]],
+    cases: Sequence[Case],
+    statistic: str = "worst",
 ) -> str:
     """Markdown: per case and gain set, e_m / e_rms and the score.
 
     e_m / e_rms in % (the first draw's); the score is the share of the open loop's error (the
-    worst draw's).
+    ``statistic`` of the draws': :func:`draw_statistic`).
     """
     names = list(gain_sets)
     lines = [
@@ -464,7 +503,7 @@ def score_table(
                 cells.append("fails")
                 worst[name] = FAILED
                 continue
-            score = max(open_loop_share(e, reference) for e in errors)
+            score = draw_statistic([open_loop_share(e, reference) for e in errors], statistic)
             worst[name] = max(worst[name], score)
             cells.append(
                 f"{first.max_error_percent:.2f} / {first.rms_error_percent:.2f} ({score:.3f})"
@@ -511,6 +550,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="latency draws per wall-clock training case (seeds 0..N-1; the search's cost is "
         f"the worst of them; at most {FRESH_SEEDS[0]}: the fresh draws begin there)",
     )
+    parser.add_argument(
+        "--draw-statistic",
+        choices=DRAW_STATISTICS,
+        default="worst",
+        help="a wall-clock case's score from its draws: the worst draw's (what the defaults "
+        "were tuned on) or the mean; the cost is the worst case's score either way",
+    )
     add_cluster_arguments(parser)
     args = parser.parse_args(argv)
     if not 1 <= args.draws <= FRESH_SEEDS[0]:
@@ -551,6 +597,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             progress=progress,
             workers=args.workers,
             scheduler=args.scheduler,
+            statistic=args.draw_statistic,
         )
     except RuntimeError as error:  # the cluster could not be used
         print(f"tune_gains: {error}", file=sys.stderr)
@@ -572,17 +619,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     gain_sets = {"defaults": defaults, "tuned": tuning.gains}
     if start != defaults:
         gain_sets = {"defaults": defaults, "start": start, "tuned": tuning.gains}
-    print("\ntraining cases:\n" + score_table(args.kind, gain_sets, training), end="")
+    statistic = args.draw_statistic
+    print(f"\nscores: the {statistic} of each case's draws")
+    print("\ntraining cases:\n" + score_table(args.kind, gain_sets, training, statistic), end="")
     held_out = held_out_cases()
     if args.quick:
         held_out = held_out[:1]
-    print("\nheld-out cases:\n" + score_table(args.kind, gain_sets, held_out), end="")
+    print("\nheld-out cases:\n" + score_table(args.kind, gain_sets, held_out, statistic), end="")
     fresh = f"seeds {FRESH_SEEDS[0]}-{FRESH_SEEDS[-1]}"
-    print(f"\nworst scores on {len(FRESH_SEEDS)} latency draws the search never saw ({fresh}):")
+    print(f"\nworst case on {len(FRESH_SEEDS)} latency draws the search never saw ({fresh}):")
     for name, gains in gain_sets.items():
-        print(
-            f"  {name}: training {cost(args.kind, gains, with_seeds(training, FRESH_SEEDS)):.3f}, "
-            f"held-out {cost(args.kind, gains, with_seeds(held_out, FRESH_SEEDS)):.3f}"
-        )
+        scores = [
+            f"{label} {cost(args.kind, gains, with_seeds(cases, FRESH_SEEDS), stat):.3f}"
+            for stat in DRAW_STATISTICS
+            for label, cases in ((f"training ({stat})", training), (f"held-out ({stat})", held_out))
+        ]
+        print(f"  {name}: " + ", ".join(scores))
     print(f"tune_gains: {output} (give it to the node or the sweep with --params-file)")
     return 0
