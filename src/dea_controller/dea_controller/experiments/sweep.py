@@ -508,9 +508,9 @@ class Run:
         return counts
 
 
-def default_jobs(mode: str) -> int:
-    """Runs at once by default: in lockstep one per CPU, up to ``MAX_JOBS``; on the wall clock 1."""
-    return 1 if mode != "lockstep" else max(1, min(os.cpu_count() or 1, MAX_JOBS))
+def default_jobs() -> int:
+    """Lockstep runs at once by default: one per CPU, up to ``MAX_JOBS``."""
+    return max(1, min(os.cpu_count() or 1, MAX_JOBS))
 
 
 def run_sweep(
@@ -857,7 +857,7 @@ def _sweep(argv: Sequence[str] | None) -> int:
             "--jobs is for lockstep: wall-clock runs go one at a time (a second run would "
             "take the loop's CPU)"
         )
-    jobs = default_jobs("lockstep") if args.jobs is None else args.jobs
+    jobs = default_jobs() if args.jobs is None else args.jobs
     options = SweepOptions(
         mode="realtime" if realtime else "lockstep",
         plant=args.plant,
