@@ -9,7 +9,10 @@ each, simulated on a plant off Table 1); the candidates are a search's
   candidates at once (``--batch``, 14 x 8 rounded up to a power of two by the Sobol start);
 - the same batches on ``--workers`` local processes (:class:`~dea_plant_sim.parallel.ChunkedMap`).
 
-Prints evaluations per second and the ratios, and the largest difference between the two
+The three are timed in turn, ``--rounds`` times (the machine is shared: a slow spell falls on
+every path alike), after a first call of each that loads the compiled step (compiles it, the
+first time on a machine) and starts the processes. Prints the median evaluations per second,
+the ratios (of the medians, and of each round), and the largest difference between the two
 paths' losses; asserts nothing about time.
 """
 
@@ -19,6 +22,7 @@ import argparse
 import dataclasses
 import time
 import warnings
+from collections.abc import Callable
 
 import numpy as np
 
@@ -62,12 +66,31 @@ def candidates(count: int, seed: int) -> list[dict[str, float]]:
     ]
 
 
+def one_at_a_time(params: list[DeaModelParams], data: list[OpenLoopRecord]) -> list[float]:
+    """Today's path: each candidate's loss alone (inf for one that pulls in)."""
+    losses = []
+    for p in params:
+        try:
+            losses.append(loss(p, data))
+        except RuntimeError:
+            losses.append(np.inf)
+    return losses
+
+
+def rate(count: int, work: Callable[[], object]) -> float:
+    """Evaluations per second of ``work``, which evaluates ``count``."""
+    start = time.perf_counter()
+    work()
+    return count / (time.perf_counter() - start)
+
+
 def main() -> None:
-    """Time both paths on the same candidates."""
+    """Time the paths on the same candidates, in turn, ``--rounds`` times."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--batch", type=int, default=128, help="candidates per batch")
     parser.add_argument("--single", type=int, default=8, help="candidates timed one at a time")
     parser.add_argument("--workers", type=int, default=2, help="local processes")
+    parser.add_argument("--rounds", type=int, default=3, help="the paths timed in turn, rounds")
     args = parser.parse_args()
     limit_blas_threads()
     warnings.simplefilter("ignore", RuntimeWarning)  # candidates that pull in
@@ -76,40 +99,45 @@ def main() -> None:
     batch = candidates(args.batch, seed=0)
     params = [dataclasses.replace(base, **c) for c in batch]
 
-    start = time.perf_counter()
-    single = []
-    for p in params[: args.single]:
-        try:
-            single.append(loss(p, data))
-        except RuntimeError:
-            single.append(np.inf)
-    one_at_a_time = args.single / (time.perf_counter() - start)
-
-    start = time.perf_counter()
-    batched = loss_batch(params, data)
-    in_batches = args.batch / (time.perf_counter() - start)
-
+    single = one_at_a_time(params[: args.single], data)
+    batched = loss_batch(params, data)  # the compiled step is loaded (compiled, the first time)
+    rates: dict[str, list[float]] = {"single": [], "batched": [], "pooled": []}
     with ChunkedMap(candidate_losses, (base, data, 1.0, 1.0), workers=args.workers) as pool:
-        pool(batch[:8])  # the processes start and import before the clock starts
-        start = time.perf_counter()
-        pooled = pool(batch)
-        on_processes = args.batch / (time.perf_counter() - start)
+        for _ in range(2):  # each process starts, imports and loads the compiled step first
+            pooled = pool(batch)
+        # in turn, so that a slow spell of this shared machine falls on every path alike
+        for _ in range(args.rounds):
+            rates["single"].append(
+                rate(args.single, lambda: one_at_a_time(params[: args.single], data))
+            )
+            rates["batched"].append(rate(args.batch, lambda: loss_batch(params, data)))
+            rates["pooled"].append(rate(args.batch, lambda: pool(batch)))
 
     finite = np.isfinite(single)
     difference = np.max(
         np.abs(batched[: args.single][finite] - np.asarray(single)[finite])
         / np.asarray(single)[finite]
     )
-    print(f"loss evaluations per second, {len(data)} records (0.1, 1, 4 Hz), this machine:")
-    print(f"  one at a time (loss):               {one_at_a_time:8.1f}")
+    median = {path: float(np.median(r)) for path, r in rates.items()}
+    ratios = [b / s for b, s in zip(rates["batched"], rates["single"], strict=True)]
+    pooled_ratios = [p / s for p, s in zip(rates["pooled"], rates["single"], strict=True)]
     print(
-        f"  batched, {args.batch} at once (loss_batch):  {in_batches:8.1f}  "
-        f"({in_batches / one_at_a_time:.1f}x one at a time)"
+        f"loss evaluations per second, {len(data)} records (0.1, 1, 4 Hz), this machine, "
+        f"median of {args.rounds} rounds (each path in turn):"
+    )
+    print(f"  one at a time (loss):                 {median['single']:8.1f}")
+    print(
+        f"  batched, {args.batch} at once (loss_batch):  {median['batched']:8.1f}  "
+        f"({median['batched'] / median['single']:.1f}x one at a time; rounds "
+        + ", ".join(f"{r:.1f}x" for r in ratios)
+        + ")"
     )
     print(
-        f"  batched on {args.workers} local processes:      {on_processes:8.1f}  "
-        f"({on_processes / in_batches:.2f}x one process, "
-        f"{on_processes / one_at_a_time:.1f}x one at a time)"
+        f"  batched on {args.workers} local processes:      {median['pooled']:8.1f}  "
+        f"({median['pooled'] / median['batched']:.2f}x one process, "
+        f"{median['pooled'] / median['single']:.1f}x one at a time; rounds "
+        + ", ".join(f"{r:.1f}x" for r in pooled_ratios)
+        + ")"
     )
     print(
         f"  largest relative difference of the losses, batched against one at a time: "

@@ -68,12 +68,14 @@ def main() -> None:
     single = one_at_a_time(factors[: args.single])
     single_rate = args.single * runs / (time.perf_counter() - start)
 
+    plant_errors(list(factors[:1]), [FREQUENCY])  # the compiled plant step is loaded first
     start = time.perf_counter()
     batched = plant_errors(list(factors), [FREQUENCY]).reshape(args.batch, 2, runs)
     batched_rate = args.batch * runs / (time.perf_counter() - start)
 
     with ChunkedMap(plant_errors, ([FREQUENCY],), workers=args.workers) as pool:
-        pool(list(factors[:2]))  # the processes start and import before the clock starts
+        for _ in range(2):  # each process starts, imports and loads the compiled step first
+            pool(list(factors[:2]))
         start = time.perf_counter()
         pooled = pool(list(factors))
         pooled_rate = args.batch * runs / (time.perf_counter() - start)

@@ -68,7 +68,8 @@ def main() -> None:
     batched_rate = args.batch / (time.perf_counter() - start)
 
     with ChunkedMap(candidate_costs, (args.kind, cases), workers=args.workers) as pool:
-        pool(drawn[:2])  # the processes start, import and draw before the clock starts
+        for _ in range(2):  # each process starts, imports, draws and loads the compiled step
+            pool(drawn[:2])
         start = time.perf_counter()
         pooled = pool(drawn)
         pooled_rate = args.batch / (time.perf_counter() - start)

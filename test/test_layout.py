@@ -135,6 +135,15 @@ def test_only_the_node_modules_import_ros(package: str) -> None:
     assert not wrong, sorted(wrong)
 
 
+def _run_python(code: str) -> subprocess.CompletedProcess[str]:
+    """``code`` in a fresh interpreter; fails the test with its stderr if it fails."""
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=False, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    return done
+
+
 _BLOCKED = ("matplotlib", "rosbags", "mcap", "dea_hardware")
 _IMPORT_THE_LOOP = f"""
 import importlib, pkgutil, sys
@@ -157,15 +166,36 @@ print("imported", sorted(m for m in sys.modules if m.startswith("dea_controller.
 
 def test_the_loop_and_its_nodes_import_without_matplotlib_rosbags_mcap_or_the_driver() -> None:
     """The controllers install and run without the analysis' and the recording's libraries."""
-    done = subprocess.run(
-        [sys.executable, "-c", _IMPORT_THE_LOOP],
-        capture_output=True,
-        text=True,
-        check=False,
-        timeout=120,
-    )
-    assert done.returncode == 0, done.stderr
+    done = _run_python(_IMPORT_THE_LOOP)
     assert "dea_controller.nodes.pbsmc_controller_node" in done.stdout
+
+
+_IMPORT_THE_NODES = """
+import importlib, pkgutil, sys
+
+class Refuse:
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] == "numba":
+            raise ImportError(f"{name} is not installed here")
+        return None
+
+sys.meta_path.insert(0, Refuse())
+import dea_controller.nodes
+names = [info.name for info in pkgutil.iter_modules(dea_controller.nodes.__path__,
+                                                     "dea_controller.nodes.")]
+names += ["dea_plant_sim.plant_sim_node", "dea_hardware.hardware_driver_node",
+          "dea_controller.recording.recorder_node", "dea_controller.recording.play_node"]
+for name in names:
+    importlib.import_module(name)
+print(len(names))
+"""
+
+
+def test_the_nodes_import_without_numba() -> None:
+    """No node imports the batched simulation's compiler (numba: a dependency of the offline
+    searches only, and some 0.4 s of import that every node start would pay)."""
+    done = _run_python(_IMPORT_THE_NODES)
+    assert int(done.stdout) >= 8
 
 
 _IMPORT_EVERYTHING = """
@@ -187,14 +217,7 @@ print(len(imported), changed)
 
 def test_importing_every_module_changes_nothing_in_the_process() -> None:
     """No environment variable, thread, signal handler or working directory is touched."""
-    done = subprocess.run(
-        [sys.executable, "-c", _IMPORT_EVERYTHING.format(packages=PACKAGES)],
-        capture_output=True,
-        text=True,
-        check=False,
-        timeout=120,
-    )
-    assert done.returncode == 0, done.stderr
+    done = _run_python(_IMPORT_EVERYTHING.format(packages=PACKAGES))
     count, changed = done.stdout.split(" ", 1)
     assert int(count) > 60
     assert changed.strip() == "[]"

@@ -14,6 +14,7 @@
   <exec_depend>dea_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-threadpoolctl</exec_depend>
 
   <export>

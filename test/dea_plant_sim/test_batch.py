@@ -6,18 +6,16 @@ import dataclasses
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
 
+from dea_plant_sim import batch_kernel
 from dea_plant_sim.batch import (
     BatchedDeaPlant,
     BatchParams,
-    batch_dynamics,
-    batch_jacobian,
-    expm_batch,
+    lane_order,
     simulate_open_loop_batch,
 )
-from dea_plant_sim.model import DeaModelParams, dea_dynamics, dea_jacobian
-from dea_plant_sim.plant import simulate_open_loop
+from dea_plant_sim.model import DeaModelParams
+from dea_plant_sim.plant import DeaPlant, simulate_open_loop
 
 TABLE_1 = DeaModelParams()
 
@@ -46,40 +44,68 @@ def sine_voltages(steps: int, dt: float, frequency: float = 4.0) -> np.ndarray:
     return voltages
 
 
-def test_expm_batch_equals_scipys_expm_for_each_matrix() -> None:
-    """Random matrices of 1-norm 0.01-64: each within 1e-12 of scipy.linalg.expm, relative to
-    its largest entry (the two differ by 2e-16 at small norms, 1e-13 at the largest)."""
-    rng = np.random.default_rng(3)
-    scales = np.geomspace(1e-3, 8.0, 40)
-    matrices = rng.normal(size=(40, 7, 7)) * scales[:, None, None]
-    for a, b in zip(expm_batch(matrices), matrices, strict=True):
-        reference = expm(b)
-        assert np.abs(a - reference).max() <= 1e-12 * np.abs(reference).max()
+def test_one_step_of_any_length_equals_the_plant_alone() -> None:
+    """One step from a moving state, of 0.1 ms to 50 ms (identification's longest step; from
+    no halving of the augmented matrix to about fifteen): each of 40 plants within +-10x of
+    Table 1 lands within 1e-12 of DeaPlant.step's state (scipy's expm), relative to the
+    state's largest entry; a plant given 0 s stays exactly where it is."""
+    plants = plants_around_table_1(40, 10.0, seed=8)
+    lengths = np.geomspace(1e-4, 0.05, 40)
+    lengths[7] = 0.0
+    moving = [DeaPlant(plant, max_voltage=4000.0) for plant in plants]
+    batch = BatchedDeaPlant(plants, max_voltage=4000.0)
+    for _ in range(20):  # 20 ms under 1.5 kV from rest: every state entry non-zero
+        batch.step(1500.0, 1e-3)
+        for alone in moving:
+            alone.step(1500.0, 1e-3)
+    start = batch.state
+    batch.step(2500.0, lengths)
+    after = batch.state
+    for i, (alone, length) in enumerate(zip(moving, lengths, strict=True)):
+        if length == 0.0:
+            assert np.array_equal(after[i], start[i])
+            continue
+        alone.step(2500.0, float(length))
+        assert np.abs(after[i] - alone.state).max() <= 1e-12 * np.abs(alone.state).max()
 
 
-def test_a_matrix_exponential_does_not_depend_on_the_rest_of_the_batch() -> None:
-    """Bit for bit: each matrix of a stack gives what it gives alone (a split batch, over
-    processes or machines, gives the same numbers)."""
-    rng = np.random.default_rng(4)
-    matrices = rng.normal(size=(9, 7, 7)) * np.geomspace(0.01, 30.0, 9)[:, None, None]
-    together = expm_batch(matrices)
-    for i in range(9):
-        assert np.array_equal(together[i], expm_batch(matrices[i : i + 1])[0])
+def test_a_plant_does_not_depend_on_the_rest_of_the_batch() -> None:
+    """Bit for bit: each of 70 plants (three lane groups, the last one short) gives alone, and
+    in a batch shuffled into other lanes beside other plants, what it gives in the whole batch
+    (a batch split over processes or machines gives the same numbers)."""
+    plants = plants_around_table_1(70, 10.0, seed=9)
+    voltages = sine_voltages(120, 2e-3, frequency=2.0)
+    together = simulate_open_loop_batch(voltages, 2e-3, plants)
+    shuffled = np.random.default_rng(10).permutation(70)[:45]
+    mixed = simulate_open_loop_batch(voltages, 2e-3, [plants[i] for i in shuffled])
+    for row, i in zip(mixed, shuffled, strict=True):
+        assert np.array_equal(row, together[i], equal_nan=True)
+    for i in (0, 31, 32, 69):
+        alone = simulate_open_loop_batch(voltages, 2e-3, [plants[i]])
+        assert np.array_equal(alone[0], together[i], equal_nan=True)
 
 
-def test_batched_dynamics_and_jacobian_are_the_scalar_ones_per_plant() -> None:
-    """Eq. (A.2) and its Jacobian for 6 plants at arbitrary states equal the one-plant
-    functions exactly (the same operations in the same order)."""
-    plants = plants_around_table_1(6, 1.3, seed=1)
-    p = BatchParams.from_model(plants)
-    rng = np.random.default_rng(5)
-    x = rng.normal(size=(6, 6)) * 1e-4
-    u = rng.uniform(0.0, 4000.0, size=6)
-    f, jac = batch_dynamics(0.0, x, u, p), batch_jacobian(0.0, x, u, p)
-    for i, plant in enumerate(plants):
-        si = plant.to_si()
-        assert np.array_equal(f[i], dea_dynamics(0.0, x[i], float(u[i]), si))
-        assert np.array_equal(jac[i], dea_jacobian(0.0, x[i], float(u[i]), si))
+def test_a_run_is_its_steps_one_by_one() -> None:
+    """BatchedDeaPlant.run (one compiled call) gives what step() S times gives, bit for bit,
+    for voltages shared or per plant, and steps of unequal lengths."""
+    plants = plants_around_table_1(5, 1.3, seed=11)
+    voltages = np.array([sine_voltages(50, 1e-3, f) for f in (0.5, 1.0, 2.0, 4.0, 8.0)])
+    lengths = np.linspace(1e-3, 4e-3, 50)
+    run = BatchedDeaPlant(plants).run(voltages, lengths)
+    stepped = BatchedDeaPlant(plants)
+    for k in range(50):
+        stepped.step(voltages[:, k], lengths[k])
+        assert np.array_equal(run[:, k], stepped.position)
+
+
+def test_the_lanes_take_plants_of_alike_stiffness_side_by_side() -> None:
+    """lane_order sorts by the balanced Jacobian's norm: Table 1 scaled 10x stiffer in every
+    branch comes after Table 1 scaled 10x softer, whatever the order given."""
+    soft = dataclasses.replace(TABLE_1, k1=TABLE_1.k1 / 10, k2=TABLE_1.k2 / 10)
+    stiff = dataclasses.replace(TABLE_1, k1=TABLE_1.k1 * 10, k2=TABLE_1.k2 * 10)
+    order = lane_order(BatchParams.from_model([stiff, TABLE_1, soft]))
+    assert order.tolist() == [2, 1, 0]
+    assert batch_kernel.LANES >= 8
 
 
 @pytest.mark.parametrize("dt", [1e-3, 2e-2])
@@ -148,7 +174,9 @@ def test_one_voltage_sequence_per_plant() -> None:
         (lambda: BatchedDeaPlant([TABLE_1], min_voltage=5.0, max_voltage=1.0), "min_voltage"),
         (lambda: BatchedDeaPlant([TABLE_1]).step(1.0, -1e-3), "dt must be"),
         (lambda: simulate_open_loop_batch(np.zeros((2, 5)), 1e-3, [TABLE_1]), "voltages must"),
-        (lambda: expm_batch(np.zeros((3, 2, 4))), "square matrices"),
+        (lambda: BatchedDeaPlant([TABLE_1]).run(np.zeros(3), -1e-3), "lengths must"),
+        (lambda: BatchedDeaPlant([TABLE_1]).run(np.zeros(3), np.zeros(3)), "lengths must"),
+        (lambda: BatchedDeaPlant([TABLE_1]).run(np.zeros((2, 3)), 1e-3), "voltages must"),
     ],
 )
 def test_bad_input_is_refused_with_the_reason(call: object, reason: str) -> None:

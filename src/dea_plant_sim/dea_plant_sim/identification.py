@@ -25,6 +25,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -79,7 +80,7 @@ class _Schedule:
 
     held: FloatArray  # V, the RMS of the record's voltages over each step
     lengths: list[int]  # samples per step
-    edges: FloatArray  # the sample index each step ends at, from 0
+    edges: NDArray[np.int64]  # the sample index each step ends at, from 0
 
 
 def _schedule(record: OpenLoopRecord) -> _Schedule:
@@ -128,27 +129,29 @@ def predict_batch(
 
 
 def _predict_records(batch: BatchParams, records: Sequence[OpenLoopRecord]) -> list[FloatArray]:
-    """:func:`predict_batch` of each record: one batched simulation per record.
+    """:func:`predict_batch` of each record."""
+    return [
+        _interpolate(_step_ends(batch, record), _schedule(record).edges, record.voltage.size)
+        for record in records
+    ]
 
-    Not one simulation of them all: a record's coarse steps take the exponential several
-    more squarings than 1 ms steps, and a batch mixing them squares every plant as often
-    (measured: half the evaluations per second).
+
+def _step_ends(batch: BatchParams, record: OpenLoopRecord) -> FloatArray:
+    """The batch's positions (m) from rest through the record's schedule, (B, S + 1).
+
+    Column k is the position at the schedule's edge k (column 0 the start, 0 m).
+
+    One batched simulation per record, not one of them all: a record's coarse steps take the
+    exponential several more squarings than 1 ms steps, and a batch mixing them squares every
+    plant as often (measured: half the evaluations per second).
     """
-    predicted = []
-    for record in records:
-        schedule = _schedule(record)
-        plant = BatchedDeaPlant(batch, max_voltage=_NO_LIMIT)
-        after = np.zeros((plant.size, schedule.held.size + 1))
-        for i, (voltage, length) in enumerate(
-            zip(schedule.held.tolist(), schedule.lengths, strict=True)
-        ):
-            plant.step(voltage, length * record.dt)
-            after[:, i + 1] = plant.position
-        predicted.append(_interpolate(after, schedule.edges, record.voltage.size))
-    return predicted
+    schedule = _schedule(record)
+    plant = BatchedDeaPlant(batch, max_voltage=_NO_LIMIT)
+    after = plant.run(schedule.held, np.asarray(schedule.lengths) * record.dt)
+    return np.hstack((np.zeros((plant.size, 1)), after))
 
 
-def _interpolate(after: FloatArray, edges: FloatArray, samples: int) -> FloatArray:
+def _interpolate(after: FloatArray, edges: NDArray[np.int64], samples: int) -> FloatArray:
     """np.interp of each row at the samples 0..samples-1 (the rows share the abscissae)."""
     at = np.arange(samples)
     index = np.clip(np.searchsorted(edges, at, side="right") - 1, 0, edges.size - 2)
@@ -157,13 +160,60 @@ def _interpolate(after: FloatArray, edges: FloatArray, samples: int) -> FloatArr
     return after[:, index] + weight * (after[:, index + 1] - after[:, index])
 
 
-def errors_percent(measured: FloatArray, predicted: FloatArray) -> FloatArray:
-    """(measured - predicted) in % of the measured range."""
+@numba.njit(cache=True)
+def _add_record_errors(
+    after: FloatArray,
+    edges: NDArray[np.int64],
+    measured: FloatArray,
+    span: float,
+    squares: FloatArray,
+    compensation: FloatArray,
+    largest: FloatArray,
+) -> None:
+    """Add one record to each plant's running terms of eq. (16) (compiled).
+
+    The errors are ``e = 100 (measured - predicted) / span`` (%), predicted as
+    :func:`_interpolate` does (the same arithmetic), without building the (B, n) arrays.
+    ``squares`` + ``compensation`` is the sum of e^2 (Neumaier's compensated sum: its rounding
+    does not grow with the record's length), ``largest`` the largest |e|, inf once an error is
+    not finite.
+    """
+    for plant in range(after.shape[0]):
+        total, carry, peak = squares[plant], compensation[plant], largest[plant]
+        for k in range(edges.shape[0] - 1):
+            low, high = edges[k], edges[k + 1]
+            start = after[plant, k]
+            rise = after[plant, k + 1] - start
+            for sample in range(low, high):
+                weight = (sample - low) / (high - low)
+                error = 100.0 * (measured[sample] - (start + weight * rise)) / span
+                square = error * error
+                added = total + square
+                if abs(total) >= square:
+                    carry += (total - added) + square
+                else:
+                    carry += (square - added) + total
+                total = added
+                size = abs(error)
+                if not math.isfinite(size):
+                    peak = math.inf
+                elif size > peak:
+                    peak = size
+        squares[plant], compensation[plant], largest[plant] = total, carry, peak
+
+
+def _span(measured: FloatArray) -> float:
+    """The measured range (m); ValueError if it is 0 (the errors are in % of it)."""
     span = float(np.max(measured) - np.min(measured))
     if span <= 0.0:
         msg = "a record whose displacement never changes cannot be fitted"
         raise ValueError(msg)
-    return 100.0 * (measured - predicted) / span
+    return span
+
+
+def errors_percent(measured: FloatArray, predicted: FloatArray) -> FloatArray:
+    """(measured - predicted) in % of the measured range."""
+    return 100.0 * (measured - predicted) / _span(measured)
 
 
 def loss(
@@ -198,13 +248,21 @@ def loss_batch(
 
     inf for a set whose plant failed (pull-in) on any record.
     """
-    predicted = _predict_records(BatchParams.from_model(params), records)
-    errors = np.concatenate(
-        [errors_percent(r.displacement, p) for r, p in zip(records, predicted, strict=True)],
-        axis=1,
-    )
+    batch = BatchParams.from_model(params)
+    squares, compensation, largest = (np.zeros(batch.size) for _ in range(3))
+    for record in records:
+        _add_record_errors(
+            _step_ends(batch, record),
+            _schedule(record).edges,
+            np.ascontiguousarray(record.displacement, dtype=np.float64),
+            _span(record.displacement),
+            squares,
+            compensation,
+            largest,
+        )
+    samples = sum(record.voltage.size for record in records)
     with np.errstate(over="ignore", invalid="ignore"):  # a candidate that ran away: inf
-        costs = w1 * np.mean(errors**2, axis=1) + w2 * np.max(np.abs(errors), axis=1)
+        costs = w1 * ((squares + compensation) / samples) + w2 * largest
     return np.where(np.isfinite(costs), costs, math.inf)
 
 

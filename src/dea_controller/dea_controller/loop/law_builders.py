@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping, Sequence
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 from dea_controller.laws.base import Controller
 from dea_controller.laws.catalogue import OPEN_LOOP, PBSMC, PID
@@ -32,10 +32,12 @@ from dea_controller.laws.pid import (
     PidController,
     PidGains,
 )
-from dea_controller.loop.batch_loop import BatchController
 from dea_controller.loop.voltage_map import VoltageMap
 from dea_interfaces.parameters import ParameterSpec, ParameterValue
 from dea_plant_sim.model import DeaModelParams, quasi_static_voltage
+
+if TYPE_CHECKING:  # the batched loop (and its compiled plant) is not a node's to import
+    from dea_controller.loop.batch_loop import BatchController
 
 ParameterValues = Mapping[str, ParameterValue]
 
