@@ -3,8 +3,8 @@
 Each plant takes the exponential Rosenbrock-Euler step of
 :class:`~dea_plant_sim.integrator.ExponentialEulerStepper`, ``x1 = x0 + h phi1(h J) f0``: the
 last column of the exponential of the augmented matrix ``h [[J, f0], [0, 0]]`` (7 x 7), by
-scaling and squaring with a Taylor series of degree 18 (Paterson-Stockmeyer) on a matrix
-scaled to 1-norm <= 1 (the remainder is under a double's rounding there).
+scaling and squaring with a Taylor series of degree 23 (Paterson-Stockmeyer) on the matrix
+halved to 1-norm <= 2 (the remainder is under a double's rounding there).
 
 Why compiled, and laid out this way. Stepping hundreds of plants with numpy spends the time in
 per-call overhead and in temporaries, and a stack of exponentials must square every matrix as
