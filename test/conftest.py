@@ -44,6 +44,21 @@ def old_displacement_bag(tmp_path: Path) -> Path:
     return path
 
 
+def _scheduler_address(info: Path, scheduler: subprocess.Popen[bytes], deadline: float) -> str:
+    """The address in the scheduler's file, once the file is whole.
+
+    The scheduler writes it once it listens; the file exists before its contents do (a reader
+    between the two finds it empty), so it is read until it parses.
+    """
+    while True:
+        assert scheduler.poll() is None, "the Dask scheduler exited"
+        assert time.monotonic() < deadline, "the Dask scheduler never came up"
+        try:
+            return str(json.loads(info.read_text())["address"])
+        except (FileNotFoundError, json.JSONDecodeError, KeyError):
+            time.sleep(0.05)
+
+
 @pytest.fixture(scope="session")
 def dask_scheduler(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     """The address of a real Dask cluster: a scheduler and 2 single-threaded worker processes.
@@ -71,12 +86,7 @@ def dask_scheduler(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     )
     processes = [scheduler]
     try:
-        deadline = time.monotonic() + 60.0
-        while not info.exists():  # the scheduler writes it once it listens
-            assert scheduler.poll() is None, "the Dask scheduler exited"
-            assert time.monotonic() < deadline, "the Dask scheduler never came up"
-            time.sleep(0.05)
-        address = json.loads(info.read_text())["address"]
+        address = _scheduler_address(info, scheduler, deadline=time.monotonic() + 60.0)
         processes.append(
             subprocess.Popen(
                 [
