@@ -130,13 +130,15 @@ def predict_batch(
 
 def _predict_records(batch: BatchParams, records: Sequence[OpenLoopRecord]) -> list[FloatArray]:
     """:func:`predict_batch` of each record."""
-    return [
-        _interpolate(_step_ends(batch, record), _schedule(record).edges, record.voltage.size)
-        for record in records
-    ]
+    predicted = []
+    for record in records:
+        schedule = _schedule(record)
+        after = _step_ends(batch, record, schedule)
+        predicted.append(_interpolate(after, schedule.edges, record.voltage.size))
+    return predicted
 
 
-def _step_ends(batch: BatchParams, record: OpenLoopRecord) -> FloatArray:
+def _step_ends(batch: BatchParams, record: OpenLoopRecord, schedule: _Schedule) -> FloatArray:
     """The batch's positions (m) from rest through the record's schedule, (B, S + 1).
 
     Column k is the position at the schedule's edge k (column 0 the start, 0 m).
@@ -145,7 +147,6 @@ def _step_ends(batch: BatchParams, record: OpenLoopRecord) -> FloatArray:
     exponential several more squarings than 1 ms steps, and a batch mixing them squares every
     plant as often (measured: half the evaluations per second).
     """
-    schedule = _schedule(record)
     plant = BatchedDeaPlant(batch, max_voltage=_NO_LIMIT)
     after = plant.run(schedule.held, np.asarray(schedule.lengths) * record.dt)
     return np.hstack((np.zeros((plant.size, 1)), after))
@@ -175,8 +176,8 @@ def _add_record_errors(
     The errors are ``e = 100 (measured - predicted) / span`` (%), predicted as
     :func:`_interpolate` does (the same arithmetic), without building the (B, n) arrays.
     ``squares`` + ``compensation`` is the sum of e^2 (Neumaier's compensated sum: its rounding
-    does not grow with the record's length), ``largest`` the largest |e|, inf once an error is
-    not finite.
+    does not grow with the record's length), ``largest`` the largest |e|. A non-finite error
+    leaves the sum non-finite, which the caller scores inf.
     """
     for plant in range(after.shape[0]):
         total, carry, peak = squares[plant], compensation[plant], largest[plant]
@@ -194,11 +195,7 @@ def _add_record_errors(
                 else:
                     carry += (square - added) + total
                 total = added
-                size = abs(error)
-                if not math.isfinite(size):
-                    peak = math.inf
-                elif size > peak:
-                    peak = size
+                peak = max(peak, abs(error))
         squares[plant], compensation[plant], largest[plant] = total, carry, peak
 
 
@@ -251,9 +248,10 @@ def loss_batch(
     batch = BatchParams.from_model(params)
     squares, compensation, largest = (np.zeros(batch.size) for _ in range(3))
     for record in records:
+        schedule = _schedule(record)
         _add_record_errors(
-            _step_ends(batch, record),
-            _schedule(record).edges,
+            _step_ends(batch, record, schedule),
+            schedule.edges,
             np.ascontiguousarray(record.displacement, dtype=np.float64),
             _span(record.displacement),
             squares,
