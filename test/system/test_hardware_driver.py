@@ -439,7 +439,10 @@ def kill_and_measure(
     """Signal ``victim`` mid-run; the s from then until the applied voltage is 0 V for good.
 
     For good: 200 frames at 0 V after the longest the bound allows; or, with ``link_lost``
-    (no frame can be sent any more), the last frame at 0 V and the link reported down.
+    (no frame can be sent any more), the link reported down and the voltages applied since
+    the kill ending at 0 V. Since the kill: the loop may have been at 0 V when it came (the
+    trough of the reference), and the link-down status can arrive before the driver's 0 V on
+    its own topic (one CI run saw exactly that).
     """
     seen = run.side.seen
     assert seen.wait(loop_running, START), run.logs()
@@ -449,7 +452,7 @@ def kill_and_measure(
 
     def for_good(s: Seen) -> bool:
         if link_lost:
-            return s.diagnostics[-1]["link"] == "down" and s.applied[-1][1] == 0.0
+            return s.diagnostics[-1]["link"] == "down" and zero_after(s, t_kill) is not None
         return held_at_zero(s, settled, 200)
 
     held = seen.wait(for_good, 10.0)
