@@ -17,6 +17,7 @@ from dea_controller.experiments.tuning import (
     FAILED,
     VOLTAGE_MAP,
     candidate_costs,
+    candidate_scores,
     case_errors,
     case_score,
     cost,
@@ -178,6 +179,26 @@ def test_the_mean_statistic_scores_each_case_by_its_draws_mean_and_the_cost_by_i
         candidate_costs(candidates, "pid", cases, "median")
     with pytest.raises(ValueError, match="statistic must be one of"):
         tune("pid", cases, statistic="median")
+
+
+def test_the_scores_under_every_statistic_from_one_simulation_are_each_statistics_costs() -> None:
+    """candidate_scores (what tune_gains reports on the fresh draws) gives, per statistic,
+    exactly what candidate_costs gives under that statistic alone, in the candidates' order,
+    FAILED for a refused candidate under both; an unknown statistic is refused."""
+    cases = with_seeds([c for c in training_cases() if c.name.startswith("sine 4 Hz")], (0, 1))
+    candidates = [
+        default_gains("pid"),
+        {"kp": -1.0, "ki": 1.0, "kd": 1.0},
+        {"kp": 300.0, "ki": 3e5, "kd": 0.01},
+    ]
+    scores = candidate_scores(candidates, "pid", cases)
+    assert list(scores) == list(tuning.DRAW_STATISTICS)
+    for statistic, costs in scores.items():
+        assert costs == candidate_costs(candidates, "pid", cases, statistic)
+        assert costs[1] == FAILED
+    assert scores["mean"][0] < scores["worst"][0]
+    with pytest.raises(ValueError, match="statistic must be one of"):
+        candidate_scores(candidates, "pid", cases, ("worst", "median"))
 
 
 def test_a_loop_that_fails_costs_the_most() -> None:

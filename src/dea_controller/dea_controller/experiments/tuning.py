@@ -368,13 +368,32 @@ def candidate_costs(
     candidate still standing (one that failed an earlier batch costs ``FAILED`` and is not
     simulated further); a candidate's cost is its own, whatever else is in the batch.
     """
-    draw_statistic([0.0], statistic)  # refuses an unknown statistic before any simulation
-    worst = {i: 0.0 for i, gains in enumerate(candidates) if _builds(kind, gains)}
+    return candidate_scores(candidates, kind, cases, (statistic,))[statistic]
+
+
+def candidate_scores(
+    candidates: Sequence[Mapping[str, float]],
+    kind: str,
+    cases: Sequence[Case],
+    statistics: Sequence[str] = DRAW_STATISTICS,
+) -> dict[str, list[float]]:
+    """:func:`candidate_costs` under each of ``statistics``, from one simulation of each run.
+
+    A candidate fails under every statistic or under none (:func:`draw_statistic`), so which
+    candidates are still standing does not depend on the statistic.
+    """
+    for statistic in statistics:  # refuses an unknown statistic before any simulation
+        draw_statistic([0.0], statistic)
+    worst = {
+        statistic: {i: 0.0 for i, gains in enumerate(candidates) if _builds(kind, gains)}
+        for statistic in statistics
+    }
+    standing_of = worst[statistics[0]]
     by_duration: dict[float, list[Case]] = {}
     for case in cases:
         by_duration.setdefault((case.periods + 1) * case.period, []).append(case)
     for group in by_duration.values():
-        standing = [i for i, w in worst.items() if w < FAILED]
+        standing = [i for i, w in standing_of.items() if w < FAILED]
         if not standing:
             break
         runs = [(case, seed) for case in group for seed in case.seeds]
@@ -385,9 +404,13 @@ def candidate_costs(
             reference = open_loop_errors(case)
             for i, e in zip(standing, run_errors, strict=True):
                 shares.setdefault((i, k), []).append(open_loop_share(e, reference))
-        for (i, _), case_shares in shares.items():
-            worst[i] = max(worst[i], draw_statistic(case_shares, statistic))
-    return [min(worst.get(i, FAILED), FAILED) for i in range(len(candidates))]
+        for statistic, costs in worst.items():
+            for (i, _), case_shares in shares.items():
+                costs[i] = max(costs[i], draw_statistic(case_shares, statistic))
+    return {
+        statistic: [min(costs.get(i, FAILED), FAILED) for i in range(len(candidates))]
+        for statistic, costs in worst.items()
+    }
 
 
 @dataclass(frozen=True)
@@ -628,11 +651,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     print("\nheld-out cases:\n" + score_table(args.kind, gain_sets, held_out, statistic), end="")
     fresh = f"seeds {FRESH_SEEDS[0]}-{FRESH_SEEDS[-1]}"
     print(f"\nworst case on {len(FRESH_SEEDS)} latency draws the search never saw ({fresh}):")
-    for name, gains in gain_sets.items():
+    # every gain set and statistic from one batched simulation of each case set's fresh draws
+    fresh_scores = {
+        label: candidate_scores(list(gain_sets.values()), args.kind, with_seeds(cases, FRESH_SEEDS))
+        for label, cases in (("training", training), ("held-out", held_out))
+    }
+    for n, name in enumerate(gain_sets):
         scores = [
-            f"{label} {cost(args.kind, gains, with_seeds(cases, FRESH_SEEDS), stat):.3f}"
+            f"{label} ({stat}) {fresh_scores[label][stat][n]:.3f}"
             for stat in DRAW_STATISTICS
-            for label, cases in ((f"training ({stat})", training), (f"held-out ({stat})", held_out))
+            for label in ("training", "held-out")
         ]
         print(f"  {name}: " + ", ".join(scores))
     print(f"tune_gains: {output} (give it to the node or the sweep with --params-file)")
