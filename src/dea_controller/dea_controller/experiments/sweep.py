@@ -145,6 +145,20 @@ def _tail(node: NodeProcess, lines: int = 6) -> str:
     return " | ".join(text[-lines:]) if text else "(no output)"
 
 
+def exit_reason(status: int, waiting: str | None = None) -> str:
+    """How a node's exit with ``status`` fails a run, ``waiting`` what the sweep waited for.
+
+    A node that ends with status 0 during a wait ran to its end before the run got going: a
+    plant (or driver) ends its run ``duration`` after its first sample, and a loaded machine
+    can keep the recorder from reading its parameters for that long.
+    """
+    if status == 2:
+        return "refused to start"
+    if status == 0 and waiting is not None:
+        return f"ended its run (status 0) before the sweep could go on: {waiting}"
+    return f"exited with status {status}"
+
+
 def node_stats(path: Path) -> dict[str, Any]:
     """A node's stats file, or nothing if it wrote none (it did not get to exit cleanly)."""
     try:
@@ -255,14 +269,18 @@ class Run:
         except ExecutableNotFoundError as error:
             raise RunFailedError(f"{executable} cannot start: {error}") from error
 
-    def _check_processes(self, finished_ok: tuple[str, ...] = ()) -> None:
-        """Raise if a node has exited (``finished_ok`` may exit with status 0)."""
+    def _check_processes(
+        self, finished_ok: tuple[str, ...] = (), waiting: str | None = None
+    ) -> None:
+        """Raise if a node has exited (``finished_ok`` may exit with status 0).
+
+        ``waiting``: what the sweep was waiting for, if anything (:func:`exit_reason`).
+        """
         for name, node in self.nodes.items():
             status = node.returncode
             if status is None or (status == 0 and name in finished_ok):
                 continue
-            what = "refused to start" if status == 2 else f"exited with status {status}"
-            raise RunFailedError(f"{name} {what}: {_tail(node)}")
+            raise RunFailedError(f"{name} {exit_reason(status, waiting)}: {_tail(node)}")
 
     def _wait(
         self,
@@ -274,7 +292,7 @@ class Run:
         """Until the recorder's status satisfies ``condition``; a node exiting meanwhile fails."""
         deadline = time.monotonic() + self.options.start_timeout
         while monitor.wait_for_status(condition, timeout=0.5) is None:
-            self._check_processes()
+            self._check_processes(waiting=what)
             if time.monotonic() > deadline:
                 msg = f"{culprit}: {what} after {self.options.start_timeout:g} s"
                 raise RunFailedError(msg)
