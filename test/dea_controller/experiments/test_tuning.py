@@ -184,7 +184,7 @@ def test_the_mean_statistic_scores_each_case_by_its_draws_mean_and_the_cost_by_i
 def test_the_scores_under_every_statistic_from_one_simulation_are_each_statistics_costs() -> None:
     """candidate_scores (what tune_gains reports on the fresh draws) gives, per statistic,
     exactly what candidate_costs gives under that statistic alone, in the candidates' order,
-    FAILED for a refused candidate under both; an unknown statistic is refused."""
+    FAILED for a refused candidate under both; an unknown statistic, or none, is refused."""
     cases = with_seeds([c for c in training_cases() if c.name.startswith("sine 4 Hz")], (0, 1))
     candidates = [
         default_gains("pid"),
@@ -199,6 +199,8 @@ def test_the_scores_under_every_statistic_from_one_simulation_are_each_statistic
     assert scores["mean"][0] < scores["worst"][0]
     with pytest.raises(ValueError, match="statistic must be one of"):
         candidate_scores(candidates, "pid", cases, ("worst", "median"))
+    with pytest.raises(ValueError, match="at least one statistic is needed"):
+        candidate_scores(candidates, "pid", cases, ())
 
 
 def test_a_loop_that_fails_costs_the_most() -> None:

@@ -382,13 +382,14 @@ def candidate_scores(
     A candidate fails under every statistic or under none (:func:`draw_statistic`), so which
     candidates are still standing does not depend on the statistic.
     """
+    if not statistics:
+        msg = f"at least one statistic is needed (of {', '.join(DRAW_STATISTICS)})"
+        raise ValueError(msg)
     for statistic in statistics:  # refuses an unknown statistic before any simulation
         draw_statistic([0.0], statistic)
-    worst = {
-        statistic: {i: 0.0 for i, gains in enumerate(candidates) if _builds(kind, gains)}
-        for statistic in statistics
-    }
-    standing_of = worst[statistics[0]]
+    built = [i for i, gains in enumerate(candidates) if _builds(kind, gains)]
+    worst = {statistic: dict.fromkeys(built, 0.0) for statistic in statistics}
+    standing_of = worst[statistics[0]]  # the same candidates fail under every statistic
     by_duration: dict[float, list[Case]] = {}
     for case in cases:
         by_duration.setdefault((case.periods + 1) * case.period, []).append(case)
