@@ -2,13 +2,15 @@
 
 The loop is plant_sim + reference_generator + pbsmc_controller as separate processes over DDS
 (own ROS_DOMAIN_ID, localhost only), with the ``recorder`` beside it where a lab would record.
-The floors are two-process ping-pongs (``ping_pong.py``) with the loop's messages, QoS and
-scheduling: paced like the plant (one ping per sample period, whatever came back) for the
-wall-clock loop, one at a time for lockstep (the ceiling of its steps per second). Each floor is
-measured on the stock path (``SingleThreadedExecutor``) and on the loop's own
+The floors are the machine's own (``timer_floor.py``: a process per CPU that only wakes on
+the loop's schedule, measured just before each wall-clock case, since this machine's timekeeping
+changes from minute to minute) and two-process ping-pongs (``ping_pong.py``) with the loop's
+messages, QoS and scheduling: paced like the plant (one ping per sample period, whatever came
+back) for the wall-clock loop, one at a time for lockstep (the ceiling of its steps per second).
+Each ping-pong is measured on the stock path (``SingleThreadedExecutor``) and on the loop's own
 (``EventsExecutor``, the nodes' default ``executor``), and every loop figure is printed with its
-ratio to both. The targets are those of issue 13; the figures are shares and ratios of the
-same run, never a pass or a failure.
+ratio to both, and each on-time share against the bare timer's. The targets are those of
+issue 13; the figures are shares and ratios of the same run, never a pass or a failure.
 
 Cases: lockstep (the default ``clock_period``, and /clock on every sample); realtime with the
 recorder at 1 kHz (default scheduler, then ``realtime_priority:=50``) and at 2 kHz (FIFO); then
@@ -174,6 +176,31 @@ def ping_pong(
     return result
 
 
+def bare_timer(rate: float, seconds: float, priority: int) -> dict[str, Any] | None:
+    """The machine's own floor at ``rate`` (``timer_floor.py``); None if FIFO was refused."""
+    done = subprocess.run(
+        [
+            sys.executable,
+            str(HERE / "timer_floor.py"),
+            "--rate",
+            str(rate),
+            "--seconds",
+            str(seconds),
+            "--realtime-priority",
+            str(priority),
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=seconds + START_TIMEOUT,
+        check=False,
+    )
+    if done.returncode != 0:
+        return None
+    result: dict[str, Any] = json.loads(done.stdout.strip().splitlines()[-1])
+    return result
+
+
 def ratio(a: float, b: float) -> float:
     """``a / b`` of two figures (NaN if ``b`` is 0)."""
     return a / b if b else float("nan")
@@ -249,11 +276,14 @@ def main() -> int:
             Case("1 kHz + recorder + FIFO + 2nd loop", priority=FIFO, load="loop"),
         ]
     runs: dict[str, dict[str, Any]] = {}
+    timers: dict[str, dict[str, Any] | None] = {}  # the bare timer just before each case
     with tempfile.TemporaryDirectory(prefix="dea_bench_") as tmp:
         for case in cases:
+            if case.mode == "realtime" and not case.load:
+                timers[case.label] = bare_timer(case.rate, args.seconds, case.priority)
             runs[case.label] = run_case(case, args.seconds, Path(tmp), domain)
     if args.json:
-        print(json.dumps({"floors": floors, "loops": runs}, indent=2))
+        print(json.dumps({"floors": floors, "timers": timers, "loops": runs}, indent=2))
         return 0
 
     print("floors (bare two-process ping-pong, this run):")
@@ -286,6 +316,20 @@ def main() -> int:
         share = float(r["within_period"])
         met = target(share >= share_target)
         print(f"  {label}: {share:.2%} within one period (>= {share_target:.1%}: {met})")
+        timer = timers[label]
+        if timer is None:
+            print("    the machine's bare timer: not measured (SCHED_FIFO refused)")
+        else:
+            floor = float(timer["within_period"])
+            verdict = (
+                "the target is above this machine's own floor"
+                if floor < share_target
+                else "the floor allows the target"
+            )
+            print(
+                f"    the machine's bare timer just before: {floor:.2%} of wakes within one "
+                f"period (worst CPU; x{ratio(share, floor):.3f} of it): {verdict}"
+            )
         if floor_key is None:
             continue
         for executor in ("single_threaded", "events"):
