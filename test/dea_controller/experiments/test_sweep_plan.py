@@ -8,9 +8,11 @@ from dea_controller.analysis.paper import PAPER_TABLE_3
 from dea_controller.analysis.ringing import RING_THRESHOLD
 from dea_controller.experiments.sweep_plan import (
     COUNTED_TOPICS,
+    KEPT_TIME,
     RunResult,
     RunSpec,
     default_duration,
+    kept_time,
     pbsmc_verdict,
     plan,
     recorded,
@@ -162,6 +164,7 @@ def repeated(
     e_rms: float | None,
     ringing: float | None = 1.0,
     lost: int = 0,
+    on_time: float | None = 0.995,
 ) -> RunResult:
     """A repetition's result; its bag short of ``lost`` displacement samples."""
     spec = RunSpec(controller, "sine", 1.0 / frequency, 3.0 / frequency, repetition)
@@ -178,6 +181,7 @@ def repeated(
         rings=None if ringing is None else ringing > RING_THRESHOLD,
         published=published,
         written=written,
+        on_time=on_time,
     )
 
 
@@ -214,3 +218,36 @@ def test_repetitions_are_summarised_by_median_and_worst_against_lockstep() -> No
     calm = repetition_rows(results[:2], lockstep)
     assert "met wherever measured" in repetition_markdown(calm, "repeated")
     assert repetition_rows(results[:1])[0].worst_ratio is None  # no lockstep run to compare
+
+
+def test_the_runs_that_kept_time_are_counted_and_their_worst_is_set_against_lockstep() -> None:
+    """A repetition kept time if its loop answered KEPT_TIME of its samples within a period;
+    the lowest share is shown, and the worst of the runs that kept time gets its own ratio to
+    lockstep, so that a late machine's runs do not stand for the law; a run without a share
+    (no stats file) did not keep time."""
+    results = [
+        repeated("pbsmc", 1.0, 1, 0.70, 0.30, on_time=0.996),
+        repeated("pbsmc", 1.0, 2, 0.90, 0.28, on_time=KEPT_TIME),
+        repeated("pbsmc", 1.0, 3, 40.0, 9.0, on_time=0.41),
+        repeated("pbsmc", 1.0, 4, 50.0, 9.5, on_time=None),
+        repeated("pid", 1.0, 1, 30.0, 4.0, on_time=0.52),
+    ]
+    assert [kept_time(r) for r in results] == [True, True, False, False, False]
+    lockstep = [result("pbsmc", 1.0, 0.64, 0.27), result("pid", 1.0, 0.39, 0.14)]
+    pid, pbsmc = repetition_rows(results, lockstep)
+    assert (pbsmc.kept, pbsmc.worst_on_time) == (2, 0.41)
+    assert (pbsmc.kept_worst_e_m, pbsmc.kept_worst_e_rms) == (0.90, 0.30)
+    assert pbsmc.kept_worst_ratio == pytest.approx(0.90 / 0.64)
+    assert pbsmc.worst_ratio == pytest.approx(50.0 / 0.64)
+    assert (pid.kept, pid.kept_worst_ratio) == (0, None)
+    assert pbsmc.as_dict()["kept_worst_ratio"] == pytest.approx(0.90 / 0.64)
+    text = repetition_markdown([pid, pbsmc], "repeated")
+    assert "| 41.0% | 2 of 4 | 1.41 |" in text
+    assert "| 52.0% | 0 of 1 | — |" in text
+    assert "NOT met at pid 1 Hz (x76.92), pbsmc 1 Hz (x78.12)" in text
+    assert (
+        "Of the runs that kept time (2 of 5 closed-loop runs), the worst within 1.5x "
+        "lockstep: met wherever one kept time." in text
+    )
+    late = repetition_markdown(repetition_rows(results[2:], lockstep), "repeated")
+    assert "(0 of 3 closed-loop runs), the worst within 1.5x lockstep: no run kept time." in late

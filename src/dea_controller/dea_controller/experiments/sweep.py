@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import shlex
 import subprocess
@@ -508,6 +509,15 @@ class Run:
         for node in reversed(list(self.nodes.values())):
             node.stop()
 
+    def on_time(self) -> float | None:
+        """On the wall clock, the share of samples the loop answered within one period.
+
+        The plant's (or the driver's) own count, from its stats file; None in lockstep, where
+        every sample waits for its answer, or if the plant wrote no statistics.
+        """
+        share = node_stats(self.stats_file).get("within_period") if not self.sim else None
+        return float(share) if isinstance(share, (int, float)) and math.isfinite(share) else None
+
     def published(self) -> dict[str, int]:
         """Messages the nodes say they published, per topic (from the stats files they write)."""
         counts: dict[str, int] = {}
@@ -635,6 +645,7 @@ def run_sweep(
 def _measure(run: Run, result: RunResult) -> None:
     """Fill ``result`` from the run's stats files and, if it completed, from its bag."""
     result.published = run.published()
+    result.on_time = run.on_time()
     if result.error is not None:
         return
     try:
@@ -658,7 +669,8 @@ def _report(label: str, result: RunResult, out: TextIO) -> None:
     """One line per finished run: its figures, or why it failed."""
     paper = result.spec.paper()
     if result.error:
-        out.write(f"{label}: FAILED after {result.wall_time:.1f} s: {result.error}\n")
+        on_time = "" if result.on_time is None else f" ({result.on_time:.1%} on time)"
+        out.write(f"{label}: FAILED after {result.wall_time:.1f} s{on_time}: {result.error}\n")
     else:
         ringing = "unscored" if result.ringing is None else f"{result.ringing:.2f} %"
         ringing += " (RINGS)" if result.rings else ""
@@ -671,7 +683,9 @@ def _report(label: str, result: RunResult, out: TextIO) -> None:
                 if result.live_e_m is not None and result.live_e_rms is not None
                 else ""
             )
-            + f", ringing {ringing}, {result.samples} samples, "
+            + f", ringing {ringing}, "
+            + ("" if result.on_time is None else f"{result.on_time:.1%} on time, ")
+            + f"{result.samples} samples, "
             + f"{result.wall_time:.1f} s; {recorded(result)}\n"
         )
     out.flush()

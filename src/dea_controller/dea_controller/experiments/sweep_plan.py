@@ -11,7 +11,10 @@ measures its overshoot and settling.
 
 On the wall clock a sweep can repeat every run (``repetitions``): the repetitions are
 summarised per controller and frequency, median and worst, against the same run in lockstep
-(:func:`repetition_rows`), with how many of them rang (:mod:`dea_controller.analysis.ringing`).
+(:func:`repetition_rows`), with how many of them rang (:mod:`dea_controller.analysis.ringing`)
+and how many kept time: a run whose loop answered fewer than ``KEPT_TIME`` of its samples
+within one period (by the plant's or driver's own count) measures the machine it ran on as
+much as the law, and the worst of the runs that kept time is given against lockstep apart.
 """
 
 from __future__ import annotations
@@ -162,6 +165,9 @@ class RunResult:
     # %: the run's tracking_monitor at its end (sweep --monitor), from its messages in the bag
     live_e_m: float | None = None
     live_e_rms: float | None = None
+    # share of the loop's samples answered within one sample period, by the plant's (or the
+    # hardware driver's) own count in its stats file; None in lockstep, or without the file
+    on_time: float | None = None
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready fields, with the paper's figures for the run."""
@@ -191,6 +197,7 @@ class RunResult:
             "recovery_time": self.recovery_time,
             "live_e_m": self.live_e_m,
             "live_e_rms": self.live_e_rms,
+            "on_time": self.on_time,
         }
 
 
@@ -295,6 +302,25 @@ def pbsmc_verdict(results: Sequence[RunResult]) -> str | None:
 
 
 WORST_TO_LOCKSTEP_GOAL = 1.5  # issue 13: the worst wall-clock run within 1.5x lockstep's errors
+# a wall-clock run kept time if its loop answered this share of its samples within one period
+# (issue 13's target on the default scheduler)
+KEPT_TIME = 0.99
+
+
+def kept_time(result: RunResult) -> bool:
+    """Whether a wall-clock run's loop answered ``KEPT_TIME`` of its samples within a period."""
+    return result.on_time is not None and result.on_time >= KEPT_TIME
+
+
+def _worst_ratio(
+    e_m: float | None, e_rms: float | None, lockstep_e_m: float | None, lockstep_e_rms: float | None
+) -> float | None:
+    """The larger of e_m's and e_rms's ratios to lockstep's (None without all four, or at 0)."""
+    if e_m is None or e_rms is None or lockstep_e_m is None or lockstep_e_rms is None:
+        return None
+    if lockstep_e_m <= 0.0 or lockstep_e_rms <= 0.0:
+        return None
+    return max(e_m / lockstep_e_m, e_rms / lockstep_e_rms)
 
 
 @dataclass(frozen=True)
@@ -315,23 +341,32 @@ class RepetitionRow:
     rang: int  # repetitions whose commands rang
     worst_ringing: float | None  # %: the largest ringing score of the repetitions
     lockstep_ringing: float | None
+    worst_on_time: float | None  # the lowest on-time share of the repetitions with figures
+    kept: int  # repetitions with figures that kept time (kept_time)
+    kept_worst_e_m: float | None  # %: the worst of those
+    kept_worst_e_rms: float | None
 
     @property
     def worst_ratio(self) -> float | None:
         """The worst repetition's e_m and e_rms over lockstep's, whichever is larger."""
-        if None in (self.worst_e_m, self.worst_e_rms, self.lockstep_e_m, self.lockstep_e_rms):
-            return None
-        assert self.worst_e_m is not None
-        assert self.worst_e_rms is not None
-        assert self.lockstep_e_m is not None
-        assert self.lockstep_e_rms is not None
-        if self.lockstep_e_m <= 0.0 or self.lockstep_e_rms <= 0.0:
-            return None
-        return max(self.worst_e_m / self.lockstep_e_m, self.worst_e_rms / self.lockstep_e_rms)
+        return _worst_ratio(
+            self.worst_e_m, self.worst_e_rms, self.lockstep_e_m, self.lockstep_e_rms
+        )
+
+    @property
+    def kept_worst_ratio(self) -> float | None:
+        """As :attr:`worst_ratio`, over the repetitions that kept time only."""
+        return _worst_ratio(
+            self.kept_worst_e_m, self.kept_worst_e_rms, self.lockstep_e_m, self.lockstep_e_rms
+        )
 
     def as_dict(self) -> dict[str, Any]:
-        """JSON-ready fields, with the ratio."""
-        return {**asdict(self), "worst_ratio": self.worst_ratio}
+        """JSON-ready fields, with the ratios."""
+        return {
+            **asdict(self),
+            "worst_ratio": self.worst_ratio,
+            "kept_worst_ratio": self.kept_worst_ratio,
+        }
 
 
 def repetition_rows(
@@ -350,6 +385,8 @@ def repetition_rows(
         e_m = [r.e_m for r in done if r.e_m is not None]
         e_rms = [r.e_rms for r in done if r.e_rms is not None]
         scores = [r.ringing for r in done if r.ringing is not None]
+        shares = [r.on_time for r in done if r.on_time is not None]
+        kept = [r for r in done if kept_time(r)]
         base = baseline.get(key)
         rows.append(
             RepetitionRow(
@@ -367,6 +404,10 @@ def repetition_rows(
                 rang=sum(1 for r in done if r.rings),
                 worst_ringing=max(scores, default=None),
                 lockstep_ringing=base.ringing if base else None,
+                worst_on_time=min(shares, default=None),
+                kept=len(kept),
+                kept_worst_e_m=max((r.e_m for r in kept if r.e_m is not None), default=None),
+                kept_worst_e_rms=max((r.e_rms for r in kept if r.e_rms is not None), default=None),
             )
         )
     return rows
@@ -374,6 +415,20 @@ def repetition_rows(
 
 def _pair(e_m: float | None, e_rms: float | None) -> str:
     return "—" if e_m is None or e_rms is None else f"{e_m:.2f} / {e_rms:.2f}"
+
+
+def _goal_verdict(ratios: Sequence[tuple[RepetitionRow, float | None]], met: str) -> str:
+    """'1.5x lockstep: NOT met at ...' naming the rows over the goal, or ``met``."""
+    over = [
+        f"{r.controller} {r.frequency:g} Hz (x{q:.2f})"
+        for r, q in ratios
+        if q is not None and q > WORST_TO_LOCKSTEP_GOAL
+    ]
+    return (
+        f"{WORST_TO_LOCKSTEP_GOAL:g}x lockstep: "
+        + ("NOT met at " + ", ".join(over) if over else met)
+        + "."
+    )
 
 
 def repetition_markdown(rows: Sequence[RepetitionRow], title: str) -> str:
@@ -385,11 +440,14 @@ def repetition_markdown(rows: Sequence[RepetitionRow], title: str) -> str:
         "lockstep column is the same run in lockstep; worst / lockstep is the larger of the two "
         f"ratios (goal <= {WORST_TO_LOCKSTEP_GOAL:g}); rang counts the repetitions whose "
         "commands rang (ringing score in % of the voltage's span); an incomplete run's bag lacks "
-        "messages that were published, and its figures are those of what the bag holds.",
+        "messages that were published, and its figures are those of what the bag holds. On "
+        "time is the share of a run's samples its loop answered within one period (the plant's "
+        f"or the driver's count), the lowest of the repetitions; a run kept time at "
+        f">= {KEPT_TIME:.0%}, and the last column is the worst of those against lockstep.",
         "",
         "| Controller | f (Hz) | runs | median | worst | lockstep | worst / lockstep | rang | "
-        "worst ringing (lockstep) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "worst ringing (lockstep) | on time (lowest) | kept time | kept: worst / lockstep |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         ratio = row.worst_ratio
@@ -399,27 +457,28 @@ def repetition_markdown(rows: Sequence[RepetitionRow], title: str) -> str:
         notes = [f"{row.incomplete} incomplete"] if row.incomplete else []
         notes += [f"+{row.failed} failed"] if row.failed else []
         runs = f"{row.runs}" + (f" ({', '.join(notes)})" if notes else "")
+        on_time = "—" if row.worst_on_time is None else f"{row.worst_on_time:.1%}"
+        kept_ratio = row.kept_worst_ratio
         lines.append(
             f"| {CONTROLLER_LABELS[row.controller]} | {row.frequency:g} | {runs} | "
             f"{_pair(row.median_e_m, row.median_e_rms)} | {_pair(row.worst_e_m, row.worst_e_rms)} "
             f"| {_pair(row.lockstep_e_m, row.lockstep_e_rms)} | "
-            f"{'—' if ratio is None else f'{ratio:.2f}'} | {row.rang} of {row.runs} | {ringing} |"
+            f"{'—' if ratio is None else f'{ratio:.2f}'} | {row.rang} of {row.runs} | {ringing} "
+            f"| {on_time} | {row.kept} of {row.runs} | "
+            f"{'—' if kept_ratio is None else f'{kept_ratio:.2f}'} |"
         )
-    ratios = [(row, row.worst_ratio) for row in rows]
-    over = [
-        f"{r.controller} {r.frequency:g} Hz (x{q:.2f})"
-        for r, q in ratios
-        if q is not None and q > WORST_TO_LOCKSTEP_GOAL
-    ]
     closed = [r for r in rows if r.controller != "open_loop"]
     rang = sum(r.rang for r in closed)
     total = sum(r.runs for r in closed)
+    kept = sum(r.kept for r in closed)
     lines += [
         "",
-        (
-            f"Worst run within {WORST_TO_LOCKSTEP_GOAL:g}x lockstep: "
-            + ("NOT met at " + ", ".join(over) if over else "met wherever measured")
-            + "."
+        "Worst run within "
+        + _goal_verdict([(row, row.worst_ratio) for row in rows], "met wherever measured"),
+        f"Of the runs that kept time ({kept} of {total} closed-loop runs), the worst within "
+        + _goal_verdict(
+            [(row, row.kept_worst_ratio) for row in rows],
+            "met wherever one kept time" if kept else "no run kept time",
         ),
         f"Closed-loop runs that rang: {rang} of {total}.",
     ]
