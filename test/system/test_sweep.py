@@ -25,7 +25,7 @@ from dea_controller.experiments.sweep import (
     domain_for,
     run_sweep,
 )
-from dea_controller.experiments.sweep_plan import RunSpec, plan
+from dea_controller.experiments.sweep_plan import KEPT_TIME, RunSpec, plan
 from dea_controller.laws.catalogue import PID
 from dea_controller.recording.bag_reader import node_parameters, read_bag
 from dea_interfaces.msg import ControllerState
@@ -199,6 +199,14 @@ def test_a_repeated_realtime_sweep_is_summarised_against_its_lockstep_run(
     assert row["worst_e_m"] == max(r["e_m"] for r in finished)
     assert row["lockstep_e_m"] == lockstep[0]["e_m"]
     assert row["rang"] == sum(1 for r in finished if r["rings"])
+    # each wall-clock run's on-time share is its plant's own count; lockstep has none
+    for run in summary["runs"]:
+        stats = out / "logs" / f"{Path(run['bag']).name}_plant_stats.json"
+        share = json.loads(stats.read_text())["within_period"] if stats.exists() else None
+        assert run["on_time"] == share
+    assert lockstep[0]["on_time"] is None
+    assert row["worst_on_time"] == min(r["on_time"] for r in finished)
+    assert row["kept"] == sum(1 for r in finished if r["on_time"] >= KEPT_TIME)
     assert "repeated" in (out / "summary.md").read_text()
     for run in [*lockstep, *finished]:
         measured = bag_metrics(Path(run["bag"]), with_ringing=True)
@@ -209,7 +217,8 @@ def test_a_repeated_realtime_sweep_is_summarised_against_its_lockstep_run(
         f"sweep --realtime --repeat 2, pbsmc 4 Hz: worst {row['worst_e_m']:.2f} / "
         f"{row['worst_e_rms']:.2f} % against lockstep {row['lockstep_e_m']:.2f} / "
         f"{row['lockstep_e_rms']:.2f} %, ringing up to {row['worst_ringing']:.2f} %, "
-        f"{row['rang']} of {row['runs']} rang"
+        f"{row['rang']} of {row['runs']} rang, on time down to {row['worst_on_time']:.1%}, "
+        f"{row['kept']} kept time"
     )
 
 
