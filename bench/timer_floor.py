@@ -36,7 +36,7 @@ def wake_lateness(rate: float, seconds: float, priority: int, cpu: int) -> np.nd
     if priority:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     period = 1.0 / rate
-    late = np.empty(round(seconds * rate))
+    late = np.empty(max(1, round(seconds * rate)))
     deadline = time.monotonic() + period
     for i in range(late.size):
         wait = deadline - time.monotonic()
