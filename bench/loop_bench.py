@@ -176,8 +176,8 @@ def ping_pong(
     return result
 
 
-def bare_timer(rate: float, seconds: float, priority: int) -> dict[str, Any] | None:
-    """The machine's own floor at ``rate`` (``timer_floor.py``); None if FIFO was refused."""
+def bare_timer(rate: float, seconds: float, priority: int) -> dict[str, Any]:
+    """The machine's own floor at ``rate`` (``timer_floor.py``), or ``{"error": why}``."""
     done = subprocess.run(
         [
             sys.executable,
@@ -195,8 +195,9 @@ def bare_timer(rate: float, seconds: float, priority: int) -> dict[str, Any] | N
         timeout=seconds + START_TIMEOUT,
         check=False,
     )
-    if done.returncode != 0:
-        return None
+    if done.returncode != 0:  # SCHED_FIFO refused, say
+        lines = done.stderr.strip().splitlines() or [f"exit status {done.returncode}"]
+        return {"error": lines[-1]}
     result: dict[str, Any] = json.loads(done.stdout.strip().splitlines()[-1])
     return result
 
@@ -276,7 +277,7 @@ def main() -> int:
             Case("1 kHz + recorder + FIFO + 2nd loop", priority=FIFO, load="loop"),
         ]
     runs: dict[str, dict[str, Any]] = {}
-    timers: dict[str, dict[str, Any] | None] = {}  # the bare timer just before each case
+    timers: dict[str, dict[str, Any]] = {}  # the bare timer just before each case
     with tempfile.TemporaryDirectory(prefix="dea_bench_") as tmp:
         for case in cases:
             if case.mode == "realtime" and not case.load:
@@ -317,8 +318,8 @@ def main() -> int:
         met = target(share >= share_target)
         print(f"  {label}: {share:.2%} within one period (>= {share_target:.1%}: {met})")
         timer = timers[label]
-        if timer is None:
-            print("    the machine's bare timer: not measured (SCHED_FIFO refused)")
+        if "error" in timer:
+            print(f"    the machine's bare timer: not measured: {timer['error']}")
         else:
             floor = float(timer["within_period"])
             verdict = (
