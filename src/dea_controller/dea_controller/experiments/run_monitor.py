@@ -28,11 +28,23 @@ from dea_controller.recording.recorder_status import (
 class BackgroundNode:
     """An rclpy node in a context of its own on one domain, spun in a daemon thread."""
 
-    def __init__(self, name: str, domain_id: int, *, parameter_services: bool = True) -> None:
-        """Join ``domain_id`` with a node called ``name`` and start spinning it."""
+    def __init__(
+        self, name: str, domain_id: int, *, parameter_services: bool = True, rosout: bool = True
+    ) -> None:
+        """Join ``domain_id`` with a node called ``name`` and start spinning it.
+
+        ``rosout=False`` gives the node no /rosout publisher: rcl keeps one per node name for
+        the whole process and warns ("Publisher already registered") when a second node of
+        the name joins, as the sweep's monitors of runs at once do.
+        """
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = Node(name, context=self.context, start_parameter_services=parameter_services)
+        self.node = Node(
+            name,
+            context=self.context,
+            start_parameter_services=parameter_services,
+            enable_rosout=rosout,
+        )
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
@@ -61,7 +73,7 @@ class RunMonitor(BackgroundNode):
         """Join ``domain_id`` and start listening."""
         self.status = RecorderStatus()
         self._changed = threading.Condition()
-        super().__init__("sweep_monitor", domain_id, parameter_services=False)
+        super().__init__("sweep_monitor", domain_id, parameter_services=False, rosout=False)
         self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_status, 10)
 
     def _on_status(self, msg: DiagnosticArray) -> None:
