@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 .DEFAULT_GOAL := help
 
-.PHONY: help setup build run test lint unit system quick bench lock clean
+.PHONY: help setup build run test lint unit system quick compat bench lock clean
 
 help:
 	@echo "make run     setup if needed, then the paper's Table 3 sweep, one MCAP bag per run,"
@@ -13,6 +13,7 @@ help:
 	@echo "make test    setup if needed, then lint, type checks and the whole test suite"
 	@echo "make lint    ruff and mypy only"
 	@echo "make quick   the unit tests and the system tests on the simulated clock (nothing timed)"
+	@echo "make compat  the unit tests and one lockstep sweep: what CI runs on the other CPythons"
 	@echo "make bench   the benchmarks (loop speed and timing, BLAS threads, bag metrics, delay robustness, the reference lead, the rig's reliability, play, batched simulation, the gain search)"
 	@echo "make lock    re-pin requirements/lock.txt from requirements/requirements.in"
 	@echo "make clean   remove build/, install/, log/ (keeps .venv)"
@@ -38,7 +39,10 @@ system: setup
 	@source env.sh && python -m pytest -m system
 
 quick: setup
-	@source env.sh && python -m pytest -m "(not system or lockstep) and not wallclock"
+	@source env.sh && python -m pytest -n auto -m "(not system or lockstep) and not wallclock"
+
+compat: setup
+	@source env.sh && python -m pytest -n auto -m "(not system and not wallclock) or compat"
 
 bench: setup
 	@source env.sh && python bench/loop_bench.py && python bench/blas_threads_bench.py && python bench/bag_metrics_bench.py && python bench/delay_robustness.py && python bench/reference_lead.py && python bench/reliability.py && python bench/play_bench.py && python bench/batch_bench.py && python bench/batch_loop_bench.py && python bench/tuning_bench.py

@@ -17,6 +17,53 @@ from dea_interfaces.blas_threads import limit_blas_threads
 # the tests step the plant in this process, as a node would: with one BLAS thread
 limit_blas_threads()
 
+WALL_CLOCK_GROUP = "wallclock"
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Under pytest-xdist (``make test``) every test that runs a loop on the wall clock (a
+    system test not in lockstep, or one marked ``wallclock``) goes to one worker, one at a time,
+    as such a loop would run beside a lab's other work; the lockstep tests, whose data do not
+    depend on timing, and the ROS-free ones share the other workers."""
+    for item in items:
+        system = "test/system/" in str(item.fspath).replace("\\", "/")
+        lockstep = item.get_closest_marker("lockstep") is not None
+        if (system and not lockstep) or item.get_closest_marker("wallclock") is not None:
+            item.add_marker(pytest.mark.xdist_group(WALL_CLOCK_GROUP))
+
+
+FIGURE = "figure"  # the user_properties key of a line of figures
+FIGURES: list[str] = []
+
+
+class Figures:
+    """What a test reports: lines for the suite's summary, carried in the test's result (its
+    ``user_properties``), which pytest-xdist sends from the worker that ran it."""
+
+    def __init__(self, item: pytest.Item) -> None:
+        self._item = item
+
+    def append(self, line: str) -> None:
+        self._item.user_properties.append((FIGURE, line))
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    if report.when == "call":
+        FIGURES.extend(str(value) for name, value in report.user_properties if name == FIGURE)
+
+
+@pytest.fixture
+def report(request: pytest.FixtureRequest) -> Figures:
+    """Where a test puts the figures it measured, for the suite's summary."""
+    return Figures(request.node)
+
+
+def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
+    if FIGURES:
+        terminalreporter.section("closed-loop figures measured by the system tests")
+        for line in FIGURES:
+            terminalreporter.write_line(line)
+
 
 @pytest.fixture
 def old_displacement_bag(tmp_path: Path) -> Path:

@@ -13,4 +13,6 @@ ruff format --check src test bench tools
 echo "[test] mypy"
 mypy
 echo "[test] pytest"
-python -m pytest "$@"
+# every core (pytest-xdist): the wall-clock tests one at a time on one worker, the rest spread
+# over the others (test/conftest.py); the 30 slowest tests are listed at the end
+python -m pytest -n auto --dist loadgroup --durations=30 "$@"

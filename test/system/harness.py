@@ -40,7 +40,11 @@ DEEP = QoSProfile(depth=5000)  # a listener must not lose samples while the loop
 
 def _domain_range() -> range:
     """The ROS_DOMAIN_IDs this session may use: 1..100, or ``DEA_TEST_DOMAINS`` ("51-100"), so
-    that two test sessions at once (CI's other interpreters) never share a domain."""
+    that two test sessions at once (CI's other interpreters) never share a domain.
+
+    Under pytest-xdist each worker takes a slice of its own (``PYTEST_XDIST_WORKER`` "gwN" of
+    ``PYTEST_XDIST_WORKER_COUNT``), so that tests running at once never share one either.
+    """
     text = os.environ.get("DEA_TEST_DOMAINS", "1-100")
     first, _, last = text.partition("-")
     try:
@@ -50,6 +54,15 @@ def _domain_range() -> range:
     if not domains or domains.start < 0 or domains.stop > 102:
         msg = f"DEA_TEST_DOMAINS must be 'first-last' within 0-101, got {text!r}"
         raise ValueError(msg)
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+    if worker.startswith("gw"):
+        workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+        size = len(domains) // workers
+        if size < 2:
+            msg = f"{len(domains)} ROS domains cannot be shared out over {workers} workers"
+            raise ValueError(msg)
+        start = domains.start + int(worker[2:]) * size
+        domains = range(start, start + size)
     return domains
 
 

@@ -49,6 +49,8 @@ def processes_on_domains(domains: set[int]) -> list[int]:
     return found
 
 
+@pytest.mark.compat
+@pytest.mark.lockstep
 def test_short_sweep_from_the_command_line(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -276,6 +278,8 @@ def test_lockstep_runs_at_once_give_the_data_of_runs_one_at_a_time(tmp_path: Pat
     }
     for result in done.values():
         assert result.returncode == 0, result.stdout + result.stderr
+        # one monitor per run, two at once: rcl warns of a second rosout publisher of one name
+        assert "already registered" not in result.stdout + result.stderr
     assert "3 at once" in done[3].stdout
     summaries = {
         jobs: json.loads((tmp_path / f"jobs{jobs}" / "summary.json").read_text()) for jobs in done
