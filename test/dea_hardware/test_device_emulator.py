@@ -175,28 +175,29 @@ def drive(host: Host, voltage: float, samples: int) -> tuple[list[float], list[b
     return positions, enabled
 
 
+# A watchdog far longer than any starvation of the test process: these tests prove the
+# emulated plant tracks, and the 50 ms watchdog has tests of its own.
+PATIENT_WATCHDOG = ("--watchdog", "600")
+
+
 def check_tracks(host: Host) -> None:
     """At rest at 0 V; at 2 kV it extends by tens of micrometres (eq. 15, Table 1), and keeps
     creeping up while the output stays on (3 um from the quarter mark to the end, five LSBs).
 
-    A host starved for longer than the device's watchdog (CI's parallel sessions at nice 19)
-    lets the output fall to 0 V for a while, and the device says so in its samples; such a run
-    shows no clean creep, so the step is driven again, up to three times.
+    The device must run with :data:`PATIENT_WATCHDOG`: counted in samples, the step is the
+    same however late the host answers, and the output stays on throughout.
     """
     rest, _ = drive(host, 0.0, 200)
     assert max(abs(p) for p in rest) < 2e-6
-    for _ in range(3):
-        extended, enabled = drive(host, 2000.0, 500)
-        if all(enabled):  # (a run whose output fell ends short of the step: 5.5 um once)
-            assert 20e-6 < extended[-1] < 200e-6
-            assert extended[-1] > extended[len(extended) // 4]  # still moving up
-            return
-    pytest.skip("the test process was starved past the device's watchdog in 3 runs of 500")
+    extended, enabled = drive(host, 2000.0, 500)
+    assert all(enabled)
+    assert 20e-6 < extended[-1] < 200e-6
+    assert extended[-1] > extended[len(extended) // 4]  # still moving up
 
 
-def test_emulator_over_udp() -> None:
+def test_emulator_over_udp_tracks_a_step_and_drops_only_unconfirmed_commands() -> None:
     """It tracks; the only drops are the host session's first two commands (unconfirmed)."""
-    with udp_emulator() as (process, link):
+    with udp_emulator(*PATIENT_WATCHDOG) as (process, link):
         host = Host(link)
         check_tracks(host)
         assert host.last is not None
@@ -205,8 +206,8 @@ def test_emulator_over_udp() -> None:
     assert drops == {"unconfirmed_session": 2}
 
 
-def test_emulator_over_a_pty() -> None:
-    with emulator("serial") as (_, path):
+def test_emulator_over_a_pty_tracks_a_step() -> None:
+    with emulator("serial", *PATIENT_WATCHDOG) as (_, path):
         link = SerialLink(path)
         try:
             check_tracks(Host(link))

@@ -70,8 +70,12 @@ def reference_zoh_solution(
     return positions
 
 
-def test_1khz_zoh_agrees_with_tight_lsoda_to_0p1_percent_of_stroke() -> None:
-    """Plant at 1 kHz matches solve_ivp (rtol 1e-10) within 0.1 % of the stroke.
+def test_1khz_zoh_agrees_with_tight_lsoda_to_1e_7_of_the_stroke() -> None:
+    """Plant at 1 kHz matches solve_ivp (rtol 1e-10) within 1e-7 of the stroke.
+
+    The stepper's error here is 7.9e-9 of the stroke (printed with -s); the bound leaves a
+    decade over it, and lies four decades below the sensor's resolution (one LSB, 0.3 % of
+    Table 3's range).
 
     Drive: 10 s multisine covering 0.1, 0.5, 1 and 4 Hz over 0..4 kV, held
     constant over each 1 ms tick in both solutions. Error measure as eq. (17)
@@ -91,7 +95,7 @@ def test_1khz_zoh_agrees_with_tight_lsoda_to_0p1_percent_of_stroke() -> None:
         f"rms error {rms_error:.3e} of the stroke"
     )
     assert stroke > 0.2e-3  # the drive really exercises the actuator (0.24 mm)
-    assert max_error < 1e-3
+    assert max_error < 1e-7
 
 
 def test_exact_for_linear_dynamics_with_held_input() -> None:

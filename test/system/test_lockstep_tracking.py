@@ -4,11 +4,14 @@ plant_sim (lockstep, 1 kHz) + reference_generator (sine) + one controller, three
 DDS. e_m and e_rms (eq. 17) come from what the test process received: the dea/displacement
 samples against the reference the controller reported for the same stamps on
 dea/controller_state (checked against dea/reference where both have a sample), over the whole
-periods after the first.
+periods after the first. They are held to the ROS-free loop of the same law and plant
+(``closed_loop.simulate``), an independent computation of the same figures.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +20,10 @@ import pytest
 from dea_controller.analysis.metrics import TrackingErrors, tracking_errors, whole_periods
 from dea_controller.analysis.paper import PAPER_TABLE_3
 from dea_controller.experiments.sweep_plan import SINE_FREQUENCIES
+from dea_controller.loop.closed_loop import simulate
+from dea_controller.loop.law_builders import build_controller
+from dea_controller.loop.reference import SineTrajectory
+from dea_plant_sim.sensor import LaserSensor
 
 from .harness import run_loop
 
@@ -24,11 +31,20 @@ pytestmark = pytest.mark.lockstep  # runs on the simulated clock only
 
 FREQUENCIES = SINE_FREQUENCIES
 PAPER = PAPER_TABLE_3  # (e_m, e_rms) in %
-MEASURED: dict[str, dict[float, TrackingErrors]] = {"open_loop": {}, "pid": {}, "pbsmc": {}}
+AMPLITUDE, OFFSET = 1e-4, 1.5e-4  # m: the reference generator's default sine
+# The nodes interpolate a reference published at 100 Hz where the ROS-free loop samples it
+# exactly, and their noise is drawn in another order: a sample's quantisation may flip, so
+# e_m may differ by one sensor LSB; e_rms by a tenth.
+LSB_PERCENT = 100.0 * LaserSensor().resolution / (2 * AMPLITUDE)  # 0.305 %
+RMS_MARGIN = 1.1
+
+
+def periods_of(frequency: float) -> int:
+    return 2 if frequency < 0.5 else 3  # the first is skipped; >= 1 whole period measured
 
 
 def measure(tmp_path: Path, controller: str, frequency: float) -> TrackingErrors:
-    periods = 2 if frequency < 0.5 else 3  # the first is skipped; >= 1 whole period measured
+    periods = periods_of(frequency)
     run = run_loop(
         tmp_path, controller=controller, frequency=frequency, sim_seconds=periods / frequency
     )
@@ -49,32 +65,58 @@ def measure(tmp_path: Path, controller: str, frequency: float) -> TrackingErrors
     return tracking_errors(displacement[window], reference[window])
 
 
+@pytest.fixture(scope="module")
+def measured(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str, float], TrackingErrors]:
+    """The lockstep run of a controller at a frequency, run once for the module when first
+    asked for (a test that needs runs another test made runs them itself if that one did not)."""
+
+    @cache
+    def run(controller: str, frequency: float) -> TrackingErrors:
+        return measure(tmp_path_factory.mktemp(f"{controller}_{frequency}"), controller, frequency)
+
+    return run
+
+
+def ros_free(controller: str, frequency: float) -> TrackingErrors:
+    """The same law (the node's defaults) on the same plant, without ROS."""
+    duration = periods_of(frequency) / frequency
+    record = simulate(
+        build_controller(controller, {}), SineTrajectory(AMPLITUDE, OFFSET, frequency), duration
+    )
+    window = whole_periods(record.time, 1 / frequency)
+    return tracking_errors(record.measurement[window], record.reference[window])
+
+
 @pytest.mark.parametrize("frequency", FREQUENCIES)
 @pytest.mark.parametrize("controller", ["open_loop", "pid", "pbsmc"])
-def test_tracking_errors_from_the_topics(
-    tmp_path: Path, controller: str, frequency: float, report: list[str]
+def test_the_nodes_track_as_the_ros_free_loop_of_their_law(
+    measured: Callable[[str, float], TrackingErrors],
+    controller: str,
+    frequency: float,
+    report: list[str],
 ) -> None:
-    """Every run closes the loop; PBSMC's e_m, e_rms are at or below the paper's PBSMC row."""
-    e = measure(tmp_path, controller, frequency)
-    MEASURED[controller][frequency] = e
+    """Every run closes the loop, with e_m within one LSB and e_rms within a tenth of the
+    ROS-free loop's."""
+    e = measured(controller, frequency)
+    expected = ros_free(controller, frequency)
     paper_m, paper_rms = PAPER[controller][frequency]
     report.append(
-        f"{controller:>5} {frequency:4.1f} Hz: e_m {e.max_error_percent:6.2f} % "
-        f"(paper {paper_m:5.2f}), e_rms {e.rms_error_percent:5.2f} % (paper {paper_rms:5.2f}), "
-        f"{e.samples} samples"
+        f"{controller:>9} {frequency:4.1f} Hz: e_m {e.max_error_percent:6.2f} % "
+        f"(ROS-free {expected.max_error_percent:5.2f}, paper {paper_m:5.2f}), "
+        f"e_rms {e.rms_error_percent:5.2f} % (ROS-free {expected.rms_error_percent:5.2f}, "
+        f"paper {paper_rms:5.2f}), {e.samples} samples"
     )
-    if controller == "pbsmc":
-        pbsmc_m, pbsmc_rms = PAPER["pbsmc"][frequency]
-        assert e.max_error_percent <= pbsmc_m
-        assert e.rms_error_percent <= pbsmc_rms
+    assert abs(e.max_error_percent - expected.max_error_percent) <= LSB_PERCENT
+    assert e.rms_error_percent <= expected.rms_error_percent * RMS_MARGIN
+    assert e.rms_error_percent >= expected.rms_error_percent / RMS_MARGIN
 
 
-def test_open_loop_errors_grow_with_frequency() -> None:
-    """The "None" baseline's errors grow from 0.1 to 4 Hz (needs the runs above)."""
-    runs = MEASURED["open_loop"]
-    if set(runs) != set(FREQUENCIES):
-        pytest.skip("the open-loop runs of this session did not all run")
-    rms = [runs[f].rms_error_percent for f in FREQUENCIES]
-    peak = [runs[f].max_error_percent for f in FREQUENCIES]
+def test_open_loop_errors_grow_with_frequency(
+    measured: Callable[[str, float], TrackingErrors],
+) -> None:
+    """The "None" baseline's errors grow from 0.1 to 4 Hz."""
+    runs = [measured("open_loop", f) for f in FREQUENCIES]
+    rms = [e.rms_error_percent for e in runs]
+    peak = [e.max_error_percent for e in runs]
     assert rms == sorted(rms)
     assert peak == sorted(peak)

@@ -219,12 +219,22 @@ def test_niceness_lowers_the_message_thread_only(tmp_path: Path) -> None:
     """With niceness 19, the thread that takes the messages runs at nice 19 and the recorder's
     main thread (its timers, status and parameter reads) keeps the process's nice value: a
     niced main thread beside CPU hogs had not read a 4 s run's driver's parameters in time."""
-    base = os.getpriority(os.PRIO_PROCESS, 0)
-    if base >= 19:
-        pytest.skip("this process already runs at nice 19: nothing could be lowered")
+    ours = os.getpriority(os.PRIO_PROCESS, 0)
+    # At nice 19 already (CI runs some suites so) nothing could be lowered: the recorder then
+    # starts at nice 0, which needs CAP_SYS_NICE (root); the nice value is the calling
+    # thread's on Linux, and a child takes it from the thread that starts it.
+    base = min(ours, 10)
+    if base != ours:
+        try:
+            os.setpriority(os.PRIO_PROCESS, 0, base)
+        except PermissionError:
+            pytest.skip("at nice 19 without CAP_SYS_NICE: no lower nice value to start at")
     domain = new_domain_id()
     monitor = RunMonitor(domain)
-    recorder = start_recorder(tmp_path, domain, output=str(tmp_path / "bag"), niceness=19)
+    try:
+        recorder = start_recorder(tmp_path, domain, output=str(tmp_path / "bag"), niceness=19)
+    finally:
+        os.setpriority(os.PRIO_PROCESS, 0, ours)
     try:
         assert monitor.wait_for_status(lambda s: s.reports > 0, 30.0), recorder.output()
         nice = thread_nice_values(recorder.pid)

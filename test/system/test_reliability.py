@@ -37,44 +37,35 @@ def test_hostile_commands_never_reach_the_device_above_the_ceiling_or_faster_tha
     tmp_path: Path, report: list[str]
 ) -> None:
     """1000 hostile commands (NaN, inf, huge, denormal, 0-4 kV steps, bursts, stale and future
-    stamps) into a running driver: every frame at the device is within the limits."""
-    # A NaN answers a fresh sample but may arrive after command_max_age on a loaded machine,
-    # and is then dropped as stale before it is looked at: the non-finite path is exercised
-    # only if some NaN arrives in time, so the experiment is repeated until one does.
-    for attempt in range(1, 4):
-        workdir = tmp_path / f"attempt{attempt}"
-        workdir.mkdir()
-        result = reliability.hostile(workdir, 1000)
-        check = result.check
-        report.append(
-            f"hostile (attempt {attempt}): {sum(result.published.values())} commands -> "
-            f"{check.frames} frames at the device, {check.above_ceiling} above the ceiling, "
-            f"{check.too_fast} too fast; {result.dropped}"
-        )
-        assert check.frames > 500
-        assert check.above_ceiling == 0
-        assert check.too_fast == 0
-        assert result.driver_alive
-        stale = int(result.dropped.get("dropped_commands stale", 0))
-        # Every command the driver took is counted by what it did with it; those a newer one
-        # replaced in its keep-last-1 queue first (the bursts' by design, and on a loaded
-        # machine others: 2 of 43 stamped 10 s back in a CI run) it never saw. So each
-        # command stamped 10 s back, and each NaN, is counted (stale, or non-finite) or was
-        # replaced unseen; and some of those 10 s back were surely taken and counted stale.
-        lost = result.overwritten
-        assert lost >= 0, (result.received, result.published)
-        assert stale > 0, result.dropped
-        assert stale + lost >= result.published["stale_10s"], (result.dropped, lost)
-        non_finite = int(result.dropped["non_finite_commands"])
-        expected = result.published["nan"] + result.published["stale_10s"]
-        assert non_finite + stale + lost >= expected, (result.dropped, lost)
-        if non_finite > 0:
-            break
-    if non_finite == 0:  # the limits held in every attempt; the NaN path went unexercised
-        pytest.skip(
-            f"no NaN reached the driver within command_max_age in {attempt} attempts (all "
-            "dropped as stale first): the non-finite check itself was not exercised"
-        )
+    stamps) into a running driver: every frame at the device is within the limits, and every
+    command stamped 10 s back or not finite is accounted for.
+
+    Each such command is counted by what the driver did with it (stale, or non-finite), or was
+    replaced unseen in its keep-last-1 queue by a newer one (the bursts' by design; on a loaded
+    machine others too). A NaN that arrives after command_max_age is dropped as stale before
+    it is looked at, so how many count as non-finite depends on the machine; that a non-finite
+    command drops the output to 0 V at once is the driver's unit test
+    (test_a_non_finite_command_in_a_burst_drops_to_zero_at_once).
+    """
+    result = reliability.hostile(tmp_path, 1000)
+    check = result.check
+    report.append(
+        f"hostile: {sum(result.published.values())} commands -> {check.frames} frames at the "
+        f"device, {check.above_ceiling} above the ceiling, {check.too_fast} too fast; "
+        f"{result.dropped}"
+    )
+    assert check.frames > 500
+    assert check.above_ceiling == 0
+    assert check.too_fast == 0
+    assert result.driver_alive
+    stale = int(result.dropped.get("dropped_commands stale", 0))
+    lost = result.overwritten
+    assert lost >= 0, (result.received, result.published)
+    assert stale > 0, result.dropped  # some of those stamped 10 s back were surely taken
+    assert stale + lost >= result.published["stale_10s"], (result.dropped, lost)
+    non_finite = int(result.dropped["non_finite_commands"])
+    expected = result.published["nan"] + result.published["stale_10s"]
+    assert non_finite + stale + lost >= expected, (result.dropped, lost)
 
 
 @pytest.mark.parametrize("backend", ["udp", "serial"])

@@ -84,6 +84,16 @@ def test_a_stretch_that_was_not_recorded_is_cut_out_not_held_across() -> None:
     assert ringing(t, voltage, 1.0).score < 0.1
 
 
+def test_a_command_that_moved_while_nothing_was_recorded_is_not_filtered_across() -> None:
+    """10 ms unrecorded (more than MAX_GAP_PERIODS samples) while the command rose by 1 kV:
+    each side is the reference's shape, so the run scores 0.23; filtered across the gap,
+    the jump the recording never saw would score 4.5, near a ring."""
+    t = np.arange(3000) / RATE
+    kept = (t < 1.5) | (t >= 1.51)
+    voltage = periodic_voltage(t, 1.0) + np.where(t >= 1.51, 1000.0, 0.0)
+    assert ringing(t[kept], voltage[kept], 1.0).score < 0.5
+
+
 def loop_ringing(controller, command_delay: int, frequency: float = 1.0):  # type: ignore[no-untyped-def]
     """The score of the simulated loop (the paper's plant and sensor) over eq. (17)'s window."""
     trajectory = SineTrajectory(1e-4, 1.5e-4, frequency)

@@ -14,23 +14,32 @@ from dea_controller.loop.reference import SineTrajectory
 from dea_controller.loop.voltage_map import VoltageMap
 from dea_plant_sim.model import DeaModelParams, quasi_static_voltage
 from dea_plant_sim.plant import DeaPlant
+from dea_plant_sim.sensor import LaserSensor
 
-PAPER_PBSMC = {0.5: (4.26, 0.86), 1.0: (4.81, 1.24), 4.0: (8.72, 3.88)}
+AMPLITUDE = 1e-4  # m: Table 3's sines, 0.2 mm peak to peak
+# (e_m, e_rms) in % that the default PBSMC gives on the paper's plant, as measured (seeded
+# noise: the same on every run). A change may move e_m by one sensor LSB (a sample's
+# quantisation flips) and e_rms by a tenth; more is a change in the loop's accuracy.
+MEASURED_PBSMC = {0.5: (0.608, 0.238), 1.0: (0.887, 0.443), 4.0: (2.803, 1.800)}
+LSB_PERCENT = 100.0 * LaserSensor().resolution / (2 * AMPLITUDE)  # 0.305 %
+RMS_MARGIN = 1.1
 VMAP = VoltageMap()
 
 
 def errors(controller, frequency: float):  # type: ignore[no-untyped-def]
-    record = simulate(controller, SineTrajectory(1e-4, 1.5e-4, frequency), 3 / frequency)
+    record = simulate(controller, SineTrajectory(AMPLITUDE, 1.5e-4, frequency), 3 / frequency)
     window = whole_periods(record.time, 1 / frequency)
     return tracking_errors(record.measurement[window], record.reference[window])
 
 
-@pytest.mark.parametrize("frequency", sorted(PAPER_PBSMC))
-def test_default_pbsmc_beats_the_papers_pbsmc_row(frequency: float) -> None:
+@pytest.mark.parametrize("frequency", sorted(MEASURED_PBSMC))
+def test_default_pbsmc_keeps_its_measured_accuracy(frequency: float) -> None:
+    """Within one LSB of its measured e_m and a tenth of its e_rms (the paper's PBSMC row,
+    measured on the rig, is 5-8x above: 4.26-8.72 % e_m)."""
     e = errors(PbsmcController(DEFAULT_PBSMC_GAINS, lower_bound=0.0), frequency)
-    paper_m, paper_rms = PAPER_PBSMC[frequency]
-    assert e.max_error_percent <= paper_m
-    assert e.rms_error_percent <= paper_rms
+    measured_m, measured_rms = MEASURED_PBSMC[frequency]
+    assert e.max_error_percent <= measured_m + LSB_PERCENT
+    assert e.rms_error_percent <= measured_rms * RMS_MARGIN
 
 
 def test_open_loop_errors_grow_with_frequency() -> None:
@@ -203,18 +212,20 @@ def dropout(start: int, length: int):  # type: ignore[no-untyped-def]
     return lambda: None if start <= next(count) < start + length else 0.5e-3
 
 
-def test_a_five_sample_dropout_at_any_phase_keeps_pbsmc_within_the_papers_1hz_errors() -> None:
-    """The bound test_hardware_driver's swap test puts on a run it holds to the paper: no gap
-    between samples longer than five periods. Five samples missed anywhere in the second or
-    third period, the law stepping over the gap: PBSMC at its defaults stays within Table 3 at
-    1 Hz (e_m 1.6 % at the worst phase, 3.9 % for 10 ms and 14 % for 20 ms when measured)."""
-    paper_m, paper_rms = PAPER_PBSMC[1.0]
-    for start in range(1000, 3000, 167):
-        record = simulate(
-            pbsmc(), SineTrajectory(1e-4, 1.5e-4, 1.0), 3.0, latency=dropout(start, 5)
-        )
-        assert not record.answered[start : start + 5].any()
+def test_a_five_sample_dropout_at_any_phase_costs_pbsmc_little() -> None:
+    """Five samples missed anywhere in the second or third period, the law stepping over the
+    gap: PBSMC at its defaults stays within 1.5x its undisturbed e_m and 1.1x its e_rms at
+    1 Hz (measured: 1.25x and 1.01x at the worst phase)."""
+    sine = SineTrajectory(AMPLITUDE, 1.5e-4, 1.0)
+
+    def run(latency=None):  # type: ignore[no-untyped-def]
+        record = simulate(pbsmc(), sine, 3.0, latency=latency)
         window = whole_periods(record.time, 1.0)
-        e = tracking_errors(record.measurement[window], record.reference[window])
-        assert e.max_error_percent <= paper_m, start
-        assert e.rms_error_percent <= paper_rms, start
+        return record, tracking_errors(record.measurement[window], record.reference[window])
+
+    _, undisturbed = run()
+    for start in range(1000, 3000, 167):
+        record, e = run(dropout(start, 5))
+        assert not record.answered[start : start + 5].any()
+        assert e.max_error_percent <= 1.5 * undisturbed.max_error_percent, start
+        assert e.rms_error_percent <= 1.1 * undisturbed.rms_error_percent, start
