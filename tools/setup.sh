@@ -65,9 +65,17 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 stamp="$venv/.lock-installed"
 if [ ! -f "$stamp" ] || ! cmp -s "$lock" "$stamp"; then
-  say "installing requirements/lock.txt into .venv"
-  "$venv/bin/python" -m pip install -q --disable-pip-version-check --upgrade pip
-  "$venv/bin/python" -m pip install -q --disable-pip-version-check -r "$lock"
+  pip_install() { "$venv/bin/python" -m pip install -q --disable-pip-version-check "$@"; }
+  if pip_install -r "$repo/requirements/bootstrap.txt"; then
+    say "installing requirements/lock.txt into .venv (uv)"
+    # uv reads the CA bundle a machine gives pip (PIP_CERT), as pip does
+    cert=${SSL_CERT_FILE:-${PIP_CERT:-}}
+    ${cert:+env SSL_CERT_FILE="$cert"} "$venv/bin/uv" pip install --quiet \
+      --python "$venv/bin/python" -r "$lock"
+  else
+    say "uv could not be installed: installing requirements/lock.txt with pip"
+    pip_install -r "$lock"
+  fi
   "$venv/bin/python" tools/patch_wheel_cmake.py
   cp "$lock" "$stamp"
 fi
