@@ -104,7 +104,7 @@ class Host:
         self.last: Sample | None = None
 
     def sample(self) -> Sample:
-        # a stall, not a rate: the emulator may run at nice 19 beside busy loops
+        # a stall, not a rate: on a loaded machine the emulator samples late, it does not stop
         sample = self.link.receive(timeout=10.0)
         assert sample is not None, "the emulator stopped sampling (none for 10 s)"
         self.device_session, self.last = sample.session, sample
@@ -162,8 +162,8 @@ def drive(host: Host, voltage: float, samples: int) -> tuple[list[float], list[b
     """Command ``voltage`` once per received sample for ``samples`` samples; the positions, m,
     and whether the device's output was enabled at each.
 
-    Counted in samples, not seconds: a test process starved of the CPU (nice 19 beside a
-    whole suite) once answered so few samples in 0.5 s that the step barely began.
+    Counted in samples, not seconds: a test process starved of the CPU may answer late, and
+    a fixed time would then cover too few samples for the step to show.
     """
     positions: list[float] = []
     enabled: list[bool] = []
@@ -331,9 +331,9 @@ def test_emulator_drives_zero_volts_when_commands_stop() -> None:
             host.answer_until(RIG.dac_code(2000.0))
             host.answer(20, RIG.dac_code(2000.0))
             # up to date with the device: a host starved past the watchdog between two
-            # commands leaves samples of that earlier fall queued, and one of them ended the
-            # test before the fall under test once (CI: its last fall printed 27 ms before
-            # the last command); count only a sample taken a watchdog after the last command
+            # commands leaves samples of that earlier fall queued, and one of them would end
+            # the wait before the fall under test; count only a sample taken a watchdog after
+            # the last command
             host.drain()
             now = host.sample()
             last = host.command(RIG.dac_code(2000.0))  # stamped as it was sent
@@ -478,8 +478,8 @@ def test_thousands_of_valid_crc_frames_from_its_host_are_all_counted_and_survive
                 if k % 16 == 15:
                     host.drain()  # its samples, read as they come
             host.answer_until(RIG.dac_code(2000.0))
-            # the host's last command read before the emulator stops (stopped at once, one was
-            # still unread and uncounted in a CI run at nice 19)
+            # the host's last command read before the emulator stops: stopped at once, a late
+            # emulator may leave it unread and uncounted, and the count below would not add up
             host.drain()
             lost = udp_kernel_drops(device[1]) if backend == "udp" else 0
             line, drops = exit_report(process)

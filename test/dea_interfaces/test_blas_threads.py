@@ -61,7 +61,8 @@ def test_limit_blas_threads_leaves_a_users_setting_alone(name: str) -> None:
 
 
 def test_importing_the_packages_changes_no_environment_variable() -> None:
-    """The nodes' packages have no import side effects (OPENBLAS_NUM_THREADS was one)."""
+    """The nodes' packages have no import side effects: OPENBLAS_NUM_THREADS is set by an
+    explicit limit_blas_threads() call, never by an import."""
     packages = ("dea_plant_sim", "dea_controller", "dea_hardware", "dea_plant_sim.plant")
     assert report(clean_env(), *packages)["import_changed_env"] is False
 
@@ -79,8 +80,9 @@ print(json.dumps(sorted({pool["num_threads"] for pool in threadpool_info()})))
 def test_the_limit_reaches_numpys_and_scipys_blas_even_when_called_before_they_are_imported() -> (
     None
 ):
-    """numpy and scipy each load an OpenBLAS of their own; a limit set before scipy.linalg was
-    imported once left scipy's at two threads (the test suite then spun for minutes)."""
+    """numpy and scipy each load an OpenBLAS of their own, scipy's only when scipy.linalg is
+    imported: a limit that reached only the libraries already loaded would leave scipy's at
+    its default thread count, its threads spinning against each other on a busy machine."""
     out = subprocess.run(
         [sys.executable, "-c", LIMIT_FIRST],
         env=clean_env(),

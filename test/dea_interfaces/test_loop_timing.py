@@ -32,7 +32,7 @@ def test_latency_rate_and_deadline_share() -> None:
 def test_the_on_time_share_counts_each_sample_once_when_the_first_answer_comes_late() -> None:
     """The first two samples sent 0.3 ms apart (a timer catching up at the start), the first
     answer on time but after the second was sent, then one sample per period, all on time:
-    10 of 10 (it printed 100.04 % when the second sample was left out of the count)."""
+    10 of 10 (a count that left the second sample out would give 100.04 %)."""
     timing = LoopTiming(period=1e-3)
     timing.sent(0, 0.0)
     timing.sent(1, 0.3e-3)

@@ -102,8 +102,8 @@ def test_the_batched_prediction_and_loss_equal_one_candidate_at_a_time() -> None
 
 def test_the_search_recovers_a_known_model_from_table_1() -> None:
     """Three parameters, 12-30 % off Table 1, searched within a decade of it: each within 2 %."""
-    # the generations, not the wall clock, end this search (a time budget stopped it short when
-    # CI ran two interpreters side by side on a slow day); the budget has a test of its own
+    # the generations, not the wall clock, end this search (a time budget would stop it short
+    # on a loaded machine); the budget has a test of its own
     fit = identify(RECORDS, free=FREE, seed=1, popsize=6, maxiter=60, budget=3600.0)
     for name in FREE:
         assert getattr(fit.params, name) == pytest.approx(getattr(TRUTH, name), rel=0.02), name
