@@ -10,7 +10,7 @@ it, and none of the device's samples is lost behind it. The flood's rate, the fr
 device per second against its samples, and the longest gap between frames are printed in the
 test summary.
 
-The driver runs under SCHED_FIFO, as on a rig: on this shared two-core machine a loaded
+The driver runs under SCHED_FIFO, as on a rig: on a shared two-core machine a loaded
 scheduler alone delays a normal-priority process by 100 ms and more now and then, flood or
 not. Junk from the device's own address still reaches the driver; that a receive reads a
 bounded number of datagrams is proven in test/dea_hardware/test_links.py.
@@ -65,9 +65,9 @@ def test_the_flooder_sends_the_datagrams_it_counts() -> None:
 def loop_running(seen: Seen) -> bool:
     """A second of samples, and the driver applying a voltage, by the driver's own status.
 
-    Not by the samples this process received: its listener, starved on a loaded machine, had
-    got fewer than 1,000 of them in 30 s in one CI run (and 602 of 22,718 here with the whole
-    loop under SCHED_FIFO) while the loop ran.
+    Not by the samples this process received: its listener, starved on a loaded machine, may
+    get only a small share of them while the loop runs (602 of 22,718 measured, with the whole
+    loop under SCHED_FIFO).
     """
     status = seen.diagnostics[-1] if seen.diagnostics else {}
     return (
@@ -95,7 +95,7 @@ def test_a_junk_flood_never_starves_the_device_of_command_frames(
     (its watchdog never fires); the kernel discards the junk before the driver's socket (the
     driver reads none of it, and loses none of the device's samples); the driver keeps
     running."""
-    # Both under SCHED_FIFO, as on a rig: on this shared two-core machine a loaded scheduler
+    # Both under SCHED_FIFO, as on a rig: on a shared two-core machine a loaded scheduler
     # alone (no flood) delays a normal-priority driver's frames by 100 ms and more now and then
     with emulator("udp", "--realtime-priority", "60") as device, hardware_run(tmp_path) as run:
         device_port = int(device.address.rpartition(":")[2])
@@ -174,6 +174,6 @@ def test_a_junk_flood_never_starves_the_device_of_command_frames(
     assert counted == 0, report[-1]  # the junk never reached the driver
     # every junk datagram was discarded for want of a socket (other traffic adds to the count),
     # so none took room in the driver's buffer; that buffer can still overflow with the device's
-    # own samples when the flooders starve the driver of CPU (96-113 times on a slow day here,
-    # two flooders busy on two cores): reported, not a property of the junk
+    # own samples when the flooders starve the driver of CPU (two flooders can keep both cores
+    # busy): reported, not a property of the junk
     assert discarded >= sent, report[-1]

@@ -3,7 +3,7 @@ device) over real loopback UDP and a real pseudo-terminal: it swaps in for plant
 hostile frames, and every fault ends at 0 V.
 
 Timing bounds here are the safety layer's own (command_timeout, sample_timeout) plus one
-sample, plus ALLOWANCE for DDS delivery and scheduling on this two-core machine; the measured
+sample, plus ALLOWANCE for DDS delivery and scheduling on a shared two-core machine; the measured
 figures are printed in the test summary.
 """
 
@@ -371,7 +371,7 @@ def kill_and_measure(
     (no frame can be sent any more), the link reported down and the voltages applied since
     the kill ending at 0 V. Since the kill: the loop may have been at 0 V when it came (the
     trough of the reference), and the link-down status can arrive before the driver's 0 V on
-    its own topic (one CI run saw exactly that).
+    its own topic (two topics: nothing orders one's messages after the other's).
     """
     seen = run.side.seen
     assert seen.wait(loop_running, START), run.logs()

@@ -443,7 +443,7 @@ def test_a_controller_answering_every_sample_ten_times_gets_one_frame_per_sample
     assert accepted - coalesced <= samples + 10, (samples, frames, accepted, coalesced)
     # and every frame: a command's, at most one per sample, or a keepalive, at most one per
     # sample period (when no frame went out for a period: a late answer, a device whose
-    # samples come in bursts, as on a loaded machine, where 1.12 frames per sample were seen)
+    # samples come in bursts, as on a loaded machine: 1.12 frames per sample measured there)
     assert frames <= samples + periods + 10, (samples, frames, accepted, coalesced, periods)
     report.append(
         f"10x command bursts: {accepted} fresh commands over {samples} samples -> {frames} "

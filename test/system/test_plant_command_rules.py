@@ -128,8 +128,8 @@ def test_only_fresh_answers_to_its_own_samples_drive_the_realtime_plant(tmp_path
 
 
 # s of plant time; the start leaves a second for this process to get the plant's samples (it may
-# be matched with the plant's publisher after the plant has started: the first 55 ms missed in
-# one run, and with a start of 0.3 s the test's first command came after it in 2 runs of 5)
+# be matched with the plant's publisher after the plant has started; measured: up to the first
+# 55 ms missed, and with a start of 0.3 s the test's first command came after it in 2 runs of 5)
 ESTOP_START, ESTOP_DURATION = 1.0, 0.3
 
 
@@ -171,8 +171,8 @@ def test_the_e_stop_holds_the_realtime_output_at_0_v_over_its_window(tmp_path: P
     # The edges are seen at the first tick (or command) on or after them: the window is as
     # long as asked to within the ticks' spacing, and (from the first sample this process got,
     # which may come after the plant's first) began no later than estop_start. The spacing is
-    # the period, or on a loaded machine the plant's longest gap between samples (25.5 ms in a
-    # run beside a CPU hog, where a window 24 ms short failed a bound of one period).
+    # the period, or on a loaded machine the plant's longest gap between samples (25.5 ms
+    # measured beside a CPU hog: a window can then come out 24 ms short, past one period).
     tick = max(SAMPLE_PERIOD, max(b - a for a, b in itertools.pairwise(stamps)) * 1e-9)
     stopped, released = applied[1][0], applied[2][0]
     assert (stopped - first) * 1e-9 <= ESTOP_START + max(ALLOWANCE, tick), (applied, tick)

@@ -135,10 +135,11 @@ def test_kill_9_of_the_recorder_leaves_all_but_its_last_chunk(
             os.kill(run.nodes["recorder"].pid, signal.SIGKILL)
 
     domain = new_domain_id()
-    # chunk_period is wall time, the stamps lockstep's: at up to 2,600 steps/s here the default
-    # 0.5 s chunk could hold 1.3 s of samples (1.095 s lost once). A kill in the middle of a
-    # chunk's write loses that chunk too (recovery drops the cut-off one): two 0.2 s chunks
-    # lost 1.029 s once in CI; two of 0.1 s hold at most 0.52 s
+    # chunk_period is wall time, the stamps lockstep's: lockstep runs at up to 2,600 steps/s
+    # (measured), so the default 0.5 s chunk can hold 1.3 s of samples, past the 1 s bound. A
+    # kill in the middle of a chunk's write loses that chunk too (recovery drops the cut-off
+    # one): two 0.2 s chunks hold up to 1.04 s (1.029 s lost, measured); two of 0.1 s hold
+    # at most 0.52 s
     params = tmp_path / "recorder.yaml"
     params.write_text("recorder:\n  ros__parameters:\n    chunk_period: 0.1\n")
     options = SweepOptions(params_file=params)
@@ -218,11 +219,13 @@ def thread_nice_values(pid: int) -> dict[int, int]:
 def test_niceness_lowers_the_message_thread_only(tmp_path: Path) -> None:
     """With niceness 19, the thread that takes the messages runs at nice 19 and the recorder's
     main thread (its timers, status and parameter reads) keeps the process's nice value: a
-    niced main thread beside CPU hogs had not read a 4 s run's driver's parameters in time."""
+    niced main thread beside CPU hogs may not read the nodes' parameters before a short run
+    ends."""
     ours = os.getpriority(os.PRIO_PROCESS, 0)
-    # At nice 19 already (CI runs some suites so) nothing could be lowered: the recorder then
-    # starts at nice 0, which needs CAP_SYS_NICE (root); the nice value is the calling
-    # thread's on Linux, and a child takes it from the thread that starts it.
+    # A test process at nice 19 already (suites may be run so) leaves no higher nice value for
+    # the message thread: the recorder is then started from nice 10, which needs CAP_SYS_NICE
+    # (root); the nice value is the calling thread's on Linux, and a child takes it from the
+    # thread that starts it.
     base = min(ours, 10)
     if base != ours:
         try:
@@ -249,7 +252,7 @@ def test_a_parameter_read_left_unanswered_is_asked_again(tmp_path: Path) -> None
     """A node that never answers the recorder's first parameter request (as when the answer is
     lost: the service may answer before its response writer has matched the recorder's reader)
     is asked again: its parameters reach the status and the bag, and the log says it asked again.
-    Before, a read was asked once, and a CI run failed after 30 s without a controller's."""
+    Asked only once, a lost answer would keep that node's parameters out of the bag for good."""
     domain = new_domain_id()
     server = ParameterServer(domain, held=1)
     monitor = RunMonitor(domain)

@@ -98,8 +98,8 @@ def test_kill_9_reaches_zero_volts_at_the_device(
     goes to 0 V the way the victim's death allows (a killed controller: by the driver's 0 V
     command once command_timeout runs out; a killed driver: by the device's own watchdog),
     within command_timeout + one sample + a scheduling allowance of 100 ms. The allowance is
-    for a shared, loaded machine (one trial in about a hundred took 73 ms beside a CPU hog);
-    the share within command_timeout + one sample is the benchmark's figure
+    for a shared, loaded machine (measured beside a CPU hog: about one trial in a hundred takes
+    73 ms); the share within command_timeout + one sample is the benchmark's figure
     (bench/reliability.py --only kill, 100 trials)."""
     result = reliability.kill_trials(tmp_path, victim, 3)
     report.append(

@@ -12,9 +12,10 @@ from dea_controller.experiments.sweep_plan import RunSpec
 
 
 def test_a_node_that_ran_to_its_end_during_a_wait_is_told_apart_from_one_that_failed() -> None:
-    """Status 0 while the sweep waited names the wait (a plant that ended its run before a
-    starved recorder had its parameters read as "exited with status 0"); status 2 is a
-    refusal to start; any other status, or 0 outside a wait, is the status."""
+    """Status 0 while the sweep waited names the wait (a plant may end its run before a
+    starved recorder has its parameters, and "exited with status 0" alone would not say why
+    the sweep stopped); status 2 is a refusal to start; any other status, or 0 outside a
+    wait, is the status."""
     waiting = "the recorder has not got hardware_driver's parameters"
     assert exit_reason(0, waiting) == (
         "ended its run (status 0) before the sweep could go on: the recorder has not got "
