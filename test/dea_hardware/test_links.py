@@ -301,7 +301,7 @@ def test_a_serial_write_that_went_out_whole_is_never_a_timeout(
 ) -> None:
     """A writer that runs again only 0.2 s after each write went out whole (a preempted
     process; here every os.write is followed by a sleep) still sends, as long as the port has
-    room: no LinkError, every frame whole. (pyserial's own write_timeout raised here, pyserial
+    room: no LinkError, every frame whole. (pyserial's own write_timeout raises here: pyserial
     issue 281.)"""
     link, master = pty_pair
     write = os.write
