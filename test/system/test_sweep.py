@@ -16,7 +16,7 @@ from ament_index_python.packages import get_package_share_directory
 from dea_controller.analysis.bag_metrics import bag_metrics
 from dea_controller.analysis.metrics_cli import metrics_main
 from dea_controller.experiments.processes import find_executable
-from dea_controller.experiments.regimes import Law, measure, scenarios
+from dea_controller.experiments.regimes import ControllerConfig, measure, scenarios
 from dea_controller.experiments.run_monitor import RunMonitor
 from dea_controller.experiments.sweep import (
     Run,
@@ -351,7 +351,7 @@ def test_the_recorded_saturating_step_and_e_stop_give_the_ros_free_regimes_figur
     assert step.error is None, step.error
     assert estop.error is None, estop.error
     by_name = {s.name: s for s in scenarios(DeaModelParams())}
-    pid_no_aw = Law("PID, no anti-windup", PID, {"anti_windup": False})
+    pid_no_aw = ControllerConfig("PID, no anti-windup", PID, {"anti_windup": False})
     step_scenario = by_name["saturating step"]
     expected = measure(step_scenario, pid_no_aw, step_scenario.run(pid_no_aw))
     assert expected.overshoot is not None

@@ -21,8 +21,8 @@ from dea_controller.experiments.regimes import (
     PAPER_SAMPLE_RATE,
     PUSH,
     VOLTAGE_MAP,
+    ControllerConfig,
     EventPlant,
-    Law,
     Scenario,
     default_laws,
     dropouts,
@@ -126,7 +126,7 @@ def test_an_event_is_measured_after_it_ends_and_eq17_as_the_sweep_takes_it() -> 
     assert before.peak_after is None
 
 
-def e_stop_overshoots(laws: list[Law], *, reported: bool = False) -> dict[str, float]:
+def e_stop_overshoots(laws: list[ControllerConfig], *, reported: bool = False) -> dict[str, float]:
     """Per law: its largest excursion above the reference after an e-stop, as a share of the
     reference's range; the samples say the output is stopped if ``reported``."""
     scenario = Scenario("e-stop", SINE, 1.0, 3.0, disturbances=ESTOP, stop_reported=reported)
@@ -146,8 +146,8 @@ def test_after_an_e_stop_it_never_saw_pbsmc_approaches_the_reference_overdamped(
     PID without anti-windup, its integrator wound up over the half second, overshoots by more
     than half the range; with anti-windup by less than a fifth of that."""
     coupling = {"kp": 43.6, "ki": 1.75e4, "kd": 0.175, "force_bound": VOLTAGE_MAP.max_force}
-    fast = Law("PBSMC, lambda 3.5 ms", PBSMC, {**coupling, "lambda_": 3.5e-3})
-    slow = Law("PBSMC, lambda 20 ms", PBSMC, {**coupling, "lambda_": 2e-2})
+    fast = ControllerConfig("PBSMC, lambda 3.5 ms", PBSMC, {**coupling, "lambda_": 3.5e-3})
+    slow = ControllerConfig("PBSMC, lambda 20 ms", PBSMC, {**coupling, "lambda_": 2e-2})
     overshoots = e_stop_overshoots([fast, slow, PID_LAW, PID_NO_AW])
     assert overshoots[slow.label] < SETTLING_BAND < overshoots[fast.label]
     assert overshoots[PID_NO_AW.label] > 0.5
@@ -228,10 +228,10 @@ def test_a_parameter_file_without_a_controller_section_is_refused(tmp_path: Path
 
 
 def test_the_law_runs_with_the_values_it_is_given() -> None:
-    """A Law's values reach the controller: a PID with ki 0 cannot hold a step's steady state
-    against the membrane's stiffness, the default one can."""
+    """A ControllerConfig's values reach the controller: a PID with ki 0 cannot hold a step's
+    steady state against the membrane's stiffness, the default one can."""
     step = Scenario("step", StepTrajectory(0.1e-3, 0.0), 0.5, 0.5, step=True)
-    soft = Law("PID, P and D only", PID, {"ki": 0.0})
+    soft = ControllerConfig("PID, P and D only", PID, {"ki": 0.0})
     results = {r.law: r for r, _ in run_regimes([step], [PID_LAW, soft])}
     assert math.isinf(results[soft.label].settling_time or 0.0)
     assert results[PID_LAW.label].settling_time is not None

@@ -13,7 +13,7 @@ from dea_controller.laws.catalogue import (
     controller_named,
 )
 from dea_controller.laws.open_loop import OpenLoopController
-from dea_controller.loop.law_builders import LAWS
+from dea_controller.loop.law_builders import BUILDERS
 
 
 def test_every_controller_has_one_node_and_one_label_and_the_node_names_it_back() -> None:
@@ -27,7 +27,7 @@ def test_the_open_loop_has_one_name_and_its_former_name_none_is_still_taken() ->
     assert controller_named("none") == OPEN_LOOP == "open_loop"
     assert controller_named("pbsmc") == "pbsmc"
     # the name the sweep and the bags use is the one ControllerState.controller carries
-    assert OpenLoopController.kind == LAWS[OPEN_LOOP].kind == OPEN_LOOP
-    assert all(LAWS[name].kind == name for name in CONTROLLERS)
+    assert OpenLoopController.kind == BUILDERS[OPEN_LOOP].kind == OPEN_LOOP
+    assert all(BUILDERS[name].kind == name for name in CONTROLLERS)
     with pytest.raises(ValueError, match="controllers must be some of"):
         controller_named("bang_bang")

@@ -16,7 +16,7 @@ from dea_controller.loop.answer import InputLimits
 from dea_controller.loop.batch_loop import BatchLoopRecord, CommandSchedule, simulate_batch
 from dea_controller.loop.closed_loop import LoopRecord, simulate
 from dea_controller.loop.latency_profile import LatencyProfile, LatencySampler, draw_sequence
-from dea_controller.loop.law_builders import LAWS, build_batch_controller, build_controller
+from dea_controller.loop.law_builders import BUILDERS, build_batch_controller, build_controller
 from dea_controller.loop.reference import SineTrajectory, TriangleTrajectory
 from dea_controller.loop.voltage_map import VoltageMap
 from dea_plant_sim.model import DeaModelParams
@@ -46,7 +46,7 @@ def gain_sets(kind: str, count: int, seed: int) -> list[dict[str, float]]:
     """The law's defaults, each gain scaled by 0.5-2 (the first set: the defaults)."""
     rng = np.random.default_rng(seed)
     names = ("lambda_", "kp", "ki", "kd") if kind == PBSMC else ("kp", "ki", "kd")
-    defaults = {s.name: float(s.default) for s in LAWS[kind].parameters if s.name in names}
+    defaults = {s.name: float(s.default) for s in BUILDERS[kind].parameters if s.name in names}
     scaled = [
         {n: v * float(rng.uniform(0.5, 2.0)) for n, v in defaults.items()} for _ in range(count - 1)
     ]

@@ -8,13 +8,13 @@ from dea_controller.laws.catalogue import CONTROLLERS, OPEN_LOOP, PBSMC, PID
 from dea_controller.laws.open_loop import OpenLoopController
 from dea_controller.laws.pbsmc import DEFAULT_PBSMC_GAINS, PbsmcController
 from dea_controller.laws.pid import DEFAULT_PID_GAINS, PidController
-from dea_controller.loop.law_builders import LAWS, build_controller
+from dea_controller.loop.law_builders import BUILDERS, build_controller
 from dea_controller.loop.voltage_map import VoltageMap
 
 
 def test_every_controller_of_the_catalogue_has_a_law_and_unique_parameter_names() -> None:
-    assert set(LAWS) == set(CONTROLLERS)
-    for law in LAWS.values():
+    assert set(BUILDERS) == set(CONTROLLERS)
+    for law in BUILDERS.values():
         names = [spec.name for spec in law.parameters]
         assert len(names) == len(set(names))
 
@@ -48,7 +48,7 @@ def test_pbsmcs_bound_is_never_above_the_force_the_amplifier_delivers() -> None:
     and a caveat says so; lowering max_voltage on a running controller lowers the bound with
     it (never refused: a lab lowers the voltage to be safe); an F within reach is kept, with
     no caveat."""
-    law = LAWS[PBSMC]
+    law = BUILDERS[PBSMC]
     defaults = {spec.name: spec.default for spec in law.parameters}
     values = {**defaults, "force_bound": 1.0}
     vmap = VoltageMap()
@@ -65,4 +65,4 @@ def test_pbsmcs_bound_is_never_above_the_force_the_amplifier_delivers() -> None:
     # the default F is the amplifier's force at the default 4 kV: the bound binds where it does
     assert build_controller(PBSMC, {}, vmap).gains.force_bound == DEFAULT_PBSMC_GAINS.force_bound
     assert pytest.approx(vmap.max_force, rel=1e-12) == DEFAULT_PBSMC_GAINS.force_bound
-    assert LAWS[PID].caveats({}, vmap) == ()
+    assert BUILDERS[PID].caveats({}, vmap) == ()

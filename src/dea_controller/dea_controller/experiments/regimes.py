@@ -64,8 +64,8 @@ PAPER_SAMPLE_RATE = 10_000.0  # Hz: the paper's 0.1 ms sample time
 
 
 @dataclass(frozen=True)
-class Law:
-    """A control law as a node would run it: its kind and the parameters it is given."""
+class ControllerConfig:
+    """A controller as a node would run it: its kind and the parameters it is given."""
 
     label: str
     kind: str
@@ -95,16 +95,16 @@ def paper_gains(voltage_map: VoltageMap = VOLTAGE_MAP) -> dict[str, dict[str, fl
     }
 
 
-def default_laws() -> tuple[Law, ...]:
+def default_laws() -> tuple[ControllerConfig, ...]:
     """PBSMC, PID with anti-windup and PID without, at the nodes' defaults."""
     return (
-        Law("PBSMC", PBSMC),
-        Law("PID, anti-windup", PID),
-        Law("PID, no anti-windup", PID, {"anti_windup": False}),
+        ControllerConfig("PBSMC", PBSMC),
+        ControllerConfig("PID, anti-windup", PID),
+        ControllerConfig("PID, no anti-windup", PID, {"anti_windup": False}),
     )
 
 
-def paper_laws() -> tuple[Law, ...]:
+def paper_laws() -> tuple[ControllerConfig, ...]:
     """The three laws with the paper's gains (:func:`paper_gains`), and a PID with PBSMC's.
 
     The last one tells the law from its gains: where PBSMC's bound never binds, it is a PID
@@ -113,10 +113,12 @@ def paper_laws() -> tuple[Law, ...]:
     gains = paper_gains()
     pbsmc_pid = {name: gains[PBSMC][name] for name in ("kp", "ki", "kd")}
     return (
-        Law("PBSMC (paper's gains)", PBSMC, gains[PBSMC]),
-        Law("PID, anti-windup (paper's gains)", PID, gains[PID]),
-        Law("PID, no anti-windup (paper's gains)", PID, {**gains[PID], "anti_windup": False}),
-        Law("PID with PBSMC's paper kp, ki, kd", PID, pbsmc_pid),
+        ControllerConfig("PBSMC (paper's gains)", PBSMC, gains[PBSMC]),
+        ControllerConfig("PID, anti-windup (paper's gains)", PID, gains[PID]),
+        ControllerConfig(
+            "PID, no anti-windup (paper's gains)", PID, {**gains[PID], "anti_windup": False}
+        ),
+        ControllerConfig("PID with PBSMC's paper kp, ki, kd", PID, pbsmc_pid),
     )
 
 
@@ -178,7 +180,7 @@ class Scenario:
     step: bool = False  # measured as a step response, not by eq. (17)
     stop_reported: bool = True  # the samples say when an e-stop holds the output
 
-    def run(self, law: Law) -> LoopRecord:
+    def run(self, law: ControllerConfig) -> LoopRecord:
         """The loop with ``law`` through this scenario."""
         plant = EventPlant(
             self.plant, disturbances=self.disturbances, reports_stop=self.stop_reported
@@ -260,7 +262,7 @@ class RegimeResult:
     recovery_time: float | None = None  # s after the event into the 2 % band for good
 
 
-def measure(scenario: Scenario, law: Law, record: LoopRecord) -> RegimeResult:
+def measure(scenario: Scenario, law: ControllerConfig, record: LoopRecord) -> RegimeResult:
     """The scenario's figures for ``record``."""
     t, x, r = record.time, record.measurement, record.reference
     saturated = float(np.mean(record.saturated))
@@ -298,7 +300,7 @@ def measure(scenario: Scenario, law: Law, record: LoopRecord) -> RegimeResult:
 
 
 def run_regimes(
-    scenario_list: Sequence[Scenario], laws: Sequence[Law]
+    scenario_list: Sequence[Scenario], laws: Sequence[ControllerConfig]
 ) -> list[tuple[RegimeResult, LoopRecord]]:
     """Every law through every scenario: the figures and the records they came from."""
     results = []

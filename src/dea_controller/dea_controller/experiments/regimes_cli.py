@@ -15,7 +15,7 @@ from pathlib import Path
 
 from dea_controller.analysis.report import MM, UM, figure_panels, save_figure
 from dea_controller.experiments.regimes import (
-    Law,
+    ControllerConfig,
     RegimeResult,
     Scenario,
     default_laws,
@@ -58,7 +58,7 @@ def _file_name(name: str) -> str:
     return "regime_" + "".join(c if c.isalnum() else "_" for c in name).strip("_") + ".png"
 
 
-def with_gains(laws: Sequence[Law], params_file: Path) -> list[Law]:
+def with_gains(laws: Sequence[ControllerConfig], params_file: Path) -> list[ControllerConfig]:
     """The laws with the gains a parameter file gives their node (``tune_gains`` writes one).
 
     Raises ValueError for a file that cannot be read or holds no controller's section.
@@ -71,7 +71,7 @@ def with_gains(laws: Sequence[Law], params_file: Path) -> list[Law]:
     for law in laws:
         values = given.get(CONTROLLER_EXECUTABLES[law.kind], {})
         # the law's own values (anti_windup off) over the file's
-        tuned.append(Law(law.label, law.kind, {**values, **law.values}))
+        tuned.append(ControllerConfig(law.label, law.kind, {**values, **law.values}))
     return tuned
 
 

@@ -42,7 +42,7 @@ from dea_controller.laws.catalogue import CONTROLLER_EXECUTABLES, OPEN_LOOP
 from dea_controller.loop.batch_loop import simulate_batch
 from dea_controller.loop.closed_loop import simulate
 from dea_controller.loop.latency_profile import FloatArray, LatencyProfile
-from dea_controller.loop.law_builders import LAWS, build_batch_controller, build_controller
+from dea_controller.loop.law_builders import BUILDERS, build_batch_controller, build_controller
 from dea_controller.loop.reference import SineTrajectory, Trajectory, TriangleTrajectory
 from dea_controller.loop.voltage_map import VoltageMap
 from dea_controller.recording.bag_writer import parameters_file, read_parameters_file
@@ -489,7 +489,7 @@ def tune(
 
 def default_gains(kind: str) -> dict[str, float]:
     """The node's default gains of ``kind`` (its parameters' defaults)."""
-    defaults = {spec.name: spec.default for spec in LAWS[kind].parameters}
+    defaults = {spec.name: spec.default for spec in BUILDERS[kind].parameters}
     return {n: float(defaults[n]) for n in BOUNDS[kind]}
 
 

@@ -5,7 +5,7 @@ A batched law (:class:`~dea_controller.laws.pbsmc.PbsmcBatch`,
 the error e_k = x_d - x last, and supplies its update over arrays (the one its scalar
 controller runs). This base does the rest as the scalar controller does it per loop: a loop's
 first step after a reset takes its own error as the previous one (no rate yet), a loop not
-``active`` at a step keeps its state (its sample was not used), and :meth:`LawBatch.reset`
+``active`` at a step keeps its state (its sample was not used), and :meth:`BatchController.reset`
 restarts the loops of a mask only.
 """
 
@@ -20,8 +20,12 @@ from dea_controller.laws.elementwise import BoolArray, FloatArray
 State = tuple[FloatArray, ...]  # a law's state per loop, (B,) arrays, the error last
 
 
-class LawBatch(ABC):
-    """B loops of one law, stepped together; subclasses give :meth:`_update`."""
+class BatchController(ABC):
+    """B loops of one law, stepped together: what the batched loop steps.
+
+    The batched form of :class:`~dea_controller.laws.base.Controller`; subclasses give
+    :meth:`_update`.
+    """
 
     kind: str
 

@@ -36,7 +36,7 @@ from typing import Generic, NamedTuple
 import numpy as np
 
 from dea_controller.laws.base import ControllerTerms, check_step_inputs, require_positive
-from dea_controller.laws.batch import LawBatch, State
+from dea_controller.laws.batch import BatchController, State
 from dea_controller.laws.catalogue import PBSMC
 from dea_controller.laws.elementwise import FloatArray, Value, clamp
 
@@ -197,11 +197,11 @@ class PbsmcController:
         return update.output
 
 
-class PbsmcBatch(LawBatch):
+class PbsmcBatch(BatchController):
     """B PBSMC loops stepped together, each with gains of its own: the batched controller.
 
     The same law as :class:`PbsmcController` (the same :func:`pbsmc_update`), over (B,)
-    arrays; the bookkeeping (inactive loops, resets by mask) is :class:`~.batch.LawBatch`'s.
+    arrays; the bookkeeping (inactive loops, resets by mask) is :class:`~.batch.BatchController`'s.
     """
 
     kind = PBSMC

@@ -28,7 +28,7 @@ from dea_controller.laws.base import (
     require_finite,
     require_non_negative,
 )
-from dea_controller.laws.batch import LawBatch, State
+from dea_controller.laws.batch import BatchController, State
 from dea_controller.laws.catalogue import PID
 from dea_controller.laws.elementwise import FloatArray, Value, clamp, exp, select
 
@@ -212,12 +212,12 @@ class PidController:
         return update.output
 
 
-class PidBatch(LawBatch):
+class PidBatch(BatchController):
     """B PID loops stepped together, each with gains of its own: the batched controller.
 
     The same law as :class:`PidController` (the same :func:`pid_update`), over (B,) arrays; the
     loops share their output limits, anti-windup and D filter. The bookkeeping (inactive loops,
-    resets by mask) is :class:`~.batch.LawBatch`'s.
+    resets by mask) is :class:`~.batch.BatchController`'s.
     """
 
     kind = PID

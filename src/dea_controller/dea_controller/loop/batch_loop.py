@@ -31,11 +31,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dea_controller.laws.batch import BatchController
 from dea_controller.laws.elementwise import BoolArray, FloatArray
 from dea_controller.loop.answer import InputLimits
 from dea_controller.loop.reference import Trajectory
@@ -43,25 +43,6 @@ from dea_controller.loop.voltage_map import VoltageMap
 from dea_plant_sim.batch import BatchedDeaPlant, BatchParams
 from dea_plant_sim.model import DeaModelParams
 from dea_plant_sim.sensor import LaserSensor
-
-
-class BatchController(Protocol):
-    """B loops' control law, stepped together (:class:`~dea_controller.laws.pbsmc.PbsmcBatch`)."""
-
-    kind: str
-    saturated: BoolArray  # the law's bound was active at its last step, (B,)
-
-    @property
-    def size(self) -> int:
-        """B, the number of loops."""
-
-    def reset(self, mask: BoolArray | None = None) -> None:
-        """Put the loops of ``mask`` (all, by default) at rest."""
-
-    def step(
-        self, reference: FloatArray, measurement: FloatArray, dt: FloatArray, active: BoolArray
-    ) -> FloatArray:
-        """Step the ``active`` loops by their ``dt`` (s); the outputs (B,), N."""
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,8 @@
 """Each control law's ROS parameters, and how a controller is built from them (ROS-free).
 
-A controller node declares :attr:`ControlLaw.parameters` and builds its controller with
-:meth:`ControlLaw.build`; the tuner builds the controllers it simulates the same way, from the
-same defaults (:func:`build_controller`).
+A controller node declares :attr:`ControllerBuilder.parameters` and builds its controller
+with :meth:`ControllerBuilder.build`; the tuner builds the controllers it simulates the same
+way, from the same defaults (:func:`build_controller`).
 
 The open loop's command is the static inverse of the quasi-static voltage-displacement map of
 the model of eq. (15): at equilibrium k x = U^2 (b x^2 + c x + d), so
@@ -14,9 +14,10 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Protocol
+from typing import Protocol
 
 from dea_controller.laws.base import Controller
+from dea_controller.laws.batch import BatchController
 from dea_controller.laws.catalogue import OPEN_LOOP, PBSMC, PID
 from dea_controller.laws.open_loop import OpenLoopController
 from dea_controller.laws.pbsmc import (
@@ -36,14 +37,11 @@ from dea_controller.loop.voltage_map import VoltageMap
 from dea_interfaces.parameters import ParameterSpec, ParameterValue
 from dea_plant_sim.model import DeaModelParams, quasi_static_voltage
 
-if TYPE_CHECKING:  # the batched loop (and its compiled plant) is not a node's to import
-    from dea_controller.loop.batch_loop import BatchController
-
 ParameterValues = Mapping[str, ParameterValue]
 
 
-class ControlLaw(Protocol):
-    """What the node needs to know about a control law."""
+class ControllerBuilder(Protocol):
+    """What a node needs of a control law: its parameters, and how to build its controller."""
 
     @property
     def kind(self) -> str:
@@ -65,7 +63,7 @@ class ControlLaw(Protocol):
         """What the law does differently from what the values ask for, one line each."""
 
 
-class PbsmcLaw:
+class PbsmcBuilder:
     """Parameters ``lambda_`` (s), ``force_bound`` (N), ``kp``, ``ki``, ``kd`` (SI).
 
     The law's bound is F or the force the amplifier delivers at ``max_voltage``, whichever is
@@ -101,7 +99,7 @@ class PbsmcLaw:
     @staticmethod
     def bounded_gains(values: ParameterValues, voltage_map: VoltageMap) -> PbsmcGains:
         """The gains with F no higher than the force at max_voltage (the law's real bound)."""
-        gains = PbsmcLaw.gains(values)
+        gains = PbsmcBuilder.gains(values)
         if gains.force_bound > voltage_map.max_force:
             return dataclasses.replace(gains, force_bound=voltage_map.max_force)
         return gains
@@ -136,7 +134,7 @@ class PbsmcLaw:
         )
 
 
-class PidLaw:
+class PidBuilder:
     """Parameters ``kp``, ``ki``, ``kd`` (SI), ``anti_windup``, ``derivative_time_constant``.
 
     The output limits are not parameters of their own: they are the forces of the voltage
@@ -202,7 +200,7 @@ class PidLaw:
 _TABLE_1 = DeaModelParams()
 
 
-class OpenLoopLaw:
+class OpenLoopBuilder:
     """Parameters ``k`` (N/m), ``b``, ``c``, ``d`` (the paper's units, Table 1 defaults)."""
 
     kind = OPEN_LOOP
@@ -243,14 +241,18 @@ class OpenLoopLaw:
         return ()
 
 
-LAWS: dict[str, ControlLaw] = {PBSMC: PbsmcLaw(), PID: PidLaw(), OPEN_LOOP: OpenLoopLaw()}
+BUILDERS: dict[str, ControllerBuilder] = {
+    PBSMC: PbsmcBuilder(),
+    PID: PidBuilder(),
+    OPEN_LOOP: OpenLoopBuilder(),
+}
 
 
 def build_controller(
     controller: str, values: ParameterValues, voltage_map: VoltageMap | None = None
 ) -> Controller:
     """A controller named as in the catalogue, from ``values`` over its parameters' defaults."""
-    law = LAWS[controller]
+    law = BUILDERS[controller]
     defaults = {spec.name: spec.default for spec in law.parameters}
     return law.build(
         {**defaults, **values}, voltage_map if voltage_map is not None else VoltageMap()

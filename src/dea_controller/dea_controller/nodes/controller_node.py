@@ -3,7 +3,7 @@
 Each ``dea/displacement`` sample is answered with one ``dea/voltage_command`` and one
 ``dea/controller_state`` carrying the sample's stamp, computed against the reference at that
 stamp (from ``dea/reference``, published ahead of time and buffered). The control law itself is
-a ROS-free object (:mod:`dea_controller.laws`); a :class:`ControlLaw` says which
+a ROS-free object (:mod:`dea_controller.laws`); a :class:`ControllerBuilder` says which
 parameters it has and how to build and update it.
 
 A sample flagged ``output_stopped`` (the amplifier's output latched at 0 V: the driver's
@@ -25,7 +25,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from dea_controller.loop.answer import Answer, InputLimits, SampleAnswerer
-from dea_controller.loop.law_builders import ControlLaw, ParameterValues
+from dea_controller.loop.law_builders import ControllerBuilder, ParameterValues
 from dea_controller.loop.reference import ReferenceSample
 from dea_controller.loop.voltage_map import DEFAULT_ACTUATION_GAIN, VoltageMap
 from dea_interfaces.contract import (
@@ -91,7 +91,7 @@ COMMON_PARAMETERS = (
 class ControllerNode(Node):
     """Answers every displacement sample with a voltage command and a controller state."""
 
-    def __init__(self, law: ControlLaw, node_name: str | None = None) -> None:
+    def __init__(self, law: ControllerBuilder, node_name: str | None = None) -> None:
         """Declare and validate the parameters, build the law; ValueError if they are bad."""
         super().__init__(node_name or f"{law.kind}_controller")
         self._law = law

@@ -7,11 +7,11 @@ Its law, the static inverse of eq. (15), and its parameters are in
 from __future__ import annotations
 
 from dea_controller.laws.catalogue import OPEN_LOOP
-from dea_controller.loop.law_builders import LAWS
+from dea_controller.loop.law_builders import BUILDERS
 from dea_controller.nodes.controller_node import ControllerNode
 from dea_interfaces.node_runtime import run_node
 
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of the ``open_loop_controller`` executable."""
-    return run_node(lambda: ControllerNode(LAWS[OPEN_LOOP]), args)
+    return run_node(lambda: ControllerNode(BUILDERS[OPEN_LOOP]), args)
