@@ -12,7 +12,6 @@ from dea_plant_sim.batch import (
     BatchedDeaPlant,
     BatchParams,
     lane_order,
-    simulate_open_loop_batch,
 )
 from dea_plant_sim.model import DeaModelParams
 from dea_plant_sim.plant import DeaPlant, simulate_open_loop
@@ -75,13 +74,13 @@ def test_a_plant_does_not_depend_on_the_rest_of_the_batch() -> None:
     (a batch split over processes or machines gives the same numbers)."""
     plants = plants_around_table_1(70, 10.0, seed=9)
     voltages = sine_voltages(120, 2e-3, frequency=2.0)
-    together = simulate_open_loop_batch(voltages, 2e-3, plants)
+    together = BatchedDeaPlant(plants).run(voltages, 2e-3)
     shuffled = np.random.default_rng(10).permutation(70)[:45]
-    mixed = simulate_open_loop_batch(voltages, 2e-3, [plants[i] for i in shuffled])
+    mixed = BatchedDeaPlant([plants[i] for i in shuffled]).run(voltages, 2e-3)
     for row, i in zip(mixed, shuffled, strict=True):
         assert np.array_equal(row, together[i], equal_nan=True)
     for i in (0, 31, 32, 69):
-        alone = simulate_open_loop_batch(voltages, 2e-3, [plants[i]])
+        alone = BatchedDeaPlant([plants[i]]).run(voltages, 2e-3)
         assert np.array_equal(alone[0], together[i], equal_nan=True)
 
 
@@ -115,7 +114,7 @@ def test_the_batch_equals_each_plant_simulated_alone(dt: float) -> None:
     command: each plant's positions equal simulate_open_loop's within 1e-12 of their range."""
     plants = [TABLE_1, *plants_around_table_1(11, 1.3, seed=2)]
     voltages = sine_voltages(1500, dt, frequency=4.0 if dt < 1e-2 else 0.1)
-    batch = simulate_open_loop_batch(voltages, dt, plants)
+    batch = BatchedDeaPlant(plants).run(voltages, dt)
     for row, plant in zip(batch, plants, strict=True):
         alone = simulate_open_loop(voltages, dt, plant)
         assert np.abs(row - alone).max() <= 1e-12 * np.ptp(alone)
@@ -149,7 +148,7 @@ def test_a_plant_that_pulls_in_fails_alone() -> None:
     alone."""
     stiff = dataclasses.replace(TABLE_1, k=100 * TABLE_1.k)
     voltages = np.full(300, 40_000.0)
-    batch = simulate_open_loop_batch(voltages, 1e-3, [TABLE_1, stiff], max_voltage=1e6)
+    batch = BatchedDeaPlant([TABLE_1, stiff], max_voltage=1e6).run(voltages, 1e-3)
     assert np.isnan(batch[0, -1])
     alone = simulate_open_loop(voltages, 1e-3, stiff, max_voltage=1e6)
     assert np.abs(batch[1] - alone).max() <= 1e-12 * np.ptp(alone)
@@ -159,7 +158,7 @@ def test_one_voltage_sequence_per_plant() -> None:
     """(B, T) voltages drive each plant with its own sequence."""
     plants = plants_around_table_1(3, 1.3, seed=7)
     voltages = np.array([sine_voltages(200, 1e-3, f) for f in (0.5, 1.0, 4.0)])
-    batch = simulate_open_loop_batch(voltages, 1e-3, plants)
+    batch = BatchedDeaPlant(plants).run(voltages, 1e-3)
     for row, own, plant in zip(batch, voltages, plants, strict=True):
         alone = simulate_open_loop(own, 1e-3, plant)
         assert np.abs(row - alone).max() <= 1e-12 * np.ptp(alone)
@@ -173,7 +172,6 @@ def test_one_voltage_sequence_per_plant() -> None:
         (lambda: BatchedDeaPlant([TABLE_1], max_voltage=float("nan")), "must be finite"),
         (lambda: BatchedDeaPlant([TABLE_1], min_voltage=5.0, max_voltage=1.0), "min_voltage"),
         (lambda: BatchedDeaPlant([TABLE_1]).step(1.0, -1e-3), "dt must be"),
-        (lambda: simulate_open_loop_batch(np.zeros((2, 5)), 1e-3, [TABLE_1]), "voltages must"),
         (lambda: BatchedDeaPlant([TABLE_1]).run(np.zeros(3), -1e-3), "lengths must"),
         (lambda: BatchedDeaPlant([TABLE_1]).run(np.zeros(3), np.zeros(3)), "lengths must"),
         (lambda: BatchedDeaPlant([TABLE_1]).run(np.zeros((2, 3)), 1e-3), "voltages must"),

@@ -22,7 +22,6 @@ from dea_plant_sim.model import (
     actuation_force,
     dea_dynamics,
     dea_jacobian,
-    dea_output,
     quasi_static_displacement,
     quasi_static_voltage,
 )
@@ -112,12 +111,6 @@ def test_dynamics_equal_eq_15_evaluated_in_the_papers_units() -> None:
         np.testing.assert_allclose(deriv[:4], np.array(dz_mm) * 1e-3, rtol=1e-12)
         assert deriv[POSITION_INDEX] == pytest.approx(v_mm * 1e-3, rel=1e-15)
         assert deriv[VELOCITY_INDEX] == pytest.approx(acc_mm * 1e-3, rel=1e-10)
-
-
-def test_output_is_the_position() -> None:
-    """dea_output returns z5 = x of eq. (A.1)."""
-    state = np.array([1.0, 2.0, 3.0, 4.0, 5e-4, 6.0])
-    assert dea_output(0.0, state, 1000.0, SI) == 5e-4
 
 
 def test_defaults_validate() -> None:
@@ -300,6 +293,5 @@ def test_jacobian_includes_the_electrostatic_softening() -> None:
 
 def test_maxwell_time_constants_span_the_stiff_range() -> None:
     """eta_i / k_i are about 0.13 ms, 1.7 ms, 0.78 s and 106 s (why we need expm)."""
-    taus = SI.time_constants
+    taus = np.array(SI.branch_damping) / np.array(SI.branch_stiffness)
     np.testing.assert_allclose(taus, [1.349e-4, 1.741e-3, 0.7806, 105.56], rtol=1e-3)
-    np.testing.assert_allclose(np.array(SI.branch_rates) * np.array(taus), 1.0)

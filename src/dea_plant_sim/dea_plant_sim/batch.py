@@ -285,21 +285,3 @@ class BatchedDeaPlant:
     def failed(self) -> BoolArray:
         """Plants whose state became non-finite (B,)."""
         return self._failed[self._caller_order]
-
-
-def simulate_open_loop_batch(
-    voltages: ArrayLike,
-    dt: float,
-    params: Sequence[DeaModelParams] | BatchParams,
-    *,
-    min_voltage: float = 0.0,
-    max_voltage: float = DEFAULT_MAX_VOLTAGE,
-) -> FloatArray:
-    """Drive fresh plants with voltages, one value per step; positions after each, (B, T) m.
-
-    The batched :func:`~dea_plant_sim.plant.simulate_open_loop` (one sub-step). ``voltages`` is
-    one sequence for every plant, shape (T,), or one per plant, (B, T). NaN marks a plant
-    after it failed.
-    """
-    plant = BatchedDeaPlant(params, min_voltage=min_voltage, max_voltage=max_voltage)
-    return plant.run(voltages, dt)

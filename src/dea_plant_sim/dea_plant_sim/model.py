@@ -85,20 +85,6 @@ class SiParams:
     d: float
     external_force: float = 0.0
 
-    @property
-    def branch_rates(self) -> tuple[float, float, float, float]:
-        """Relaxation rates k_i / eta_i of the Maxwell branches (1/s)."""
-        k1, k2, k3, k4 = self.branch_stiffness
-        e1, e2, e3, e4 = self.branch_damping
-        return (k1 / e1, k2 / e2, k3 / e3, k4 / e4)
-
-    @property
-    def time_constants(self) -> tuple[float, float, float, float]:
-        """Relaxation time constants eta_i / k_i of the Maxwell branches (s)."""
-        k1, k2, k3, k4 = self.branch_stiffness
-        e1, e2, e3, e4 = self.branch_damping
-        return (e1 / k1, e2 / k2, e3 / k3, e4 / k4)
-
 
 @dataclass(frozen=True)
 class DeaModelParams:
@@ -248,12 +234,6 @@ def dea_dynamics(t: float, x: FloatArray, u: float, params: SiParams) -> FloatAr
         force - params.eta0 * vel - params.k * pos - (k1 * z1 + k2 * z2 + k3 * z3 + k4 * z4)
     ) / params.mass
     return np.array([dz1, dz2, dz3, dz4, vel, acc], dtype=np.float64)
-
-
-def dea_output(t: float, x: FloatArray, u: float, params: SiParams) -> float:
-    """Output map (python-control ``outfcn`` signature): the position x (m)."""
-    del t, u, params
-    return float(x[POSITION_INDEX])
 
 
 def dea_jacobian(t: float, x: FloatArray, u: float, params: SiParams) -> FloatArray:
