@@ -10,6 +10,7 @@ figures; asserts nothing about time.
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -18,7 +19,10 @@ import numpy as np
 from rosbags.highlevel import AnyReader
 
 from dea_controller.analysis.bag_metrics import DISPLACEMENT, bag_metrics
-from dea_controller.recording.bag_writer import write_loop_bag
+
+# the tests' writer of synthetic loop bags (test/helpers), shared with this benchmark
+sys.path.append(str(Path(__file__).resolve().parents[1] / "test" / "helpers"))
+from loop_bags import write_loop_bag
 
 
 def main() -> None:

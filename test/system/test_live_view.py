@@ -18,7 +18,7 @@ from ament_index_python.packages import get_package_share_directory
 
 from dea_controller.analysis.live_view_node import VIEWED_TYPES
 from dea_controller.experiments.processes import NodeProcess
-from dea_controller.recording.bag_writer import typestore_for
+from dea_controller.recording.message_types import typestore_for
 from dea_interfaces.contract import DISPLACEMENT_TOPIC, DISPLACEMENT_TYPE, absolute, set_stamp
 from dea_interfaces.msg import Displacement
 

@@ -28,10 +28,10 @@ from dea_controller.experiments.processes import NodeProcess, find_executable, r
 from dea_controller.experiments.run_monitor import BackgroundNode, RunMonitor
 from dea_controller.experiments.sweep import SweepOptions, run_sweep
 from dea_controller.experiments.sweep_plan import RunSpec
-from dea_controller.recording.bag_writer import write_loop_bag
 from dea_interfaces.contract import TRACKING_ERRORS_TOPIC
 from dea_interfaces.msg import Reference, TrackingErrors
 from dea_interfaces.qos import REFERENCE_QOS, TRACKING_ERRORS_QOS
+from loop_bags import write_loop_bag
 
 from .harness import env_for, new_domain_id
 

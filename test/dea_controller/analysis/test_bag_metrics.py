@@ -12,7 +12,7 @@ import pytest
 from dea_controller.analysis.bag_metrics import bag_metrics
 from dea_controller.analysis.metrics_cli import metrics_main
 from dea_controller.recording.bag_reader import BagError
-from dea_controller.recording.bag_writer import write_loop_bag
+from loop_bags import write_loop_bag
 
 AMPLITUDE, OFFSET = 1e-4, 1.5e-4  # m: the paper's sine, range 2e-4 m
 RANGE = 2 * AMPLITUDE

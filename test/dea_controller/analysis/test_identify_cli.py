@@ -11,9 +11,9 @@ import pytest
 import yaml
 
 from dea_controller.analysis.identify_cli import main
-from dea_controller.recording.bag_writer import write_loop_bag
 from dea_plant_sim.model import DeaModelParams
 from dea_plant_sim.plant import simulate_open_loop
+from loop_bags import write_loop_bag
 
 TRUTH = dataclasses.replace(DeaModelParams(), k=36.0, d=0.6)
 DT = 1e-3

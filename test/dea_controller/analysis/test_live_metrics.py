@@ -13,7 +13,7 @@ from dea_controller.analysis.bag_metrics import bag_metrics, run_series
 from dea_controller.analysis.live_metrics import LiveTrackingErrors, PeriodErrors
 from dea_controller.analysis.metrics import tracking_errors
 from dea_controller.recording.bag_reader import read_bag
-from dea_controller.recording.bag_writer import write_loop_bag
+from loop_bags import write_loop_bag
 
 AMPLITUDE, OFFSET = 1e-4, 1.5e-4
 

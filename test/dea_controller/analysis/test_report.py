@@ -12,7 +12,7 @@ import pytest
 from dea_controller.analysis.bag_metrics import bag_metrics, run_series
 from dea_controller.analysis.report import main, write_report
 from dea_controller.recording.bag_reader import BagError
-from dea_controller.recording.bag_writer import write_loop_bag
+from loop_bags import write_loop_bag
 
 PNG = b"\x89PNG\r\n\x1a\n"
 AMPLITUDE, OFFSET = 1e-4, 1.5e-4  # m

@@ -34,7 +34,7 @@ from dea_controller.experiments.regimes_cli import main
 from dea_controller.laws.catalogue import PBSMC, PID
 from dea_controller.loop.closed_loop import LoopRecord
 from dea_controller.loop.reference import SineTrajectory, StepTrajectory
-from dea_controller.recording.bag_writer import read_parameters_file
+from dea_controller.recording.parameter_files import read_parameters_file
 from dea_plant_sim.disturbances import PARAMETERS as DISTURBANCE_PARAMETERS
 from dea_plant_sim.disturbances import Disturbances
 from dea_plant_sim.model import DeaModelParams

@@ -22,9 +22,9 @@ from dea_controller.recording.bag_writer import (
     BagStorageError,
     BagWriteError,
     BagWriter,
-    typestore_for,
-    write_loop_bag,
 )
+from dea_controller.recording.message_types import typestore_for
+from loop_bags import write_loop_bag
 
 DISPLACEMENT_TYPE = "dea_interfaces/msg/Displacement"
 

@@ -12,7 +12,6 @@ import pytest
 from mcap.reader import make_reader
 
 from dea_controller.recording.bag_reader import BagError
-from dea_controller.recording.bag_writer import write_loop_bag
 from dea_controller.recording.playback import (
     COMMAND_TOPICS,
     bag_topics,
@@ -22,6 +21,7 @@ from dea_controller.recording.playback import (
     due_after,
     messages,
 )
+from loop_bags import write_loop_bag
 
 OLD_DISPLACEMENT = "std_msgs/Header header\nfloat64 position\n"  # test/conftest.py's
 DISPLACEMENT, REFERENCE, COMMAND = "/dea/displacement", "/dea/reference", "/dea/voltage_command"

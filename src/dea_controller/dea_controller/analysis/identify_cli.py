@@ -25,7 +25,7 @@ from dea_controller.analysis.bag_metrics import run_series
 from dea_controller.analysis.metrics import tracking_errors
 from dea_controller.laws.catalogue import OPEN_LOOP
 from dea_controller.recording.bag_reader import BagError, expand_bags
-from dea_controller.recording.bag_writer import parameters_file, read_parameters_file
+from dea_controller.recording.parameter_files import parameters_file, read_parameters_file
 from dea_interfaces.blas_threads import limit_blas_threads
 from dea_plant_sim.identification import PARAMETERS, Fit, OpenLoopRecord, identify, predict
 from dea_plant_sim.model import DeaModelParams

@@ -17,7 +17,7 @@ import foxglove
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from dea_controller.recording.bag_writer import typestore_for
+from dea_controller.recording.message_types import typestore_for
 from dea_controller.recording.ros_conversions import message_class
 from dea_interfaces.contract import (
     LOOP_TOPIC_TYPES,

@@ -28,7 +28,7 @@ from dea_controller.experiments.regimes import (
 from dea_controller.experiments.tuning import perturbed_plant
 from dea_controller.laws.catalogue import CONTROLLER_EXECUTABLES
 from dea_controller.loop.closed_loop import LoopRecord
-from dea_controller.recording.bag_writer import read_parameters_file
+from dea_controller.recording.parameter_files import read_parameters_file
 from dea_interfaces.blas_threads import limit_blas_threads
 
 COLOURS = ("tab:red", "tab:blue", "tab:cyan", "tab:green")

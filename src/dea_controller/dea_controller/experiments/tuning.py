@@ -45,7 +45,7 @@ from dea_controller.loop.latency_profile import FloatArray, LatencyProfile
 from dea_controller.loop.law_builders import BUILDERS, build_batch_controller, build_controller
 from dea_controller.loop.reference import SineTrajectory, Trajectory, TriangleTrajectory
 from dea_controller.loop.voltage_map import VoltageMap
-from dea_controller.recording.bag_writer import parameters_file, read_parameters_file
+from dea_controller.recording.parameter_files import parameters_file, read_parameters_file
 from dea_interfaces.blas_threads import limit_blas_threads
 from dea_plant_sim.log_search import log_space_search
 from dea_plant_sim.model import DeaModelParams

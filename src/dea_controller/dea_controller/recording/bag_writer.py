@@ -34,7 +34,7 @@ import os
 import resource
 import shutil
 from collections import defaultdict
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from io import BufferedWriter, BytesIO
 from pathlib import Path
@@ -44,18 +44,9 @@ import yaml
 from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.storage_mcap import McapWriter, PendingChunk
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
-from dea_interfaces.contract import (
-    DISPLACEMENT_TOPIC,
-    DISPLACEMENT_TYPE,
-    REFERENCE_TOPIC,
-    REFERENCE_TYPE,
-    VOLTAGE_COMMAND_TOPIC,
-    VOLTAGE_COMMAND_TYPE,
-    absolute,
-)
+from dea_controller.recording.parameter_files import parameters_file
 
 RUN_INFO_FILE = "run_info.yaml"
 RESERVE_FILE = ".reserve"  # allocated room for closing the bag; removed when it closes
@@ -172,64 +163,6 @@ class _StorageFile:
         if self._fd >= 0:
             os.close(self._fd)
             self._fd = -1
-
-
-class MessageTypeNotFoundError(LookupError):
-    """Neither rosbags' Jazzy types nor any ``share/<pkg>/msg/<Name>.msg`` define a type."""
-
-
-def find_msg_file(msgtype: str) -> Path:
-    """``<prefix>/share/<pkg>/msg/<Name>.msg`` of ``pkg/msg/Name`` on AMENT_PREFIX_PATH."""
-    package, _, name = msgtype.split("/")
-    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
-        candidate = Path(prefix, "share", package, "msg", f"{name}.msg")
-        if prefix and candidate.is_file():
-            return candidate
-    msg = f"no definition of {msgtype}: not a Jazzy type and no {package}/msg/{name}.msg installed"
-    raise MessageTypeNotFoundError(msg)
-
-
-def typestore_for(msgtypes: Iterable[str]) -> Typestore:
-    """The Jazzy typestore of rosbags plus each of ``msgtypes`` it lacks, from its .msg file."""
-    store = get_typestore(Stores.ROS2_JAZZY)
-    for msgtype in msgtypes:
-        if msgtype not in store.fielddefs:
-            text = find_msg_file(msgtype).read_text(encoding="utf-8")
-            store.register(get_types_from_msg(text, msgtype))
-    return store
-
-
-def parameters_file(node_parameters: Mapping[str, Mapping[str, Any]]) -> str:
-    """Node -> parameters as the text of a ROS parameter file (usable as ``--params-file``)."""
-    return yaml.safe_dump(
-        {
-            node: {"ros__parameters": dict(params)}
-            for node, params in sorted(node_parameters.items())
-        },
-        sort_keys=False,
-    )
-
-
-def read_parameters_file(path: Path) -> dict[str, dict[str, Any]]:
-    """A ROS parameter file as node -> parameters (the inverse of :func:`parameters_file`).
-
-    Raises ValueError with the reason for a file that is missing, not YAML, or not of
-    ``node: ros__parameters: {...}`` sections.
-    """
-    try:
-        loaded = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError) as error:
-        msg = f"{path}: cannot be read as a parameter file: {error}"
-        raise ValueError(msg) from error
-    sections = {}
-    for node, section in (loaded or {}).items() if isinstance(loaded, dict) else ():
-        values = section.get("ros__parameters") if isinstance(section, dict) else None
-        if isinstance(values, dict):
-            sections[str(node)] = dict(values)
-    if not sections:
-        msg = f"{path}: no node: ros__parameters: section"
-        raise ValueError(msg)
-    return sections
 
 
 def _write_yaml_atomically(path: Path, data: object) -> None:
@@ -544,65 +477,3 @@ class BagWriter:
             self._writer.counts[connection.id] = state.counts.get(topic, 0)
         storage.message_start_time = self._writer.min_timestamp = state.first_ns
         storage.message_end_time = self._writer.max_timestamp = state.last_ns
-
-
-def write_loop_bag(
-    path: Path,
-    *,
-    displacement: tuple[Iterable[int], Iterable[float]] | None,
-    reference: tuple[Iterable[int], Iterable[float], Iterable[float]] | None,
-    voltage: tuple[Iterable[int], Iterable[float]] | None = None,
-    custom_data: Mapping[str, str] | None = None,
-    node_parameters: Mapping[str, Mapping[str, Any]] | None = None,
-    frame_id: str = "dea_laser",
-) -> None:
-    """Write a bag of given displacement, reference and voltage command samples.
-
-    Displacement ``(stamps_ns, m)``, reference ``(stamps_ns, m, m/s)``, voltage commands
-    ``(stamps_ns, V)``: synthetic runs with known errors (tests, benchmarks), in exactly the
-    layout the recorder writes; messages are serialized by rosbags. ``None`` leaves that topic
-    out of the bag.
-    """
-    store = typestore_for([DISPLACEMENT_TYPE, REFERENCE_TYPE, VOLTAGE_COMMAND_TYPE])
-    header_type = store.types["std_msgs/msg/Header"]
-    time_type = store.types["builtin_interfaces/msg/Time"]
-
-    def header(stamp: int) -> Any:  # noqa: ANN401 (a rosbags message)
-        return header_type(
-            stamp=time_type(sec=stamp // 1_000_000_000, nanosec=stamp % 1_000_000_000),
-            frame_id=frame_id,
-        )
-
-    bag = BagWriter(path, custom_data)
-    for node, params in (node_parameters or {}).items():
-        bag.set_node_parameters(node, params)
-    columns: list[tuple[str, str, Sequence[Any] | None, Callable[..., Any]]] = [
-        (
-            DISPLACEMENT_TOPIC,
-            DISPLACEMENT_TYPE,
-            displacement,
-            lambda c, h, x: c(header=h, position=x, output_stopped=False),
-        ),
-        (
-            REFERENCE_TOPIC,
-            REFERENCE_TYPE,
-            reference,
-            lambda c, h, x, v: c(header=h, position=x, velocity=v, acceleration=0.0),
-        ),
-        (
-            VOLTAGE_COMMAND_TOPIC,
-            VOLTAGE_COMMAND_TYPE,
-            voltage,
-            lambda c, h, u: c(header=h, voltage=u),
-        ),
-    ]
-    for name, msgtype, rows, make in columns:
-        if rows is None:
-            continue
-        topic = absolute(name)
-        bag.add_topic(topic, msgtype, store)
-        cls = store.types[msgtype]
-        for stamp, *values in zip(*rows, strict=True):
-            message = make(cls, header(int(stamp)), *(float(v) for v in values))
-            bag.write(topic, int(stamp), store.serialize_cdr(message, msgtype))
-    bag.close()

@@ -24,7 +24,7 @@ from rosbags.typesys import get_types_from_msg
 from rosbags.typesys.base import TypesysError
 
 from dea_controller.recording.bag_reader import BagError, check_bag
-from dea_controller.recording.bag_writer import MessageTypeNotFoundError, typestore_for
+from dea_controller.recording.message_types import MessageTypeNotFoundError, typestore_for
 from dea_interfaces.contract import EMERGENCY_STOP_TOPIC, VOLTAGE_COMMAND_TOPIC, absolute
 
 MSG_DEFINITION = MessageDefinitionFormat.MSG  # ros2msg text, the one kind compared

@@ -60,7 +60,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 
-from dea_controller.recording.bag_writer import BagWriteError, BagWriter, typestore_for
+from dea_controller.recording.bag_writer import BagWriteError, BagWriter
+from dea_controller.recording.message_types import typestore_for
 from dea_controller.recording.recorder_status import (
     DIAGNOSTICS_TOPIC,
     LAST_STAMP_KEY,
