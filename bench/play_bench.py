@@ -29,8 +29,9 @@ from pathlib import Path
 
 from dea_controller.experiments.processes import find_executable, middleware_environment
 from dea_controller.experiments.run_monitor import RunMonitor
-from dea_controller.experiments.sweep import SweepOptions, run_sweep
 from dea_controller.experiments.sweep_plan import RunSpec
+from dea_controller.experiments.sweep_run import SweepOptions
+from dea_controller.experiments.sweep_schedule import run_sweep
 from dea_controller.recording.playback import COMMAND_TOPICS, bag_topics
 
 PLAYED = re.compile(r"played (\d+) messages in ([\d.]+) s \((\d+) messages/s\)")

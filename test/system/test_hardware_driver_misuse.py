@@ -26,8 +26,9 @@ from lifecycle_msgs.srv import ChangeState, GetState
 from rosbags.highlevel import AnyReader
 
 from dea_controller.experiments.processes import NodeProcess, ros_arguments
-from dea_controller.experiments.sweep import SweepOptions, run_sweep
 from dea_controller.experiments.sweep_plan import RunSpec
+from dea_controller.experiments.sweep_run import SweepOptions
+from dea_controller.experiments.sweep_schedule import run_sweep
 from dea_interfaces.contract import DISPLACEMENT_TOPIC, VOLTAGE_COMMAND_TOPIC, set_stamp
 from dea_interfaces.msg import Displacement, VoltageCommand
 from dea_interfaces.qos import LATEST_QOS

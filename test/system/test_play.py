@@ -26,8 +26,9 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from dea_controller.analysis.bag_metrics import bag_metrics
 from dea_controller.experiments.processes import NodeProcess, find_executable, ros_arguments
 from dea_controller.experiments.run_monitor import BackgroundNode, RunMonitor
-from dea_controller.experiments.sweep import SweepOptions, run_sweep
 from dea_controller.experiments.sweep_plan import RunSpec
+from dea_controller.experiments.sweep_run import SweepOptions
+from dea_controller.experiments.sweep_schedule import run_sweep
 from dea_interfaces.contract import TRACKING_ERRORS_TOPIC
 from dea_interfaces.msg import Reference, TrackingErrors
 from dea_interfaces.qos import REFERENCE_QOS, TRACKING_ERRORS_QOS

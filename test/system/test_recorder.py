@@ -23,14 +23,9 @@ from dea_controller.analysis.bag_metrics import DISPLACEMENT
 from dea_controller.analysis.metrics_cli import metrics_main
 from dea_controller.experiments.processes import NodeProcess, middleware_environment, ros_arguments
 from dea_controller.experiments.run_monitor import BackgroundNode, RunMonitor
-from dea_controller.experiments.sweep import (
-    Run,
-    RunFailedError,
-    SweepOptions,
-    node_stats,
-    run_sweep,
-)
 from dea_controller.experiments.sweep_plan import RunSpec
+from dea_controller.experiments.sweep_run import Run, RunFailedError, SweepOptions, node_stats
+from dea_controller.experiments.sweep_schedule import run_sweep
 from dea_controller.laws.pbsmc import DEFAULT_PBSMC_GAINS
 from dea_controller.recording.bag_reader import (
     BagNotClosedError,

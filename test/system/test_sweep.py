@@ -18,14 +18,9 @@ from dea_controller.analysis.metrics_cli import metrics_main
 from dea_controller.experiments.processes import find_executable
 from dea_controller.experiments.regimes import ControllerConfig, measure, scenarios
 from dea_controller.experiments.run_monitor import RunMonitor
-from dea_controller.experiments.sweep import (
-    Run,
-    RunFailedError,
-    SweepOptions,
-    domain_for,
-    run_sweep,
-)
 from dea_controller.experiments.sweep_plan import KEPT_TIME, RunSpec, plan
+from dea_controller.experiments.sweep_run import Run, RunFailedError, SweepOptions
+from dea_controller.experiments.sweep_schedule import domain_for, run_sweep
 from dea_controller.laws.catalogue import PID
 from dea_controller.recording.bag_reader import node_parameters, read_bag
 from dea_interfaces.msg import ControllerState

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from dea_controller.experiments.sweep import Run, SweepOptions, exit_reason
 from dea_controller.experiments.sweep_plan import RunSpec
+from dea_controller.experiments.sweep_run import Run, SweepOptions, exit_reason
 
 
 def test_a_node_that_ran_to_its_end_during_a_wait_is_told_apart_from_one_that_failed() -> None:
