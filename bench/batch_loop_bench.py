@@ -24,7 +24,7 @@ import numpy as np
 from dea_controller.analysis.metrics import tracking_errors, whole_periods
 from dea_controller.experiments.robustness import LAWS, draw_factors, plant, plant_errors
 from dea_controller.experiments.sweep_plan import default_duration
-from dea_controller.experiments.tuning import AMPLITUDE, OFFSET
+from dea_controller.experiments.tuning_cases import AMPLITUDE, OFFSET
 from dea_controller.loop.closed_loop import simulate
 from dea_controller.loop.law_builders import build_controller
 from dea_controller.loop.reference import SineTrajectory

@@ -11,7 +11,9 @@ Usage: ``python bench/reference_lead.py``.
 
 from __future__ import annotations
 
-from dea_controller.experiments.tuning import case_score, default_gains, training_cases
+from dea_controller.experiments.tuning_cases import training_cases
+from dea_controller.experiments.tuning_cost import case_score
+from dea_controller.experiments.tuning_search import default_gains
 from dea_interfaces.blas_threads import limit_blas_threads
 
 LEADS = (0.0, 0.25e-3, 0.5e-3, 1.0e-3, 2.0e-3)  # s

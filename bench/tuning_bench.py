@@ -1,14 +1,14 @@
 """Benchmark: the gain search's candidate evaluations per second, one at a time against batched.
 
-A candidate is a PID or PBSMC gain set drawn within the search's bounds (``tuning.BOUNDS``,
+A candidate is a PID or PBSMC gain set drawn within the search's bounds (``tuning_search.BOUNDS``,
 log-uniform, seeded) and its cost is what ``tune_gains`` minimises: the worst share of the open
 loop's error over the training cases (0.5, 1 and 4 Hz on Table 1's plant, 1 and 4 Hz on the
 weak plant, in lockstep and replaying both measured latency profiles, three draws each: 35 closed
 loops, 66,535 samples). Times, in one run:
 
 - one at a time: each candidate's 35 loops through ``closed_loop.simulate``
-  (``tuning.case_score``, what ``tune_gains`` ran before);
-- batched: a generation's candidates through ``tuning.candidate_costs`` (the cases of one
+  (``tuning_cost.case_score``, what ``tune_gains`` ran before);
+- batched: a generation's candidates through ``tuning_cost.candidate_costs`` (the cases of one
   duration, every draw of them, one ``batch_loop.simulate_batch`` of every candidate);
 - the same on ``--workers`` local processes (:class:`~dea_plant_sim.parallel.ChunkedMap`).
 
@@ -23,13 +23,9 @@ import time
 
 import numpy as np
 
-from dea_controller.experiments.tuning import (
-    BOUNDS,
-    FAILED,
-    candidate_costs,
-    case_score,
-    training_cases,
-)
+from dea_controller.experiments.tuning_cases import training_cases
+from dea_controller.experiments.tuning_cost import FAILED, candidate_costs, case_score
+from dea_controller.experiments.tuning_search import BOUNDS
 from dea_interfaces.blas_threads import limit_blas_threads
 from dea_plant_sim.parallel import ChunkedMap
 

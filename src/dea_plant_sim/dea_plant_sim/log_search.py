@@ -9,10 +9,11 @@ far. ROS-free; numpy and scipy.
 
 from __future__ import annotations
 
+import argparse
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,6 +39,32 @@ class SearchResult:
 
 BatchCost = Callable[[list[Values]], Sequence[float] | NDArray[np.float64]]
 """Many candidates' costs in one call (a batched simulation), in their order."""
+
+
+class SearchKeywords(TypedDict):
+    """What a search's command line sets of it, as keywords (``tune``'s and ``identify``'s)."""
+
+    seed: int
+    popsize: int
+    maxiter: int
+    budget: float  # s
+    workers: int
+    scheduler: str | None
+
+
+def search_keywords(args: argparse.Namespace) -> SearchKeywords:
+    """A search's arguments as parsed: ``--seed``, ``--popsize``, ``--maxiter``, ``--budget``.
+
+    With the cluster's (:func:`~dea_plant_sim.parallel.add_cluster_arguments`).
+    """
+    return {
+        "seed": args.seed,
+        "popsize": args.popsize,
+        "maxiter": args.maxiter,
+        "budget": args.budget,
+        "workers": args.workers,
+        "scheduler": args.scheduler,
+    }
 
 
 def log_space_search(

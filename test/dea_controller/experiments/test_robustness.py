@@ -20,7 +20,7 @@ from dea_controller.experiments.robustness import (
     robustness_map,
 )
 from dea_controller.experiments.sweep_plan import default_duration
-from dea_controller.experiments.tuning import AMPLITUDE, OFFSET
+from dea_controller.experiments.tuning_cases import AMPLITUDE, OFFSET
 from dea_controller.loop.closed_loop import simulate
 from dea_controller.loop.law_builders import build_controller
 from dea_controller.loop.reference import SineTrajectory

@@ -11,26 +11,26 @@ import numpy as np
 import pytest
 import yaml
 
-from dea_controller.experiments import tuning
-from dea_controller.experiments.tuning import (
-    BOUNDS,
-    FAILED,
+from dea_controller.experiments import tuning, tuning_cases, tuning_cost
+from dea_controller.experiments.tuning import main
+from dea_controller.experiments.tuning_cases import (
     VOLTAGE_MAP,
+    held_out_cases,
+    perturbed_plant,
+    training_cases,
+    weak_plant,
+    with_seeds,
+)
+from dea_controller.experiments.tuning_cost import (
+    FAILED,
     candidate_costs,
     candidate_scores,
     case_errors,
     case_score,
     cost,
-    default_gains,
-    held_out_cases,
-    main,
     open_loop_errors,
-    perturbed_plant,
-    training_cases,
-    tune,
-    weak_plant,
-    with_seeds,
 )
+from dea_controller.experiments.tuning_search import BOUNDS, default_gains, tune
 from dea_controller.loop.closed_loop import simulate
 from dea_controller.loop.law_builders import build_controller
 from dea_plant_sim.model import DeaModelParams, quasi_static_voltage
@@ -38,7 +38,7 @@ from dea_plant_sim.model import DeaModelParams, quasi_static_voltage
 POOR_PID = {"kp": 2.0, "ki": 200.0, "kd": 1e-3}  # a hundred times too soft
 
 
-def lockstep_4hz() -> list[tuning.Case]:
+def lockstep_4hz() -> list[tuning_cases.Case]:
     return [c for c in training_cases() if c.name == "sine 4 Hz, lockstep"]
 
 
@@ -57,7 +57,7 @@ def test_the_weak_training_plant_needs_nearly_the_whole_amplifier() -> None:
     """The weak plant holds the reference's peak at equilibrium only at 95-99 % of the
     amplifier's voltage (Table 1: 86 %), so a force bound below the amplifier's force binds in
     training; the held-out perturbed plant is another plant."""
-    peak = tuning.OFFSET + tuning.AMPLITUDE
+    peak = tuning_cases.OFFSET + tuning_cases.AMPLITUDE
     limit = VOLTAGE_MAP.max_voltage
     assert 0.95 < quasi_static_voltage(peak, weak_plant().to_si()) / limit < 0.99
     assert quasi_static_voltage(peak, DeaModelParams().to_si()) / limit < 0.9
@@ -68,7 +68,7 @@ def test_the_search_only_ever_simulates_training_cases(monkeypatch: pytest.Monke
     """Every case the search evaluates is a training case: the held-out scores come from gains
     tuned without them."""
     seen: list[str] = []
-    simulate_case, simulate_batch = tuning.case_errors, tuning.batch_case_errors
+    simulate_case, simulate_batch = tuning_cost.case_errors, tuning_cost.batch_case_errors
 
     def recording(kind, gains, case, seed=0, reference_lead=0.0):  # type: ignore[no-untyped-def]
         seen.append(case.name)
@@ -78,8 +78,8 @@ def test_the_search_only_ever_simulates_training_cases(monkeypatch: pytest.Monke
         seen.extend(case.name for case, _ in runs)
         return simulate_batch(kind, gain_sets, runs)
 
-    monkeypatch.setattr(tuning, "case_errors", recording)
-    monkeypatch.setattr(tuning, "batch_case_errors", recording_batch)
+    monkeypatch.setattr(tuning_cost, "case_errors", recording)
+    monkeypatch.setattr(tuning_cost, "batch_case_errors", recording_batch)
     few = [c for c in training_cases() if c.name.startswith("sine 4 Hz")]
     tune("pid", few, start=POOR_PID, popsize=2, maxiter=1, seed=1)
     held_out_names = {c.name for c in held_out_cases()}
@@ -167,14 +167,14 @@ def test_the_mean_statistic_scores_each_case_by_its_draws_mean_and_the_cost_by_i
     worsts = candidate_costs(candidates, "pid", cases, "worst")
     for gains, by_mean, by_worst in zip(candidates, means, worsts, strict=True):
         per_case = [
-            float(np.mean([share for _, share in tuning.draw_scores("pid", gains, case)]))
+            float(np.mean([share for _, share in tuning_cost.draw_scores("pid", gains, case)]))
             for case in cases
         ]
         assert by_mean == pytest.approx(max(per_case), rel=1e-9)
         assert by_mean <= by_worst
     assert means[0] < worsts[0]  # the draws differ under a profile
-    assert tuning.draw_statistic([0.1, FAILED, 0.2], "mean") == FAILED
-    assert tuning.draw_statistic([0.1, 0.3], "mean") == pytest.approx(0.2)
+    assert tuning_cost.draw_statistic([0.1, FAILED, 0.2], "mean") == FAILED
+    assert tuning_cost.draw_statistic([0.1, 0.3], "mean") == pytest.approx(0.2)
     with pytest.raises(ValueError, match="statistic must be one of worst, mean"):
         candidate_costs(candidates, "pid", cases, "median")
     with pytest.raises(ValueError, match="statistic must be one of"):
@@ -192,7 +192,7 @@ def test_the_scores_under_every_statistic_from_one_simulation_are_each_statistic
         {"kp": 300.0, "ki": 3e5, "kd": 0.01},
     ]
     scores = candidate_scores(candidates, "pid", cases)
-    assert list(scores) == list(tuning.DRAW_STATISTICS)
+    assert list(scores) == list(tuning_cost.DRAW_STATISTICS)
     for statistic, costs in scores.items():
         assert costs == candidate_costs(candidates, "pid", cases, statistic)
         assert costs[1] == FAILED
@@ -282,7 +282,7 @@ def test_draws_set_the_latency_seeds_the_search_scores_on(
     class SearchReachedError(Exception):
         pass
 
-    given: list[tuning.Case] = []
+    given: list[tuning_cases.Case] = []
 
     def capture(kind, cases, **_):  # type: ignore[no-untyped-def]
         given.extend(cases)
@@ -329,7 +329,7 @@ def test_a_case_under_a_latency_profile_scores_its_worst_draw() -> None:
     """Under a profile the score is the worst of the case's three seeded draws; in lockstep
     there is one run."""
     (case,) = [c for c in training_cases() if c.name == "sine 4 Hz, emulated_rig"]
-    assert case.seeds == tuning.LATENCY_SEEDS
+    assert case.seeds == tuning_cases.LATENCY_SEEDS
     assert len(case.seeds) == 3
     reference = open_loop_errors(case)
     per_draw = []
@@ -342,6 +342,6 @@ def test_a_case_under_a_latency_profile_scores_its_worst_draw() -> None:
             )
         )
     assert len(set(per_draw)) > 1  # the draws differ
-    assert tuning.case_score("pid", POOR_PID, case) == max(per_draw)
+    assert tuning_cost.case_score("pid", POOR_PID, case) == max(per_draw)
     (lockstep,) = lockstep_4hz()
     assert lockstep.seeds == (0,)

@@ -28,6 +28,7 @@ from dea_controller.recording.bag_reader import BagError, expand_bags
 from dea_controller.recording.parameter_files import parameters_file, read_parameters_file
 from dea_interfaces.blas_threads import limit_blas_threads
 from dea_plant_sim.identification import PARAMETERS, Fit, OpenLoopRecord, identify, predict
+from dea_plant_sim.log_search import search_keywords
 from dea_plant_sim.model import DeaModelParams
 from dea_plant_sim.parallel import add_cluster_arguments
 
@@ -177,14 +178,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             bounds_factor=args.bounds_factor,
             w1=args.w1,
             w2=args.w2,
-            seed=args.seed,
-            popsize=args.popsize,
-            maxiter=args.maxiter,
-            budget=args.budget,
             progress=progress,
-            workers=args.workers,
-            scheduler=args.scheduler,
             tol=args.tol,
+            **search_keywords(args),
         )
     except ValueError as error:
         print(f"identify: {error}", file=sys.stderr)

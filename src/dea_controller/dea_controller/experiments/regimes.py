@@ -41,7 +41,7 @@ from dea_controller.analysis.metrics import (
     whole_periods,
 )
 from dea_controller.experiments.sweep_plan import default_duration
-from dea_controller.experiments.tuning import AMPLITUDE, OFFSET, VOLTAGE_MAP
+from dea_controller.experiments.tuning_cases import AMPLITUDE, OFFSET, VOLTAGE_MAP
 from dea_controller.laws.catalogue import PBSMC, PID
 from dea_controller.loop.closed_loop import LoopRecord, simulate
 from dea_controller.loop.latency_profile import LatencySampler

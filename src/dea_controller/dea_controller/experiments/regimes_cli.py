@@ -25,7 +25,7 @@ from dea_controller.experiments.regimes import (
     run_regimes,
     scenarios,
 )
-from dea_controller.experiments.tuning import perturbed_plant
+from dea_controller.experiments.tuning_cases import perturbed_plant
 from dea_controller.laws.catalogue import CONTROLLER_EXECUTABLES
 from dea_controller.loop.closed_loop import LoopRecord
 from dea_controller.recording.parameter_files import read_parameters_file

@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 
 from dea_controller.analysis.metrics import tracking_errors, whole_periods
 from dea_controller.experiments.sweep_plan import SINE_FREQUENCIES, default_duration
-from dea_controller.experiments.tuning import AMPLITUDE, OFFSET
+from dea_controller.experiments.tuning_cases import AMPLITUDE, OFFSET
 from dea_controller.laws.catalogue import PBSMC, PID
 from dea_controller.loop.batch_loop import simulate_batch
 from dea_controller.loop.law_builders import build_batch_controller
