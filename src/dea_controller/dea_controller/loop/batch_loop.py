@@ -38,6 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 from dea_controller.laws.batch import BatchController
 from dea_controller.laws.elementwise import BoolArray, FloatArray
 from dea_controller.loop.answer import InputLimits
+from dea_controller.loop.closed_loop import check_run
 from dea_controller.loop.reference import Trajectory
 from dea_controller.loop.voltage_map import VoltageMap
 from dea_plant_sim.batch import BatchedDeaPlant, BatchParams
@@ -82,12 +83,7 @@ def simulate_batch(
     a sampler's; with ``command_delay`` samples, as
     :func:`~dea_controller.loop.closed_loop.simulate` takes them.
     """
-    if not (duration > 0.0 and sample_rate > 0.0):
-        msg = f"duration and sample_rate must be positive, got {duration}, {sample_rate}"
-        raise ValueError(msg)
-    if command_delay < 0:
-        msg = f"command_delay must be >= 0 samples, got {command_delay}"
-        raise ValueError(msg)
+    check_run(duration, sample_rate, command_delay)
     plant = BatchedDeaPlant(plants)
     size = plant.size
     if controller.size != size:

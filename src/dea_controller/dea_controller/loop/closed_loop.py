@@ -39,6 +39,16 @@ class LoopRecord:
     answered: NDArray[np.bool_]  # a command answered sample k (see latency)
 
 
+def check_run(duration: float, sample_rate: float, command_delay: int) -> None:
+    """Refuse a simulated run no loop can make: ValueError with the reason."""
+    if not (duration > 0.0 and sample_rate > 0.0):
+        msg = f"duration and sample_rate must be positive, got {duration}, {sample_rate}"
+        raise ValueError(msg)
+    if command_delay < 0:
+        msg = f"command_delay must be >= 0 samples, got {command_delay}"
+        raise ValueError(msg)
+
+
 def simulate(
     controller: Controller,
     trajectory: Trajectory,
@@ -69,12 +79,7 @@ def simulate(
     next step measures its dt across the gap, as a controller node that missed a sample does.
     The plant is stepped to each command's arrival and on to the next sample.
     """
-    if not (duration > 0.0 and sample_rate > 0.0):
-        msg = f"duration and sample_rate must be positive, got {duration}, {sample_rate}"
-        raise ValueError(msg)
-    if command_delay < 0:
-        msg = f"command_delay must be >= 0 samples, got {command_delay}"
-        raise ValueError(msg)
+    check_run(duration, sample_rate, command_delay)
     if not (math.isfinite(reference_lead) and reference_lead >= 0.0):
         msg = f"reference_lead must be >= 0 s, got {reference_lead}"
         raise ValueError(msg)
