@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -45,6 +46,31 @@ class Controller(Protocol):
     @property
     def terms(self) -> ControllerTerms:
         """The internal terms of the last ``step``."""
+
+
+class CheckedController(ABC):
+    """A :class:`Controller` whose law sees only inputs it can use, and keeps its last terms.
+
+    :meth:`step` refuses what no law can use (:func:`check_step_inputs`) and hands the rest to
+    the law's :meth:`_step`, which leaves the step's terms in ``_terms``.
+    """
+
+    kind: str
+    _terms: ControllerTerms = ControllerTerms()  # before the first step: none
+
+    @property
+    def terms(self) -> ControllerTerms:
+        """The internal terms of the last ``step`` (its law's fields; the others zero)."""
+        return self._terms
+
+    def step(self, reference: float, measurement: float, dt: float) -> float:
+        """Advance one sample and return the output, N; ValueError for unusable inputs."""
+        check_step_inputs(reference, measurement, dt)
+        return self._step(reference, measurement, dt)
+
+    @abstractmethod
+    def _step(self, reference: float, measurement: float, dt: float) -> float:
+        """The law's step of checked inputs: its output, N, its terms in ``_terms``."""
 
 
 def require_finite(name: str, value: float) -> None:

@@ -9,30 +9,22 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from dea_controller.laws.base import ControllerTerms, check_step_inputs
+from dea_controller.laws.base import CheckedController
 from dea_controller.laws.catalogue import OPEN_LOOP
 
 
-class OpenLoopController:
-    """Feed-forward through a static inverse; the measurement is not used."""
+class OpenLoopController(CheckedController):
+    """Feed-forward through a static inverse; the measurement is not used. No internal terms."""
 
     kind = OPEN_LOOP
 
     def __init__(self, static_inverse: Callable[[float], float]) -> None:
         """``static_inverse(x_d)`` returns the steady-state force (N) for position x_d (m)."""
         self.static_inverse = static_inverse
-        self._terms = ControllerTerms()
 
     def reset(self) -> None:
         """Stateless: nothing to forget."""
-        self._terms = ControllerTerms()
 
-    @property
-    def terms(self) -> ControllerTerms:
-        """No internal terms."""
-        return self._terms
-
-    def step(self, reference: float, measurement: float, dt: float) -> float:
+    def _step(self, reference: float, measurement: float, dt: float) -> float:
         """Return the static inverse of the reference, N."""
-        check_step_inputs(reference, measurement, dt)
         return self.static_inverse(reference)

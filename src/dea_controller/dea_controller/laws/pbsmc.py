@@ -35,7 +35,7 @@ from typing import Generic, NamedTuple
 
 import numpy as np
 
-from dea_controller.laws.base import ControllerTerms, check_step_inputs, require_positive
+from dea_controller.laws.base import CheckedController, ControllerTerms, require_positive
 from dea_controller.laws.batch import BatchController, State
 from dea_controller.laws.catalogue import PBSMC
 from dea_controller.laws.elementwise import FloatArray, Value, clamp
@@ -125,7 +125,7 @@ def pbsmc_update(
     )
 
 
-class PbsmcController:
+class PbsmcController(CheckedController):
     """Discrete-time PBSMC with the :class:`~.base.Controller` interface."""
 
     kind = PBSMC
@@ -167,14 +167,11 @@ class PbsmcController:
         self._error_prev: float | None = None  # e_{k-1} = x_d - x, m
         self._terms = ControllerTerms()
 
-    @property
-    def terms(self) -> ControllerTerms:
-        """The proxy's state and sliding variables at the last step."""
-        return self._terms
+    def _step(self, reference: float, measurement: float, dt: float) -> float:
+        """Solve the discrete inclusion for this sample; return f in [lower_bound, F], N.
 
-    def step(self, reference: float, measurement: float, dt: float) -> float:
-        """Solve the discrete inclusion for this sample; return f in [lower_bound, F], N."""
-        check_step_inputs(reference, measurement, dt)
+        The terms: the proxy's state and sliding variables.
+        """
         g = self._gains
         error = reference - measurement
         previous = PbsmcState(

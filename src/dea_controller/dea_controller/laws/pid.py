@@ -23,8 +23,8 @@ from typing import Generic, NamedTuple
 import numpy as np
 
 from dea_controller.laws.base import (
+    CheckedController,
     ControllerTerms,
-    check_step_inputs,
     require_finite,
     require_non_negative,
 )
@@ -122,7 +122,7 @@ def pid_update(
     return PidUpdate(output, unsaturated, p_term, d_term, PidState(integral, derivative, error))
 
 
-class PidController:
+class PidController(CheckedController):
     """Discrete PID with the :class:`~.base.Controller` interface."""
 
     kind = PID
@@ -183,14 +183,8 @@ class PidController:
         self._derivative = 0.0  # filtered de/dt, m/s
         self._terms = ControllerTerms()
 
-    @property
-    def terms(self) -> ControllerTerms:
-        """The P, I and D terms of the last step."""
-        return self._terms
-
-    def step(self, reference: float, measurement: float, dt: float) -> float:
-        """Advance one sample; return the clamped output, N."""
-        check_step_inputs(reference, measurement, dt)
+    def _step(self, reference: float, measurement: float, dt: float) -> float:
+        """Advance one sample; return the clamped output, N. The terms: P, I and D."""
         g = self._gains
         error = reference - measurement
         previous = PidState(
