@@ -64,7 +64,7 @@ def write_summary(
 ) -> int:
     """summary.md, summary.json and the report; printed too. The exit status of the sweep.
 
-    A sweep with repetitions is summarised by :func:`repetition_markdown` against its
+    A sweep with repetitions is summarised by :func:`~.sweep_plan.repetition_markdown` against its
     ``lockstep`` runs, whose own Table 3 follows it.
     """
     where = "in simulation" if options.plant == "sim" else "on the hardware driver"

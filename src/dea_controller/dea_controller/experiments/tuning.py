@@ -20,10 +20,10 @@ over whole periods after the first) each divided by the open loop's on the same 
 plant in lockstep: the share of the open-loop error the law leaves in its worst case. Nothing of
 the paper's figures enters it.
 
-The gains are then scored on *held-out* cases the search never saw (:func:`held_out_cases`:
-other frequencies, a triangle, the perturbed plant of ``dea_plant_sim/config``), under the same
-three conditions. PBSMC's force bound F is searched from 1 % of the force the amplifier can
-deliver up to that force, so the search may let it bind.
+The gains are then scored on *held-out* cases the search never saw
+(:func:`~.tuning_cases.held_out_cases`: other frequencies, a triangle, the perturbed plant of
+``dea_plant_sim/config``), under the same three conditions. PBSMC's force bound F is searched
+from 1 % of the force the amplifier can deliver up to that force, so the search may let it bind.
 """
 
 from __future__ import annotations

@@ -60,13 +60,13 @@ def tune(
     scheduler: str | None = None,
     statistic: str = "worst",
 ) -> Tuning:
-    """Search the gains of ``kind`` (``pbsmc`` or ``pid``) minimising :func:`cost`.
+    """Search the gains of ``kind`` (``pbsmc`` or ``pid``) minimising :func:`~.tuning_cost.cost`.
 
-    On ``cases``, :func:`training_cases` by default, each case scored by ``statistic`` over its
-    draws (:func:`draw_statistic`). Each generation's candidates are scored
-    as one batch, split over ``workers`` local processes or the workers of the Dask cluster at
-    ``scheduler`` (:class:`~dea_plant_sim.parallel.ChunkedMap`): the same gains for a seed
-    wherever they run.
+    On ``cases``, :func:`~.tuning_cases.training_cases` by default, each case scored by
+    ``statistic`` over its draws (:func:`~.tuning_cost.draw_statistic`). Each generation's
+    candidates are scored as one batch, split over ``workers`` local processes or the workers of the
+    Dask cluster at ``scheduler`` (:class:`~dea_plant_sim.parallel.ChunkedMap`): the same gains for
+    a seed wherever they run.
     """
     if kind not in BOUNDS:
         msg = f"kind must be one of {', '.join(BOUNDS)}, got {kind!r}"

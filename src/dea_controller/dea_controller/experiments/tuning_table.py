@@ -24,7 +24,7 @@ def score_table(
     """Markdown: per case and gain set, e_m / e_rms and the score.
 
     e_m / e_rms in % (the first draw's); the score is the share of the open loop's error (the
-    ``statistic`` of the draws': :func:`draw_statistic`).
+    ``statistic`` of the draws': :func:`~.tuning_cost.draw_statistic`).
     """
     names = list(gain_sets)
     lines = [
