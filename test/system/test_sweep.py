@@ -16,16 +16,11 @@ from ament_index_python.packages import get_package_share_directory
 from dea_controller.analysis.bag_metrics import bag_metrics
 from dea_controller.analysis.metrics_cli import metrics_main
 from dea_controller.experiments.processes import find_executable
-from dea_controller.experiments.regimes import Law, measure, scenarios
+from dea_controller.experiments.regimes import ControllerConfig, measure, scenarios
 from dea_controller.experiments.run_monitor import RunMonitor
-from dea_controller.experiments.sweep import (
-    Run,
-    RunFailedError,
-    SweepOptions,
-    domain_for,
-    run_sweep,
-)
 from dea_controller.experiments.sweep_plan import KEPT_TIME, RunSpec, plan
+from dea_controller.experiments.sweep_run import Run, RunFailedError, SweepOptions
+from dea_controller.experiments.sweep_schedule import domain_for, run_sweep
 from dea_controller.laws.catalogue import PID
 from dea_controller.recording.bag_reader import node_parameters, read_bag
 from dea_interfaces.msg import ControllerState
@@ -355,7 +350,7 @@ def test_the_recorded_saturating_step_and_e_stop_give_the_ros_free_regimes_figur
     assert step.error is None, step.error
     assert estop.error is None, estop.error
     by_name = {s.name: s for s in scenarios(DeaModelParams())}
-    pid_no_aw = Law("PID, no anti-windup", PID, {"anti_windup": False})
+    pid_no_aw = ControllerConfig("PID, no anti-windup", PID, {"anti_windup": False})
     step_scenario = by_name["saturating step"]
     expected = measure(step_scenario, pid_no_aw, step_scenario.run(pid_no_aw))
     assert expected.overshoot is not None

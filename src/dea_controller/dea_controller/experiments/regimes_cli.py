@@ -15,7 +15,7 @@ from pathlib import Path
 
 from dea_controller.analysis.report import MM, UM, figure_panels, save_figure
 from dea_controller.experiments.regimes import (
-    Law,
+    ControllerConfig,
     RegimeResult,
     Scenario,
     default_laws,
@@ -25,10 +25,10 @@ from dea_controller.experiments.regimes import (
     run_regimes,
     scenarios,
 )
-from dea_controller.experiments.tuning import perturbed_plant
+from dea_controller.experiments.tuning_cases import perturbed_plant
 from dea_controller.laws.catalogue import CONTROLLER_EXECUTABLES
 from dea_controller.loop.closed_loop import LoopRecord
-from dea_controller.recording.bag_writer import read_parameters_file
+from dea_controller.recording.parameter_files import read_parameters_file
 from dea_interfaces.blas_threads import limit_blas_threads
 
 COLOURS = ("tab:red", "tab:blue", "tab:cyan", "tab:green")
@@ -58,7 +58,7 @@ def _file_name(name: str) -> str:
     return "regime_" + "".join(c if c.isalnum() else "_" for c in name).strip("_") + ".png"
 
 
-def with_gains(laws: Sequence[Law], params_file: Path) -> list[Law]:
+def with_gains(laws: Sequence[ControllerConfig], params_file: Path) -> list[ControllerConfig]:
     """The laws with the gains a parameter file gives their node (``tune_gains`` writes one).
 
     Raises ValueError for a file that cannot be read or holds no controller's section.
@@ -71,7 +71,7 @@ def with_gains(laws: Sequence[Law], params_file: Path) -> list[Law]:
     for law in laws:
         values = given.get(CONTROLLER_EXECUTABLES[law.kind], {})
         # the law's own values (anti_windup off) over the file's
-        tuned.append(Law(law.label, law.kind, {**values, **law.values}))
+        tuned.append(ControllerConfig(law.label, law.kind, {**values, **law.values}))
     return tuned
 
 

@@ -35,8 +35,8 @@ from typing import Generic, NamedTuple
 
 import numpy as np
 
-from dea_controller.laws.base import ControllerTerms, check_step_inputs, require_positive
-from dea_controller.laws.batch import LawBatch, State
+from dea_controller.laws.base import CheckedController, ControllerTerms, require_positive
+from dea_controller.laws.batch import BatchController, State
 from dea_controller.laws.catalogue import PBSMC
 from dea_controller.laws.elementwise import FloatArray, Value, clamp
 
@@ -125,7 +125,7 @@ def pbsmc_update(
     )
 
 
-class PbsmcController:
+class PbsmcController(CheckedController):
     """Discrete-time PBSMC with the :class:`~.base.Controller` interface."""
 
     kind = PBSMC
@@ -167,14 +167,11 @@ class PbsmcController:
         self._error_prev: float | None = None  # e_{k-1} = x_d - x, m
         self._terms = ControllerTerms()
 
-    @property
-    def terms(self) -> ControllerTerms:
-        """The proxy's state and sliding variables at the last step."""
-        return self._terms
+    def _step(self, reference: float, measurement: float, dt: float) -> float:
+        """Solve the discrete inclusion for this sample; return f in [lower_bound, F], N.
 
-    def step(self, reference: float, measurement: float, dt: float) -> float:
-        """Solve the discrete inclusion for this sample; return f in [lower_bound, F], N."""
-        check_step_inputs(reference, measurement, dt)
+        The terms: the proxy's state and sliding variables.
+        """
         g = self._gains
         error = reference - measurement
         previous = PbsmcState(
@@ -197,11 +194,11 @@ class PbsmcController:
         return update.output
 
 
-class PbsmcBatch(LawBatch):
+class PbsmcBatch(BatchController):
     """B PBSMC loops stepped together, each with gains of its own: the batched controller.
 
     The same law as :class:`PbsmcController` (the same :func:`pbsmc_update`), over (B,)
-    arrays; the bookkeeping (inactive loops, resets by mask) is :class:`~.batch.LawBatch`'s.
+    arrays; the bookkeeping (inactive loops, resets by mask) is :class:`~.batch.BatchController`'s.
     """
 
     kind = PBSMC
