@@ -26,8 +26,8 @@ from rclpy.signals import SignalHandlerOptions
 from dea_interfaces.contract import set_stamp, stamp_to_ns
 from dea_interfaces.loop_timing import latency_histogram
 from dea_interfaces.msg import Displacement, VoltageCommand
-from dea_interfaces.node_runtime import apply_realtime_priority, spin_until
-from dea_interfaces.parameters import EXECUTORS, REALTIME_PRIORITY_PARAMETER
+from dea_interfaces.node_runtime import apply_realtime_priority, declare_parameters, spin_until
+from dea_interfaces.parameters import EXECUTORS, REALTIME_PRIORITY, REALTIME_PRIORITY_PARAMETER
 from dea_interfaces.qos import LATEST_QOS
 
 _WARM_UP = 200  # round trips left out of the figures (discovery and caches settling)
@@ -39,8 +39,8 @@ def make_node(name: str, priority: int) -> Node:
     node = Node(
         name,
         parameter_overrides=[Parameter(REALTIME_PRIORITY_PARAMETER, value=priority)],
-        automatically_declare_parameters_from_overrides=True,
     )
+    declare_parameters(node, (REALTIME_PRIORITY,))  # refuses a priority outside 0-99
     apply_realtime_priority(node)
     return node
 

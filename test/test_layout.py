@@ -38,12 +38,19 @@ FOLDER_MAY_IMPORT = {
 ROS_MODULES = {
     "dea_interfaces": {"node_runtime", "qos"},
     "dea_plant_sim": {"plant_sim_node"},
-    "dea_hardware": {"hardware_driver_node", "gil_free_publisher"},
+    "dea_hardware": {
+        "hardware_driver_node",
+        "gil_free_publisher",
+        "driver_diagnostics",
+        "internal_error_guard",
+        "lifecycle_refusal",
+    },
     # the sweep's monitor reads the recorder's /diagnostics; play publishes a bag, with the
     # recorder's conversions between rclpy and bag QoS
     "dea_controller": {
         "nodes",
         "recording.recorder_node",
+        "recording.parameter_reads",
         "recording.play_node",
         "recording.ros_conversions",
         "analysis.tracking_monitor_node",

@@ -23,8 +23,8 @@ def test_the_defaults_sample_at_1_khz_on_the_wall_clock_with_clock_every_10_samp
         ({"mode": "fast"}, "mode must be one of"),
         ({"sample_rate": 0.0}, "sample_rate must be in"),
         ({"clock_period": -1.0}, "clock_period must be >= 0"),
-        ({"resend_period": float("nan")}, "resend_period must be positive"),
-        ({"command_timeout": 0.0}, "command_timeout must be positive"),
+        ({"resend_period": float("nan")}, "resend_period must be finite"),
+        ({"command_timeout": 0.0}, "command_timeout must be > 0 s"),
         ({"command_max_age": 0.5}, "command_max_age"),
     ],
 )

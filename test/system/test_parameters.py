@@ -25,9 +25,14 @@ REPO = Path(__file__).resolve().parents[2]
 @pytest.mark.parametrize(
     ("package", "executable", "parameters", "reason"),
     [
-        ("dea_controller", "pbsmc_controller", {"kp": -1.0}, "kp must be positive"),
-        ("dea_controller", "pbsmc_controller", {"lambda_": 0.0}, "lambda_ must be positive"),
-        ("dea_controller", "pid_controller", {"ki": -5.0}, "ki must be non-negative"),
+        (
+            "dea_controller",
+            "pbsmc_controller",
+            {"kp": -1.0},
+            "pbsmc_controller: kp must be > 0 N/m, got -1.0",
+        ),
+        ("dea_controller", "pbsmc_controller", {"lambda_": 0.0}, "lambda_ must be > 0 s, got 0.0"),
+        ("dea_controller", "pid_controller", {"ki": -5.0}, "ki must be >= 0 N/(m s), got -5.0"),
         ("dea_controller", "pid_controller", {"reference_lead": -1e-3}, "reference_lead must be"),
         ("dea_controller", "pbsmc_controller", {"reference_lead": 0.5}, "reference_lead must be"),
         ("dea_controller", "open_loop_controller", {"k": 0.0}, "k must be > 0"),
@@ -36,13 +41,28 @@ REPO = Path(__file__).resolve().parents[2]
         ("dea_plant_sim", "plant_sim", {"mode": "fast"}, "mode must be one of"),
         ("dea_plant_sim", "plant_sim", {"sample_rate": 0.0}, "sample_rate must be"),
         ("dea_plant_sim", "plant_sim", {"m": -1.3}, "m must be > 0"),
-        ("dea_plant_sim", "plant_sim", {"max_voltage": -5.0}, "min_voltage < max_voltage"),
-        ("dea_plant_sim", "plant_sim", {"realtime_priority": 150}, "0 (off) or 1-99"),
+        ("dea_plant_sim", "plant_sim", {"max_voltage": -5.0}, "max_voltage must be > 0 V"),
+        (
+            "dea_plant_sim",
+            "plant_sim",
+            {"realtime_priority": 150},
+            "realtime_priority must be in [0, 99]",
+        ),
         ("dea_controller", "pbsmc_controller", {"kp": 80}, "kp"),  # an int for a float
         ("dea_plant_sim", "plant_sim", {"clock_period": "inf"}, "clock_period must be"),
         ("dea_controller", "reference_generator", {"duration": "inf"}, "duration must be"),
-        ("dea_controller", "pid_controller", {"realtime_priority": -1}, "0 (off) or 1-99"),
-        ("dea_controller", "reference_generator", {"realtime_priority": 100}, "0 (off) or 1-99"),
+        (
+            "dea_controller",
+            "pid_controller",
+            {"realtime_priority": -1},
+            "realtime_priority must be in [0, 99]",
+        ),
+        (
+            "dea_controller",
+            "reference_generator",
+            {"realtime_priority": 100},
+            "realtime_priority must be in [0, 99]",
+        ),
         ("dea_plant_sim", "plant_sim", {"duration": -1.0}, "duration must be >= 0"),
         (
             "dea_plant_sim",
@@ -50,10 +70,10 @@ REPO = Path(__file__).resolve().parents[2]
             {"dropout_every": 0.01, "dropout_length": 0.02},
             "dropout_length must be shorter",
         ),
-        ("dea_controller", "recorder", {"chunk_period": 0.0}, "chunk_period must be positive"),
-        ("dea_controller", "recorder", {"niceness": 25}, "niceness must be 0-19"),
+        ("dea_controller", "recorder", {"chunk_period": 0.0}, "chunk_period must be > 0 s"),
+        ("dea_controller", "recorder", {"niceness": 25}, "niceness must be in [0, 19]"),
         ("dea_controller", "recorder", {"custom_data": ["novalue"]}, "must be key=value"),
-        ("dea_controller", "recorder", {"queue_depth": 0}, "queue_depth must be >= 1"),
+        ("dea_controller", "recorder", {"queue_depth": 0}, "queue_depth must be >= 1, got 0"),
         ("dea_plant_sim", "plant_sim", {"executor": "fast"}, "executor must be one of"),
         ("dea_controller", "recorder", {"executor": "multi"}, "executor must be one of"),
         ("dea_controller", "recorder", {"message_executor": "x"}, "message_executor must be"),
@@ -112,7 +132,7 @@ def test_gains_change_at_run_time_only_when_valid(tmp_path: Path) -> None:
 
             refused = call(setter, SetParameters.Request(parameters=[double("kp", -1.0)]))
             assert not refused.results[0].successful
-            assert "kp must be positive" in refused.results[0].reason
+            assert "pbsmc_controller: kp must be > 0 N/m, got -1.0" in refused.results[0].reason
             accepted = call(setter, SetParameters.Request(parameters=[double("kp", 80.0)]))
             assert accepted.results[0].successful, accepted.results[0].reason
             values = call(getter, GetParameters.Request(names=["kp", "ki"]))
@@ -141,7 +161,7 @@ def test_ros2_run_stand_in_resolves_executables_and_explains_the_rest() -> None:
         check=False,
     )
     assert run.returncode == 2
-    assert "kd must be positive" in run.stderr  # the node itself ran and refused
+    assert "kd must be > 0 N s/m, got -1.0" in run.stderr  # the node itself ran and refused
     topic = subprocess.run([ros2, "topic", "list"], capture_output=True, text=True, check=False)
     assert topic.returncode == 2
     assert "only 'ros2 run'" in topic.stderr

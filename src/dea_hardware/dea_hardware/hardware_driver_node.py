@@ -40,40 +40,36 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import math
 import threading
 import time
 import traceback
 from collections.abc import Callable
-from typing import Any, TypeVar
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from lifecycle_msgs.srv import ChangeState
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from dea_hardware.driver import (
-    DeviceClock,
-    DriverCounts,
-    DriverSnapshot,
-    Exchange,
-    HardwareDriver,
+from dea_hardware.driver import DeviceClock, DriverSnapshot, Exchange, HardwareDriver
+from dea_hardware.driver_diagnostics import (
+    DIAGNOSTICS_TOPIC,
+    DriverReport,
+    closed_snapshot,
+    fault_names,
+    status_array,
+    status_level,
+    status_values,
 )
 from dea_hardware.gil_free_publisher import GilFreePublisher
+from dea_hardware.internal_error_guard import error_return, failed_response, guarded
+from dea_hardware.lifecycle_refusal import refuse_invalid_transitions, trigger
 from dea_hardware.links import LinkError
 from dea_hardware.outbox import Outbox
-from dea_hardware.safety import LATCHED, Fault, SafetyLayer
-from dea_hardware.settings import BACKENDS, DriverSettings, group_parameters
-from dea_interfaces.actuator_run import RUN_PARAMETERS, RunWindow
-from dea_interfaces.command_freshness import (
-    DROP_REASONS,
-    CommandGate,
-    CommandVerdict,
-    validate_max_age,
-)
+from dea_hardware.safety import LATCHED, SafetyLayer
+from dea_hardware.settings import DRIVER_PARAMETERS, DriverSettings
+from dea_interfaces.actuator_run import RunWindow
+from dea_interfaces.command_freshness import CommandGate, CommandVerdict, validate_max_age
 from dea_interfaces.contract import (
     APPLIED_VOLTAGE_TOPIC,
     DISPLACEMENT_TOPIC,
@@ -85,8 +81,6 @@ from dea_interfaces.contract import (
 from dea_interfaces.loop_timing import LoopTiming
 from dea_interfaces.msg import Displacement, VoltageCommand
 from dea_interfaces.node_runtime import (
-    REALTIME_PRIORITY_DESCRIPTION,
-    REALTIME_PRIORITY_PARAMETER,
     STATS_FILE_PARAMETER,
     NodeStartError,
     declare_parameters,
@@ -94,99 +88,10 @@ from dea_interfaces.node_runtime import (
     run_node,
     write_stats_file,
 )
-from dea_interfaces.parameters import ParameterSpec
 from dea_interfaces.qos import LATEST_QOS, LOOP_QOS
 
 NODE_NAME = "hardware_driver"
-DIAGNOSTICS_TOPIC = "/diagnostics"
-# faults that are the normal state of an idle loop (no controller yet), not an alarm
-_IDLE = Fault.COMMAND_TIMEOUT
-# the rcl error of a transition that the current state does not have ("Transition is not
-# registered"): rclpy raises it out of the change_state service, which ends the process
-RCLError = _rclpy.RCLError
-
-Callback = TypeVar("Callback", bound=Callable[..., Any])
-
-PARAMETERS: tuple[ParameterSpec, ...] = (
-    ParameterSpec("backend", "udp", f"device link: {' or '.join(BACKENDS)}", read_only=True),
-    *(ParameterSpec(p.name, p.default, p.description, read_only=True) for p in group_parameters()),
-    ParameterSpec(
-        "sample_rate",
-        1000.0,
-        "Hz; the device's sample rate: without a sample for 1/sample_rate s the driver sends "
-        "its (safe) output anyway",
-        read_only=True,
-    ),
-    ParameterSpec(
-        # short: a rebooted device's serial port comes back at the same path, and the loop
-        # should resume within a second of it
-        "reconnect_period",
-        0.2,
-        "s between attempts to reopen a broken link",
-        read_only=True,
-    ),
-    ParameterSpec("frame_id", "dea_laser", "frame_id of the displacement samples", read_only=True),
-    ParameterSpec("status_period", 0.5, "s between /diagnostics reports", read_only=True),
-    ParameterSpec("autostart", True, "configure and activate at start (false: wait for a manager)"),
-    *RUN_PARAMETERS,
-    ParameterSpec(REALTIME_PRIORITY_PARAMETER, 0, REALTIME_PRIORITY_DESCRIPTION, read_only=True),
-)
-
-
-def _positive(name: str, value: float) -> float:
-    if not (math.isfinite(value) and value > 0.0):
-        msg = f"{name} must be positive, got {value}"
-        raise ValueError(msg)
-    return value
-
-
-def _failed_response(args: tuple[Any, ...]) -> Any:  # noqa: ANN401 (any service's response)
-    """A service's response (the callback's second argument) answering ``success: false``."""
-    response = args[-1]
-    response.success = False
-    if hasattr(response, "message"):
-        response.message = "internal error: 0 V; see /diagnostics"
-    return response
-
-
-def _no_value(args: tuple[Any, ...]) -> None:
-    del args
-
-
-def _error_return(args: tuple[Any, ...]) -> TransitionCallbackReturn:
-    del args
-    return TransitionCallbackReturn.ERROR
-
-
-def _guarded(
-    where: str, fallback: Callable[[tuple[Any, ...]], Any] = _no_value
-) -> Callable[[Callback], Callback]:
-    """A method of the node whose exception is a fault (``INTERNAL_ERROR``), not a death.
-
-    rclpy lets an exception out of a callback end the executor's spin, and so the process,
-    with the amplifier still at the last voltage sent until the device's watchdog: instead,
-    0 V at once and the ErrorProcessing path (:meth:`HardwareDriverNode._internal_error`);
-    the callback returns ``fallback(args)`` (a service answers ``success: false``).
-    """
-
-    def decorate(method: Callback) -> Callback:
-        @functools.wraps(method)
-        def guarded(self: HardwareDriverNode, *args: Any) -> Any:  # noqa: ANN401
-            try:
-                return method(self, *args)
-            except Exception as error:  # any: that is the point
-                self._internal_error(where, error)
-                return fallback(args)
-
-        return guarded  # type: ignore[return-value]
-
-    return decorate
-
-
-def fault_names(faults: Fault) -> str:
-    """``A|B`` for a set of faults, ``none`` for none."""
-    names = [f.name for f in Fault if f and f in faults and f.name]
-    return "|".join(names) if names else "none"
+PARAMETERS = DRIVER_PARAMETERS
 
 
 _ERROR_POLL = 0.01  # s: how soon an internal error's transition runs on the executor
@@ -200,9 +105,9 @@ class HardwareDriverNode(LifecycleNode):
         super().__init__(NODE_NAME)
         value = declare_parameters(self, PARAMETERS)
         self.settings = DriverSettings.from_parameters(value)
-        self._period = 1.0 / _positive("sample_rate", float(value["sample_rate"]))
-        self._reconnect_period = _positive("reconnect_period", float(value["reconnect_period"]))
-        status_period = _positive("status_period", float(value["status_period"]))
+        self._period = 1.0 / float(value["sample_rate"])
+        self._reconnect_period = float(value["reconnect_period"])
+        status_period = float(value["status_period"])
         self._run = RunWindow.from_parameters(value)
         limits = self.settings.safety
         try:
@@ -238,7 +143,7 @@ class HardwareDriverNode(LifecycleNode):
         # _ERROR_POLL s. Not a guard condition: rclpy's EventsExecutor, the nodes' executor,
         # refuses them. 0 V does not wait for it (internal_error applies it at once).
         self._error_scheduled = threading.Event()
-        self._refuse_invalid_transitions()
+        refuse_invalid_transitions(self, lambda: self._state)
 
         # the I/O thread never publishes itself: a DDS write can block it (see outbox.py), and
         # nothing here writes holding the GIL, which would stop the I/O thread as surely
@@ -276,41 +181,10 @@ class HardwareDriverNode(LifecycleNode):
 
     # -- lifecycle ----------------------------------------------------------------------------
 
-    def _refuse_invalid_transitions(self) -> None:
-        """Answer ``success: false`` to a transition the current state does not have.
-
-        rclpy's change_state service raises ``RCLError: Transition is not registered`` out of
-        the callback (``activate`` twice, as ``ros2 lifecycle set`` does), which ends the spin
-        and the process.
-        """
-        service = self._service_change_state
-        change_state = service.callback
-
-        def refusing(
-            request: ChangeState.Request, response: ChangeState.Response
-        ) -> ChangeState.Response:
-            try:
-                return change_state(request, response)
-            except RCLError as error:
-                transition = request.transition
-                self.get_logger().warning(
-                    f"lifecycle transition {transition.id} {transition.label!r} refused in "
-                    f"state {self._state}: {error}"
-                )
-                response.success = False
-                return response
-
-        service.callback = refusing
-
     def _trigger(
         self, transition: Callable[[], TransitionCallbackReturn]
     ) -> TransitionCallbackReturn | None:
-        """A transition the node makes itself; None (logged) if the state does not have it."""
-        try:
-            return transition()
-        except RCLError as error:
-            self.get_logger().warning(f"transition refused in state {self._state}: {error}")
-            return None
+        return trigger(self, transition, self._state)
 
     def _failing_into_error_processing(self, transition: str) -> bool:
         """Whether this transition is the one scheduled after an internal error."""
@@ -320,7 +194,7 @@ class HardwareDriverNode(LifecycleNode):
         self.get_logger().error(f"{transition}: an internal error; to ErrorProcessing")
         return True
 
-    @_guarded("configure", _error_return)
+    @guarded("configure", error_return)
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Open the device link and start exchanging frames (output disabled)."""
         del state
@@ -337,7 +211,7 @@ class HardwareDriverNode(LifecycleNode):
         self.get_logger().info(f"configured: {self.settings.device} open, output disabled")
         return TransitionCallbackReturn.SUCCESS
 
-    @_guarded("activate", _error_return)
+    @guarded("activate", error_return)
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Apply the controller's commands, through the safety layer."""
         del state
@@ -349,7 +223,7 @@ class HardwareDriverNode(LifecycleNode):
         self.get_logger().info("active: output enabled (0 V until a command and a sample)")
         return TransitionCallbackReturn.SUCCESS
 
-    @_guarded("deactivate", _error_return)
+    @guarded("deactivate", error_return)
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """0 V, output disabled, before returning."""
         del state
@@ -360,7 +234,7 @@ class HardwareDriverNode(LifecycleNode):
         self.get_logger().info("inactive: 0 V, output disabled")
         return TransitionCallbackReturn.SUCCESS
 
-    @_guarded("cleanup", _error_return)
+    @guarded("cleanup", error_return)
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         """0 V, then stop the I/O thread and close the link."""
         del state
@@ -369,7 +243,7 @@ class HardwareDriverNode(LifecycleNode):
         self._release()
         return TransitionCallbackReturn.SUCCESS
 
-    @_guarded("shutdown", _error_return)
+    @guarded("shutdown", error_return)
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         """0 V, then stop the I/O thread and close the link."""
         del state
@@ -377,7 +251,7 @@ class HardwareDriverNode(LifecycleNode):
         self._state = "finalized"
         return TransitionCallbackReturn.SUCCESS
 
-    @_guarded("error processing", _error_return)
+    @guarded("error processing", error_return)
     def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
         """0 V and release the device; back to unconfigured."""
         del state
@@ -584,7 +458,7 @@ class HardwareDriverNode(LifecycleNode):
 
     # -- the controller's side ----------------------------------------------------------------
 
-    @_guarded("the voltage command callback")
+    @guarded("the voltage command callback")
     def _on_command(self, msg: VoltageCommand) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
         now_ns = self.get_clock().now().nanoseconds
@@ -615,12 +489,12 @@ class HardwareDriverNode(LifecycleNode):
             self._safety.emergency_stop()
         self.get_logger().warning(f"EMERGENCY STOP ({source}): 0 V until ~/reset")
 
-    @_guarded("the emergency stop topic")
+    @guarded("the emergency stop topic")
     def _on_stop_topic(self, msg: Bool) -> None:
         if msg.data:
             self._emergency_stop(EMERGENCY_STOP_TOPIC)
 
-    @_guarded("the emergency stop service", _failed_response)
+    @guarded("the emergency stop service", failed_response)
     def _on_emergency_stop(
         self, request: Trigger.Request, response: Trigger.Response
     ) -> Trigger.Response:
@@ -630,7 +504,7 @@ class HardwareDriverNode(LifecycleNode):
         response.message = "output latched at 0 V until ~/reset"
         return response
 
-    @_guarded("the reset service", _failed_response)
+    @guarded("the reset service", failed_response)
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         del request
         driver = self._driver
@@ -653,21 +527,9 @@ class HardwareDriverNode(LifecycleNode):
         driver = self._driver
         if driver is not None:
             return "up" if not (snap := driver.snapshot()).link_down else "down", snap
-        # no driver, no I/O thread: the safety layer is the executor's alone
-        safety = self._safety.counts
-        return "closed", DriverSnapshot(
-            counts=DriverCounts(),
-            faults=self._safety.faults(time.monotonic()),
-            faults_raised=dict(safety.faults_raised),
-            non_finite_commands=safety.non_finite_commands,
-            clipped_commands=safety.clipped_commands,
-            bad_samples=safety.bad_samples,
-            applied_voltage=0.0,
-            link_down=False,
-            drops={},
-        )
+        return "closed", closed_snapshot(self._safety)
 
-    @_guarded("the diagnostics timer")
+    @guarded("the diagnostics timer")
     def _publish_diagnostics(self) -> None:
         link, snap = self._snapshot()
         with self._gate_lock:
@@ -676,66 +538,32 @@ class HardwareDriverNode(LifecycleNode):
         with self._error_lock:
             error = self._error
         now = time.monotonic()
-        counts = snap.counts
         elapsed = now - self._status_time
-        rate = (counts.samples - self._status_samples) / elapsed if elapsed > 0 else 0.0
-        self._status_samples, self._status_time = counts.samples, now
-        drops, faults = snap.drops, snap.faults
-        values = {
-            "state": self._state,
-            "link": link,
-            "device": self.settings.device,
-            "sample_rate": f"{rate:.1f}",
-            "samples": str(counts.samples),
-            "frames_sent": str(counts.frames_sent),
-            "commands_accepted": str(accepted),
-            "commands_received": str(counts.commands_received),
-            "commands_ignored": str(counts.commands_ignored),
-            "commands_coalesced": str(counts.commands_coalesced),
-            "dropped_commands": str(sum(dropped_commands.values())),
-            **{
-                f"dropped_commands {reason.value}": str(dropped_commands.get(reason, 0))
-                for reason in DROP_REASONS
-            },
-            "link_errors": str(counts.link_errors),
-            "publish_dropped": str(self._outbox.dropped),  # the publisher stuck, queue full
-            "device_reboots": str(counts.device_reboots),
-            "host_sessions_renewed": str(counts.host_sessions_renewed),
-            "applied_voltage": f"{snap.applied_voltage:.1f}",
-            "faults": fault_names(faults),
-            "internal_error": error or "none",
-            "non_finite_commands": str(snap.non_finite_commands),
-            "clipped_commands": str(snap.clipped_commands),
-            "bad_samples": str(snap.bad_samples),
-            "dropped": str(sum(drops.values())),
-            **{f"dropped {reason.value}": str(n) for reason, n in drops.items()},
-            **{f"raised {name}": str(n) for name, n in snap.faults_raised.items()},
-        }
-        alarms = faults & ~_IDLE
-        if Fault.INTERNAL_ERROR in faults:
-            level, message = DiagnosticStatus.ERROR, f"0 V until ~/reset: internal error in {error}"
-        elif self._state == "active" and alarms:
-            level, message = DiagnosticStatus.ERROR, f"0 V: {fault_names(alarms)}"
-        elif link == "down":
-            level, message = DiagnosticStatus.ERROR, "device link down"
-        elif drops:
-            level, message = DiagnosticStatus.WARN, f"{sum(drops.values())} frames dropped"
-        else:
-            level, message = DiagnosticStatus.OK, self._state
-        self._publish_status(level, message, values)
+        rate = (snap.counts.samples - self._status_samples) / elapsed if elapsed > 0 else 0.0
+        self._status_samples, self._status_time = snap.counts.samples, now
+        report = DriverReport(
+            state=self._state,
+            link=link,
+            device=self.settings.device,
+            sample_rate=rate,
+            commands_accepted=accepted,
+            dropped_commands=dropped_commands,
+            publish_dropped=self._outbox.dropped,
+            internal_error=error,
+        )
+        self._publish_status(*status_level(report, snap), status_values(report, snap))
 
     def _publish_status(self, level: bytes, message: str, values: dict[str, str]) -> None:
-        status = DiagnosticStatus(
-            level=level,
-            name=self.get_fully_qualified_name().lstrip("/"),
-            message=message,
-            hardware_id=self.settings.device,
-            values=[KeyValue(key=k, value=v) for k, v in values.items()],
+        self._diagnostics_out.publish(
+            status_array(
+                self.get_fully_qualified_name().lstrip("/"),
+                self.settings.device,
+                level,
+                message,
+                values,
+                self.get_clock().now(),
+            )
         )
-        array = DiagnosticArray()
-        array.header.stamp = self.get_clock().now().to_msg()
-        array.status = [status]
-        self._diagnostics_out.publish(array)
 
 
 def main(args: list[str] | None = None) -> int:

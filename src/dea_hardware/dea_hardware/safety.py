@@ -67,50 +67,30 @@ LATCHED = Fault.SENSOR_FAULT | Fault.EMERGENCY_STOP | Fault.INTERNAL_ERROR
 
 @dataclass(frozen=True)
 class SafetyConfig:
-    """Limits of the safety layer; refused with the reason if inconsistent."""
+    """Limits of the safety layer; refused with the reason if inconsistent.
 
-    max_voltage: float = field(
-        default=DEFAULT_MAX_VOLTAGE, metadata={"doc": "V; the highest output"}
-    )
-    absolute_max_voltage: float = field(
-        default=4500.0,
-        metadata={"doc": "V; the ceiling max_voltage cannot exceed (the DEA breaks down near it)"},
-    )
-    slew_rate: float = field(
-        default=1.0e6,
-        # A 0-4 kV sine at 4 Hz needs pi * 4 Hz * 4 kV = 5.0e4 V/s at its steepest, but the
-        # loop needs more: PBSMC's corrections are fast, and in simulation (1 kHz, 0.5 ms
-        # delay) it tracks the 1 Hz sine within 0.5 % at >= 3e5 V/s and chatters at 37 % e_m
-        # under 1e5 V/s. 1e6 V/s (a full 4 kV swing in 4 ms) is far below the Trek 10/10B-HS's
-        # 350 V/us and still bounds a step's current into the DEA's capacitance.
-        metadata={"doc": "V/s; the fastest the output follows the command, up or down"},
-    )
-    command_timeout: float = field(
-        default=0.05,
-        metadata={"doc": "s after the sample the last valid command answered, then 0 V"},
-    )
-    sample_timeout: float = field(
-        default=0.05, metadata={"doc": "s without a valid sensor sample, then 0 V"}
-    )
-    command_max_age: float = field(
-        default=0.005,
-        # Five sample periods at 1 kHz: a controller answers within one, and the margin takes
-        # a scheduler's hiccup. A command whose stamp is not one of the driver's samples of
-        # the last command_max_age is dropped (a replayed bag, a stale or foreign publisher).
-        # The node checks it against the sample period and command_timeout
-        # (dea_interfaces.command_freshness.validate_max_age), which this layer does not know.
-        metadata={
-            "doc": "s; a command is applied only if it answers a sample published this recently"
-        },
-    )
-    sensor_min: float = field(
-        default=-0.02,
-        metadata={"doc": "m; samples at or below it latch a sensor fault (LK-H085: -20 mm)"},
-    )
-    sensor_max: float = field(
-        default=0.02,
-        metadata={"doc": "m; samples at or above it latch a sensor fault (LK-H085: +20 mm)"},
-    )
+    V, V/s, s, m; each field is the driver's parameter ``safety.<field>``, described (with its
+    range) in :data:`dea_hardware.settings.GROUP_PARAMETERS`.
+    """
+
+    max_voltage: float = DEFAULT_MAX_VOLTAGE
+    absolute_max_voltage: float = 4500.0
+    # A 0-4 kV sine at 4 Hz needs pi * 4 Hz * 4 kV = 5.0e4 V/s at its steepest, but the loop
+    # needs more: PBSMC's corrections are fast, and in simulation (1 kHz, 0.5 ms delay) it
+    # tracks the 1 Hz sine within 0.5 % at >= 3e5 V/s and chatters at 37 % e_m under 1e5 V/s.
+    # 1e6 V/s (a full 4 kV swing in 4 ms) is far below the Trek 10/10B-HS's 350 V/us and still
+    # bounds a step's current into the DEA's capacitance.
+    slew_rate: float = 1.0e6
+    command_timeout: float = 0.05
+    sample_timeout: float = 0.05
+    # Five sample periods at 1 kHz: a controller answers within one, and the margin takes a
+    # scheduler's hiccup. A command whose stamp is not one of the driver's samples of the last
+    # command_max_age is dropped (a replayed bag, a stale or foreign publisher). The node checks
+    # it against the sample period and command_timeout
+    # (dea_interfaces.command_freshness.validate_max_age), which this layer does not know.
+    command_max_age: float = 0.005
+    sensor_min: float = -0.02
+    sensor_max: float = 0.02
 
     def __post_init__(self) -> None:
         """Refuse limits that would not protect the actuator."""

@@ -12,35 +12,26 @@ bipolar DAC (code 0 of a -10..10 V DAC is -10 kV with the paper's amplifier).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 
 @dataclass(frozen=True)
 class RigScaling:
-    """How codes on the wire relate to volts across the DEA and metres of displacement."""
+    """How codes on the wire relate to volts across the DEA and metres of displacement.
 
-    amplifier_gain: float = field(
-        default=1000.0, metadata={"doc": "V across the DEA per V of amplifier input"}
-    )
-    dac_bits: int = field(default=16, metadata={"doc": "DAC resolution, bits (2-16)"})
-    dac_min_volts: float = field(default=0.0, metadata={"doc": "V of amplifier input at code 0"})
-    dac_max_volts: float = field(
-        default=10.0, metadata={"doc": "V of amplifier input at the top DAC code"}
-    )
-    adc_bits: int = field(default=16, metadata={"doc": "ADC resolution, bits (2-16)"})
-    adc_min_volts: float = field(
-        default=-10.0, metadata={"doc": "V of sensor output at the lowest ADC code"}
-    )
-    adc_max_volts: float = field(
-        default=10.0, metadata={"doc": "V of sensor output one code above the top ADC code"}
-    )
-    sensor_metres_per_volt: float = field(
-        default=0.002,
-        metadata={"doc": "m of displacement per V of sensor output (LK-H085: 2 mm/V)"},
-    )
-    sensor_offset: float = field(
-        default=0.0, metadata={"doc": "m of displacement at 0 V of sensor output"}
-    )
+    Each field is the driver's parameter ``scaling.<field>``, described (with its unit and
+    range) in :data:`dea_hardware.settings.GROUP_PARAMETERS`.
+    """
+
+    amplifier_gain: float = 1000.0
+    dac_bits: int = 16
+    dac_min_volts: float = 0.0
+    dac_max_volts: float = 10.0
+    adc_bits: int = 16
+    adc_min_volts: float = -10.0
+    adc_max_volts: float = 10.0
+    sensor_metres_per_volt: float = 0.002
+    sensor_offset: float = 0.0
 
     def __post_init__(self) -> None:
         """Refuse scalings that cannot be inverted."""

@@ -9,25 +9,27 @@ their matched endpoints and the stamps of their samples.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 from dea_interfaces.contract import DISPLACEMENT_TOPIC, VOLTAGE_COMMAND_TOPIC
 from dea_interfaces.parameters import (
-    STATS_FILE_DESCRIPTION,
-    STATS_FILE_PARAMETER,
+    NON_NEGATIVE,
+    STATS_FILE,
     ParameterSpec,
     ParameterValue,
+    validate_all,
 )
 
 RUN_PARAMETERS = (
     ParameterSpec(
         "duration",
         0.0,
-        "s of samples (sim time in lockstep, from the first sample on the wall clock), then the "
+        "of samples (sim time in lockstep, from the first sample on the wall clock), then the "
         "node exits; 0 = until stopped",
         read_only=True,
+        unit="s",
+        allowed=NON_NEGATIVE,
     ),
     ParameterSpec(
         "wait_for_subscribers",
@@ -36,8 +38,9 @@ RUN_PARAMETERS = (
         f"controller and recorder) and {VOLTAGE_COMMAND_TOPIC} a publisher, so nobody misses "
         "the start",
         read_only=True,
+        allowed=NON_NEGATIVE,
     ),
-    ParameterSpec(STATS_FILE_PARAMETER, "", STATS_FILE_DESCRIPTION, read_only=True),
+    STATS_FILE,
 )
 
 
@@ -55,14 +58,9 @@ class RunWindow:
     @classmethod
     def from_parameters(cls, values: Mapping[str, ParameterValue]) -> RunWindow:
         """From the ``duration`` and ``wait_for_subscribers`` values; ValueError if bad."""
+        validate_all(RUN_PARAMETERS, values)
         duration = float(values["duration"])
-        if not (math.isfinite(duration) and duration >= 0.0):
-            msg = f"duration must be >= 0 (0 = until stopped), got {duration}"
-            raise ValueError(msg)
         wait = int(values["wait_for_subscribers"])
-        if wait < 0:
-            msg = f"wait_for_subscribers must be >= 0, got {wait}"
-            raise ValueError(msg)
         return cls(round(duration * 1e9) if duration > 0.0 else None, wait)
 
     def may_start(self, readers: int, command_writers: int) -> bool:

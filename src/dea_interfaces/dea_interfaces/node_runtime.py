@@ -6,8 +6,8 @@ Each node's ``main`` is ``run_node(SomeNode)``; the node declares its parameters
 
 from __future__ import annotations
 
+import dataclasses
 import json
-import math
 import os
 import signal
 import sys
@@ -17,21 +17,26 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.exceptions import ParameterException
+from rclpy.exceptions import InvalidParameterValueException, ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from dea_interfaces.blas_threads import limit_blas_threads
 from dea_interfaces.parameters import (
-    EXECUTOR_DESCRIPTION,
+    EXECUTOR,
     EXECUTOR_PARAMETER,
-    EXECUTORS,
-    EXIT_ACK_TIMEOUT_DESCRIPTION,
+    EXIT_ACK_TIMEOUT,
     EXIT_ACK_TIMEOUT_PARAMETER,
     REALTIME_PRIORITY_DESCRIPTION,
     REALTIME_PRIORITY_PARAMETER,
@@ -39,6 +44,8 @@ from dea_interfaces.parameters import (
     STATS_FILE_PARAMETER,
     ParameterSpec,
     ParameterValue,
+    Range,
+    validate,
 )
 
 __all__ = [
@@ -53,22 +60,83 @@ __all__ = [
     "declare_exit_ack_timeout",
     "declare_parameters",
     "exit_ack_timeout",
+    "parameter_descriptor",
+    "refuse_invalid",
     "run_node",
     "spin_until",
     "write_stats_file",
 ]
 
 
-def declare_parameters(node: Node, specs: Iterable[ParameterSpec]) -> dict[str, ParameterValue]:
-    """Declare ``specs`` on ``node`` and return their values by name.
+def parameter_descriptor(spec: ParameterSpec) -> ParameterDescriptor:
+    """The ROS descriptor of ``spec``: description with the unit, read-only, range.
 
-    Overrides from the command line or a parameter file apply, as for any declared parameter.
+    A numeric range goes in ``floating_point_range`` / ``integer_range`` as the nearest
+    inclusive one (:meth:`~dea_interfaces.parameters.Range.inclusive_bounds`), and its exact
+    words (an open end, a set of strings) in ``additional_constraints``.
+    """
+    descriptor = ParameterDescriptor(
+        description=spec.full_description,
+        read_only=spec.read_only,
+        additional_constraints=spec.constraint,
+    )
+    allowed = spec.allowed
+    if isinstance(allowed, Range):
+        if isinstance(spec.default, float):
+            low, high = allowed.inclusive_bounds(integer=False)
+            descriptor.floating_point_range = [
+                FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)
+            ]
+        else:
+            low, high = allowed.inclusive_bounds(integer=True)
+            descriptor.integer_range = [
+                IntegerRange(from_value=int(low), to_value=int(high), step=0)
+            ]
+    return descriptor
+
+
+def declare_parameters(node: Node, specs: Iterable[ParameterSpec]) -> dict[str, ParameterValue]:
+    """Declare ``specs`` on ``node``, validate their values, and return them by name.
+
+    Overrides from the command line or a parameter file apply, as for any declared parameter,
+    and are refused (ValueError, with :func:`~dea_interfaces.parameters.validate`'s reason)
+    if the spec does not allow them. rclpy refuses an override outside the descriptor's range
+    itself, in its own words; such a value is read again without the range, to say why in the
+    suite's.
     """
     values: dict[str, ParameterValue] = {}
     for spec in specs:
-        descriptor = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
-        values[spec.name] = node.declare_parameter(spec.name, spec.default, descriptor).value
+        try:
+            value = node.declare_parameter(spec.name, spec.default, parameter_descriptor(spec))
+        except InvalidParameterValueException:
+            plain = ParameterDescriptor(read_only=spec.read_only)
+            value = node.declare_parameter(spec.name, spec.default, plain)
+            validate(spec, value.value, node.get_name())
+            raise  # not reached: the descriptor's range is never narrower than the spec's
+        validate(spec, value.value, node.get_name())
+        values[spec.name] = value.value
     return values
+
+
+def refuse_invalid(
+    node: Node, specs: Iterable[ParameterSpec], changes: Iterable[Parameter]
+) -> SetParametersResult | None:
+    """The refusal of the first change a spec does not allow (with the reason); None if none.
+
+    For a node's ``set_parameters_atomically``, which ``ros2 param set`` goes through: run
+    before rclpy's own descriptor check, it gives a value outside the range the suite's reason
+    instead of rclpy's.
+    """
+    by_name = {spec.name: spec for spec in specs}
+    for change in changes:
+        spec = by_name.get(change.name)
+        if spec is None or spec.read_only:
+            continue  # not this table's, or rclpy refuses it as read-only
+        try:
+            validate(spec, change.value, node.get_name())
+        except ValueError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+    return None
 
 
 def write_stats_file(node: Node, path: str, stats: Mapping[str, object]) -> None:
@@ -94,11 +162,8 @@ def apply_realtime_priority(node: Node) -> None:
     if not node.has_parameter(REALTIME_PRIORITY_PARAMETER):
         return
     priority = int(node.get_parameter(REALTIME_PRIORITY_PARAMETER).value)
-    if priority == 0:
+    if priority == 0:  # its range (0-99) was checked where it was declared
         return
-    if not 1 <= priority <= 99:
-        msg = f"{REALTIME_PRIORITY_PARAMETER} must be 0 (off) or 1-99, got {priority}"
-        raise NodeStartError(msg)
     try:
         # Every thread of the process, the middleware's receive threads included: raising only
         # the executor thread starves the threads that hand it its messages.
@@ -118,22 +183,13 @@ def apply_realtime_priority(node: Node) -> None:
 # acknowledges within 0.1 s (at Fast DDS's default of 3 s most 1 s waits gave up). A reader
 # that lags needs longer: a recorder on a machine whose cores a SCHED_FIFO loop holds made a
 # driver's exit wait 1.4 s. Below ros2 launch's 5 s between SIGINT and SIGTERM.
-ACK_TIMEOUT = Duration(seconds=3.0)
+ACK_TIMEOUT = Duration(seconds=float(EXIT_ACK_TIMEOUT.default))
 _NOT_AWAITED = frozenset({"/parameter_events"})
-
-
-def _valid_timeout(seconds: float) -> bool:
-    return math.isfinite(seconds) and seconds >= 0.0
 
 
 def declare_exit_ack_timeout(node: Node) -> Duration:
     """The node's ``exit_ack_timeout`` parameter (read-only, s >= 0), validated."""
-    descriptor = ParameterDescriptor(description=EXIT_ACK_TIMEOUT_DESCRIPTION, read_only=True)
-    default = ACK_TIMEOUT.nanoseconds * 1e-9
-    value = float(node.declare_parameter(EXIT_ACK_TIMEOUT_PARAMETER, default, descriptor).value)
-    if not _valid_timeout(value):
-        msg = f"{EXIT_ACK_TIMEOUT_PARAMETER} must be a finite number of seconds >= 0, got {value}"
-        raise NodeStartError(msg)
+    declare_parameters(node, (EXIT_ACK_TIMEOUT,))
     return exit_ack_timeout(node)
 
 
@@ -144,9 +200,12 @@ def exit_ack_timeout(node: Node) -> Duration:
     start-up still exits).
     """
     if node.has_parameter(EXIT_ACK_TIMEOUT_PARAMETER):
-        seconds = float(node.get_parameter(EXIT_ACK_TIMEOUT_PARAMETER).value)
-        if _valid_timeout(seconds):
-            return Duration(nanoseconds=round(seconds * 1e9))
+        seconds = node.get_parameter(EXIT_ACK_TIMEOUT_PARAMETER).value
+        try:
+            validate(EXIT_ACK_TIMEOUT, seconds)
+        except ValueError:
+            return ACK_TIMEOUT
+        return Duration(nanoseconds=round(float(seconds) * 1e9))
     return ACK_TIMEOUT
 
 
@@ -191,12 +250,9 @@ def declare_executor(node: Node) -> str:
     (``default_executor``).
     """
     guarded = bool(list(node.guards))
-    default = "single_threaded" if guarded else getattr(node, "default_executor", EXECUTORS[0])
-    descriptor = ParameterDescriptor(description=EXECUTOR_DESCRIPTION, read_only=True)
-    kind = str(node.declare_parameter(EXECUTOR_PARAMETER, default, descriptor).value)
-    if kind not in EXECUTORS:
-        msg = f"{EXECUTOR_PARAMETER} must be one of {', '.join(EXECUTORS)}, got {kind!r}"
-        raise NodeStartError(msg)
+    default = "single_threaded" if guarded else getattr(node, "default_executor", EXECUTOR.default)
+    spec = dataclasses.replace(EXECUTOR, default=default)
+    kind = str(declare_parameters(node, (spec,))[EXECUTOR_PARAMETER])
     if kind == "events" and guarded:
         msg = (
             f"{EXECUTOR_PARAMETER} events: this node uses a guard condition, which rclpy's "

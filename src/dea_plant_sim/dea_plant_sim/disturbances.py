@@ -23,7 +23,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from dea_interfaces.parameters import ParameterSpec, ParameterValue
+from dea_interfaces.parameters import ANY, NON_NEGATIVE, ParameterSpec, ParameterValue
 
 # s: a plant's time is a sum of float steps (1.2499999999999 after 1250 steps of 1 ms); an
 # instant this close to an edge is taken as on it, so every path decides an edge the same way
@@ -109,28 +109,25 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "push_force",
         0.0,
-        "N along +x pushed on the actuator (negative: against it)",
+        "along +x pushed on the actuator (negative: against it)",
         read_only=True,
+        unit="N",
+        allowed=ANY,
     ),
-    ParameterSpec(
-        "push_start", 0.0, "s after the run's first sample the push begins", read_only=True
-    ),
-    ParameterSpec("push_duration", 0.0, "s the push lasts (0 = no push)", read_only=True),
-    ParameterSpec(
-        "estop_start",
-        0.0,
-        "s after the run's first sample the e-stop holds the output at 0 V (its samples flagged)",
-        read_only=True,
-    ),
-    ParameterSpec("estop_duration", 0.0, "s the e-stop lasts (0 = no e-stop)", read_only=True),
-    ParameterSpec(
-        "dropout_every",
-        0.0,
-        "s; the sensor falls silent once every this long (0 = never)",
-        read_only=True,
-    ),
-    ParameterSpec("dropout_length", 0.0, "s of each silence: no samples taken", read_only=True),
-    ParameterSpec(
-        "dropout_start", 0.0, "s after the run's first sample of the first silence", read_only=True
+    *(
+        ParameterSpec(name, 0.0, description, read_only=True, unit="s", allowed=NON_NEGATIVE)
+        for name, description in (
+            ("push_start", "after the run's first sample the push begins"),
+            ("push_duration", "the push lasts (0 = no push)"),
+            (
+                "estop_start",
+                "after the run's first sample the e-stop holds the output at 0 V (its samples "
+                "flagged)",
+            ),
+            ("estop_duration", "the e-stop lasts (0 = no e-stop)"),
+            ("dropout_every", "the sensor falls silent once every this long (0 = never)"),
+            ("dropout_length", "of each silence: no samples taken"),
+            ("dropout_start", "after the run's first sample of the first silence"),
+        )
     ),
 )

@@ -30,6 +30,8 @@ from typing import Final
 import numpy as np
 from numpy.typing import NDArray
 
+from dea_interfaces.parameters import ANY, NON_NEGATIVE, POSITIVE, Range
+
 FloatArray = NDArray[np.float64]
 
 STATE_SIZE: Final[int] = 6
@@ -55,6 +57,12 @@ _POSITIVE_FIELDS: Final[frozenset[str]] = frozenset(
     {"m", "k", "k1", "k2", "k3", "k4", "eta1", "eta2", "eta3", "eta4"}
 )
 _NON_NEGATIVE_FIELDS: Final[frozenset[str]] = frozenset({"eta0"})
+# the values each field's parameter (plant_sim's, the open loop's) allows
+MODEL_RANGES: Final[dict[str, Range]] = {
+    **dict.fromkeys(("b", "c", "d"), ANY),
+    **dict.fromkeys(_POSITIVE_FIELDS, POSITIVE),
+    **dict.fromkeys(_NON_NEGATIVE_FIELDS, NON_NEGATIVE),
+}
 
 
 @dataclass(frozen=True)

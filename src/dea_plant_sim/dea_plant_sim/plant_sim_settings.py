@@ -1,13 +1,12 @@
 """``plant_sim``'s parameters: their table, and the settings they make once checked (ROS-free).
 
 The node (:mod:`dea_plant_sim.plant_sim_node`) declares :data:`PARAMETERS` and refuses to start
-on the first value :meth:`PlantSimSettings.from_parameters` or :func:`make_plant` refuses, with
-the reason.
+on the first value their declaration (:func:`~dea_interfaces.parameters.validate`),
+:meth:`PlantSimSettings.from_parameters` or :func:`make_plant` refuses, with the reason.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -15,18 +14,24 @@ from dea_interfaces.actuator_run import RUN_PARAMETERS
 from dea_interfaces.command_freshness import validate_max_age
 from dea_interfaces.contract import DEFAULT_MAX_VOLTAGE
 from dea_interfaces.parameters import (
-    REALTIME_PRIORITY_DESCRIPTION,
-    REALTIME_PRIORITY_PARAMETER,
+    ANY,
+    NON_NEGATIVE,
+    POSITIVE,
+    REALTIME_PRIORITY,
+    Choices,
     ParameterSpec,
     ParameterValue,
+    Range,
+    validate_all,
 )
 from dea_plant_sim.disturbances import PARAMETERS as DISTURBANCE_PARAMETERS
-from dea_plant_sim.model import DeaModelParams
+from dea_plant_sim.model import MODEL_RANGES, DeaModelParams
 from dea_plant_sim.plant import DeaPlant
-from dea_plant_sim.sensor import LK_H085_REPEATABILITY, LaserSensor
+from dea_plant_sim.sensor import LK_H085_REPEATABILITY, MAX_BITS, LaserSensor
 
 MODES = ("realtime", "lockstep")
 
+# the paper's units (x in mm, U in kV, force in mN), converted to SI inside
 _MODEL_UNITS = {
     "m": "g",
     "k": "N/m",
@@ -38,13 +43,16 @@ _MODEL_UNITS = {
     "d": "mN/kV^2",
 }
 _TABLE_1 = DeaModelParams()
+_MAX_SAMPLE_RATE = 100_000.0  # Hz
 PARAMETERS: tuple[ParameterSpec, ...] = (
     *(
         ParameterSpec(
             name,
             float(getattr(_TABLE_1, name)),
-            f"{_MODEL_UNITS[name]}; eq. (15), Table 1",
+            "eq. (15), Table 1",
             read_only=True,
+            unit=_MODEL_UNITS[name],
+            allowed=MODEL_RANGES[name],
         )
         for name in DeaModelParams.field_names()
     ),
@@ -53,53 +61,107 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "realtime",
         "realtime (wall clock) or lockstep (deterministic, publishes /clock)",
         read_only=True,
+        allowed=Choices(MODES),
     ),
-    ParameterSpec("sample_rate", 1000.0, "Hz; sensor samples per second", read_only=True),
-    ParameterSpec("min_voltage", 0.0, "V; lowest amplifier output", read_only=True),
     ParameterSpec(
-        "max_voltage", DEFAULT_MAX_VOLTAGE, "V; highest amplifier output", read_only=True
+        "sample_rate",
+        1000.0,
+        "sensor samples per second",
+        read_only=True,
+        unit="Hz",
+        allowed=Range(0.0, _MAX_SAMPLE_RATE, low_open=True),
     ),
-    ParameterSpec("sensor_range_min", -0.02, "m; lower end of the laser's range", read_only=True),
-    ParameterSpec("sensor_range_max", 0.02, "m; upper end of the laser's range", read_only=True),
-    ParameterSpec("sensor_bits", 16, "ADC resolution over the range", read_only=True),
+    ParameterSpec(
+        "min_voltage",
+        0.0,
+        "lowest amplifier output",
+        read_only=True,
+        unit="V",
+        allowed=NON_NEGATIVE,
+    ),
+    ParameterSpec(
+        "max_voltage",
+        DEFAULT_MAX_VOLTAGE,
+        "highest amplifier output (above min_voltage)",
+        read_only=True,
+        unit="V",
+        allowed=POSITIVE,
+    ),
+    ParameterSpec(
+        "sensor_range_min",
+        -0.02,
+        "lower end of the laser's range",
+        read_only=True,
+        unit="m",
+        allowed=ANY,
+    ),
+    ParameterSpec(
+        "sensor_range_max",
+        0.02,
+        "upper end of the laser's range (above sensor_range_min)",
+        read_only=True,
+        unit="m",
+        allowed=ANY,
+    ),
+    ParameterSpec(
+        "sensor_bits",
+        16,
+        "ADC resolution over the range",
+        read_only=True,
+        allowed=Range(1, MAX_BITS),
+    ),
     ParameterSpec(
         "sensor_noise_std",
         LK_H085_REPEATABILITY,
-        "m; standard deviation of Gaussian sensor noise (the LK-H085's repeatability, 0.1 um)",
+        "standard deviation of Gaussian sensor noise (the LK-H085's repeatability, 0.1 um)",
         read_only=True,
+        unit="m",
+        allowed=NON_NEGATIVE,
     ),
-    ParameterSpec("sensor_seed", 0, "seed of the sensor noise", read_only=True),
-    ParameterSpec("substeps", 1, "integrator steps per sample", read_only=True),
+    ParameterSpec(
+        "sensor_seed", 0, "seed of the sensor noise", read_only=True, allowed=NON_NEGATIVE
+    ),
+    ParameterSpec(
+        "substeps", 1, "integrator steps per sample", read_only=True, allowed=Range(1, None)
+    ),
     ParameterSpec("frame_id", "dea_laser", "frame_id of the displacement samples", read_only=True),
     ParameterSpec(
         "resend_period",
         0.1,
-        "s (wall clock); lockstep re-sends an unanswered sample this often",
+        "(wall clock); lockstep re-sends an unanswered sample this often",
         read_only=True,
+        unit="s",
+        allowed=POSITIVE,
     ),
     ParameterSpec(
         "clock_period",
         0.01,
-        "s of sim time between /clock messages in lockstep (0 = with every sample); the "
+        "of sim time between /clock messages in lockstep (0 = with every sample); the "
         "samples' stamps always carry the exact time",
         read_only=True,
+        unit="s",
+        allowed=NON_NEGATIVE,
     ),
     ParameterSpec(
         "command_max_age",
         0.005,
-        "s; realtime: a command acts only if it answers one of this node's samples of the last "
+        "realtime: a command acts only if it answers one of this node's samples of the last "
         "command_max_age (at least one sample period, at most command_timeout); others are "
         "dropped and counted",
         read_only=True,
+        unit="s",
+        allowed=POSITIVE,
     ),
     ParameterSpec(
         "command_timeout",
         0.05,
-        "s; realtime: no fresh command for this long and the output falls to 0 V (the "
+        "realtime: no fresh command for this long and the output falls to 0 V (the "
         "hardware driver's command watchdog)",
         read_only=True,
+        unit="s",
+        allowed=POSITIVE,
     ),
-    ParameterSpec(REALTIME_PRIORITY_PARAMETER, 0, REALTIME_PRIORITY_DESCRIPTION, read_only=True),
+    REALTIME_PRIORITY,
     *DISTURBANCE_PARAMETERS,
     *RUN_PARAMETERS,
 )
@@ -122,29 +184,13 @@ class PlantSimSettings:
         cls, value: Mapping[str, ParameterValue], *, use_sim_time: bool
     ) -> PlantSimSettings:
         """Checked settings from parameter values; ValueError with the reason otherwise."""
+        validate_all(PARAMETERS, value)
         mode = str(value["mode"])
-        if mode not in MODES:
-            msg = f"mode must be one of {', '.join(MODES)}, got {mode!r}"
-            raise ValueError(msg)
         rate = float(value["sample_rate"])
-        if not 0.0 < rate <= 100_000.0:
-            msg = f"sample_rate must be in (0, 100000] Hz, got {rate}"
-            raise ValueError(msg)
-        clock_period = float(value["clock_period"])
-        if not (math.isfinite(clock_period) and clock_period >= 0.0):
-            msg = f"clock_period must be >= 0 (0 = every sample), got {clock_period}"
-            raise ValueError(msg)
-        resend = float(value["resend_period"])
-        if not (math.isfinite(resend) and resend > 0.0):
-            msg = f"resend_period must be positive, got {resend}"
-            raise ValueError(msg)
         if mode == "realtime" and use_sim_time:
             msg = "realtime mode samples on the wall clock: use_sim_time must be false"
             raise ValueError(msg)
         command_timeout = float(value["command_timeout"])
-        if not (math.isfinite(command_timeout) and command_timeout > 0.0):
-            msg = f"command_timeout must be positive and finite, got {command_timeout}"
-            raise ValueError(msg)
         # Both are used in realtime only (lockstep applies nothing but the answer to the pending
         # sample), but a bad value is refused in either mode; the sample period bounds
         # command_max_age only where samples are due on the wall clock.
@@ -156,8 +202,8 @@ class PlantSimSettings:
         return cls(
             mode=mode,
             sample_rate=rate,
-            clock_period=clock_period,
-            resend_period=resend,
+            clock_period=float(value["clock_period"]),
+            resend_period=float(value["resend_period"]),
             command_timeout=command_timeout,
             command_max_age=command_max_age,
             frame_id=str(value["frame_id"]),

@@ -30,7 +30,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-_MAX_BITS = 53  # beyond this the level index is no longer exact in a float
+MAX_BITS = 53  # beyond this the level index is no longer exact in a float
 LK_H085_REPEATABILITY = 1.0e-7  # m, 0.1 um: the default noise_std (see the module's doc)
 
 
@@ -71,8 +71,8 @@ class LaserSensor:
         if isinstance(bits, bool) or not isinstance(bits, int):
             msg = f"bits must be an int, got {bits!r}"
             raise ValueError(msg)
-        if not 1 <= bits <= _MAX_BITS:
-            msg = f"bits must be in 1..{_MAX_BITS}, got {bits!r}"
+        if not 1 <= bits <= MAX_BITS:
+            msg = f"bits must be in 1..{MAX_BITS}, got {bits!r}"
             raise ValueError(msg)
         if not (math.isfinite(noise_std) and noise_std >= 0.0):
             msg = f"noise_std must be finite and >= 0, got {noise_std!r}"

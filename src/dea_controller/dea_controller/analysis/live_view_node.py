@@ -27,7 +27,7 @@ from dea_interfaces.contract import (
     absolute,
 )
 from dea_interfaces.node_runtime import NodeStartError, declare_parameters, run_node
-from dea_interfaces.parameters import ParameterSpec
+from dea_interfaces.parameters import PORT_NUMBERS, ParameterSpec
 from dea_interfaces.qos import REFERENCE_HISTORY_DEPTH
 
 # the topics the view knows the types of: the loop's and the monitor's
@@ -35,7 +35,13 @@ VIEWED_TYPES = {**LOOP_TOPIC_TYPES, TRACKING_ERRORS_TOPIC: TRACKING_ERRORS_TYPE}
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("host", "127.0.0.1", "address the server binds (0.0.0.0: every interface)", True),
-    ParameterSpec("port", 8765, "TCP port of the server (0: any free one, logged)", True),
+    ParameterSpec(
+        "port",
+        8765,
+        "TCP port of the server (0: any free one, logged)",
+        read_only=True,
+        allowed=PORT_NUMBERS,
+    ),
 )
 
 
@@ -47,9 +53,6 @@ class LiveViewNode(Node):
         super().__init__("live_view")
         values = declare_parameters(self, PARAMETERS)
         port = int(values["port"])
-        if not 0 <= port <= 65535:
-            msg = f"port must be 0-65535, got {port}"
-            raise ValueError(msg)
         store = typestore_for(VIEWED_TYPES.values())
         try:
             self._server = foxglove.start_server(name="dea", host=str(values["host"]), port=port)

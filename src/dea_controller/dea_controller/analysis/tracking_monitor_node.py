@@ -27,13 +27,12 @@ from dea_interfaces.contract import (
 )
 from dea_interfaces.msg import Displacement, Reference, TrackingErrors
 from dea_interfaces.node_runtime import (
-    STATS_FILE_DESCRIPTION,
     STATS_FILE_PARAMETER,
     declare_parameters,
     run_node,
     write_stats_file,
 )
-from dea_interfaces.parameters import ParameterSpec
+from dea_interfaces.parameters import NON_NEGATIVE, POSITIVE, STATS_FILE, ParameterSpec
 from dea_interfaces.qos import REFERENCE_QOS, TRACKING_ERRORS_QOS
 
 DIAGNOSTICS_TOPIC = "/diagnostics"
@@ -41,17 +40,30 @@ QUEUE_DEPTH = 10_000  # displacement samples buffered while the monitor is busy 
 STATUS_NAME = "tracking_monitor"
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
-    ParameterSpec("period", 1.0, "s; the reference's period (1/frequency)", read_only=True),
     ParameterSpec(
-        "skip", 1, "whole periods left out of the window (as metrics --skip)", read_only=True
+        "period",
+        1.0,
+        "the reference's period (1/frequency)",
+        read_only=True,
+        unit="s",
+        allowed=POSITIVE,
+    ),
+    ParameterSpec(
+        "skip",
+        1,
+        "whole periods left out of the window (as metrics --skip)",
+        read_only=True,
+        allowed=NON_NEGATIVE,
     ),
     ParameterSpec(
         "warn_e_m",
         10.0,
-        "%; /diagnostics warns when a period's e_m is above this",
+        "/diagnostics warns when a period's e_m is above this",
         read_only=True,
+        unit="%",
+        allowed=POSITIVE,
     ),
-    ParameterSpec(STATS_FILE_PARAMETER, "", STATS_FILE_DESCRIPTION, read_only=True),
+    STATS_FILE,
 )
 
 
@@ -65,9 +77,6 @@ class TrackingMonitorNode(Node):
         self._live = LiveTrackingErrors(float(values["period"]), int(values["skip"]))
         self._period = float(values["period"])
         self._warn_e_m = float(values["warn_e_m"])
-        if not (math.isfinite(self._warn_e_m) and self._warn_e_m > 0.0):
-            msg = f"warn_e_m must be positive and finite, got {self._warn_e_m!r} %"
-            raise ValueError(msg)
         self._errors_out = self.create_publisher(
             TrackingErrors, TRACKING_ERRORS_TOPIC, TRACKING_ERRORS_QOS
         )

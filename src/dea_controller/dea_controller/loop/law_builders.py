@@ -33,13 +33,19 @@ from dea_controller.laws.pid import (
     PidGains,
 )
 from dea_controller.loop.voltage_map import VoltageMap
-from dea_interfaces.parameters import ParameterSpec, ParameterValue
-from dea_plant_sim.model import DeaModelParams, quasi_static_voltage
+from dea_interfaces.parameters import NON_NEGATIVE, POSITIVE, ParameterSpec, ParameterValue
+from dea_plant_sim.model import MODEL_RANGES, DeaModelParams, quasi_static_voltage
 
 if TYPE_CHECKING:  # the batched loop (and its compiled plant) is not a node's to import
     from dea_controller.loop.batch_loop import BatchController
 
 ParameterValues = Mapping[str, ParameterValue]
+# the three gains of a PID coupling (PBSMC's proxy coupling is one too): name, term, SI unit
+_PID_TERMS = (
+    ("kp", "proportional", "N/m"),
+    ("ki", "integral", "N/(m s)"),
+    ("kd", "derivative", "N s/m"),
+)
 
 
 class ControlLaw(Protocol):
@@ -77,14 +83,29 @@ class PbsmcLaw:
     kind = PBSMC
     parameters = (
         ParameterSpec(
-            "lambda_", DEFAULT_PBSMC_GAINS.lambda_, "s; lambda, sliding-manifold time constant"
+            "lambda_",
+            DEFAULT_PBSMC_GAINS.lambda_,
+            "lambda, sliding-manifold time constant",
+            unit="s",
+            allowed=POSITIVE,
         ),
         ParameterSpec(
-            "force_bound", DEFAULT_PBSMC_GAINS.force_bound, "N; F, bound of the output |f|"
+            "force_bound",
+            DEFAULT_PBSMC_GAINS.force_bound,
+            "F, bound of the output |f|",
+            unit="N",
+            allowed=POSITIVE,
         ),
-        ParameterSpec("kp", DEFAULT_PBSMC_GAINS.kp, "N/m; proportional gain of the proxy coupling"),
-        ParameterSpec("ki", DEFAULT_PBSMC_GAINS.ki, "N/(m s); integral gain of the proxy coupling"),
-        ParameterSpec("kd", DEFAULT_PBSMC_GAINS.kd, "N s/m; derivative gain of the proxy coupling"),
+        *(
+            ParameterSpec(
+                name,
+                getattr(DEFAULT_PBSMC_GAINS, name),
+                f"{term} gain of the proxy coupling",
+                unit=unit,
+                allowed=POSITIVE,
+            )
+            for name, term, unit in _PID_TERMS
+        ),
     )
 
     @staticmethod
@@ -146,17 +167,26 @@ class PidLaw:
 
     kind = PID
     parameters = (
-        ParameterSpec("kp", DEFAULT_PID_GAINS.kp, "N/m; proportional gain"),
-        ParameterSpec("ki", DEFAULT_PID_GAINS.ki, "N/(m s); integral gain"),
-        ParameterSpec("kd", DEFAULT_PID_GAINS.kd, "N s/m; derivative gain"),
+        *(
+            ParameterSpec(
+                name,
+                getattr(DEFAULT_PID_GAINS, name),
+                f"{term} gain",
+                unit=unit,
+                allowed=NON_NEGATIVE,
+            )
+            for name, term, unit in _PID_TERMS
+        ),
         ParameterSpec(
             "anti_windup", True, "stop integrating into a saturated output", read_only=True
         ),
         ParameterSpec(
             "derivative_time_constant",
             0.0,
-            "s; low-pass time constant of the D term, 0 = none",
+            "low-pass time constant of the D term, 0 = none",
             read_only=True,
+            unit="s",
+            allowed=NON_NEGATIVE,
         ),
     )
 
@@ -207,10 +237,17 @@ class OpenLoopLaw:
 
     kind = OPEN_LOOP
     parameters = (
-        ParameterSpec("k", _TABLE_1.k, "N/m; static stiffness k of eq. (15)"),
-        ParameterSpec("b", _TABLE_1.b, "mN/(kV^2 mm^2); b of eq. (14)"),
-        ParameterSpec("c", _TABLE_1.c, "mN/(kV^2 mm); c of eq. (14)"),
-        ParameterSpec("d", _TABLE_1.d, "mN/kV^2; d of eq. (14)"),
+        *(
+            ParameterSpec(
+                name, getattr(_TABLE_1, name), description, unit=unit, allowed=MODEL_RANGES[name]
+            )
+            for name, unit, description in (
+                ("k", "N/m", "static stiffness k of eq. (15)"),
+                ("b", "mN/(kV^2 mm^2)", "b of eq. (14)"),
+                ("c", "mN/(kV^2 mm)", "c of eq. (14)"),
+                ("d", "mN/kV^2", "d of eq. (14)"),
+            )
+        ),
     )
 
     @staticmethod

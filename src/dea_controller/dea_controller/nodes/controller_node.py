@@ -38,14 +38,20 @@ from dea_interfaces.contract import (
 )
 from dea_interfaces.msg import ControllerState, Displacement, Reference, VoltageCommand
 from dea_interfaces.node_runtime import (
-    REALTIME_PRIORITY_DESCRIPTION,
-    REALTIME_PRIORITY_PARAMETER,
-    STATS_FILE_DESCRIPTION,
     STATS_FILE_PARAMETER,
     declare_parameters,
+    refuse_invalid,
     write_stats_file,
 )
-from dea_interfaces.parameters import ParameterSpec
+from dea_interfaces.parameters import (
+    ANY,
+    NON_NEGATIVE,
+    POSITIVE,
+    REALTIME_PRIORITY,
+    STATS_FILE,
+    ParameterSpec,
+    Range,
+)
 from dea_interfaces.qos import LATEST_QOS, LOOP_QOS, REFERENCE_QOS
 
 _LIMITS = InputLimits()  # the defaults
@@ -56,35 +62,63 @@ COMMON_PARAMETERS = (
     ParameterSpec(
         "measurement_min",
         _LIMITS.measurement_min,
-        "m; displacements below are rejected (sensor range)",
+        "displacements below are rejected (sensor range)",
+        unit="m",
+        allowed=ANY,
     ),
     ParameterSpec(
         "measurement_max",
         _LIMITS.measurement_max,
-        "m; displacements above are rejected (sensor range)",
+        "displacements above are rejected (sensor range; above measurement_min)",
+        unit="m",
+        allowed=ANY,
     ),
-    ParameterSpec("reference_min", _LIMITS.reference_min, "m; references below are rejected"),
-    ParameterSpec("reference_max", _LIMITS.reference_max, "m; references above are rejected"),
-    ParameterSpec("min_voltage", 0.0, "V; lowest voltage command"),
     ParameterSpec(
-        "max_voltage", DEFAULT_MAX_VOLTAGE, "V; highest voltage command (amplifier limit)"
+        "reference_min",
+        _LIMITS.reference_min,
+        "references below are rejected",
+        unit="m",
+        allowed=ANY,
+    ),
+    ParameterSpec(
+        "reference_max",
+        _LIMITS.reference_max,
+        "references above are rejected (above reference_min)",
+        unit="m",
+        allowed=ANY,
+    ),
+    ParameterSpec("min_voltage", 0.0, "lowest voltage command", unit="V", allowed=NON_NEGATIVE),
+    ParameterSpec(
+        "max_voltage",
+        DEFAULT_MAX_VOLTAGE,
+        "highest voltage command (amplifier limit; above min_voltage)",
+        unit="V",
+        allowed=POSITIVE,
     ),
     ParameterSpec(
         "actuation_gain",
         DEFAULT_ACTUATION_GAIN,
-        "N/V^2; force per volt squared, maps the force command to a voltage, U = sqrt(f/gain)",
+        "force per volt squared, maps the force command to a voltage, U = sqrt(f/gain)",
+        unit="N/V^2",
+        allowed=POSITIVE,
     ),
     ParameterSpec(
-        "max_dt", _LIMITS.max_dt, "s; a longer gap between samples restarts the control law"
+        "max_dt",
+        _LIMITS.max_dt,
+        "a longer gap between samples restarts the control law",
+        unit="s",
+        allowed=POSITIVE,
     ),
     ParameterSpec(
         "reference_lead",
         0.0,
-        f"s, 0-{MAX_REFERENCE_LEAD:g}; the law gets the reference this long after each "
-        "sample's stamp, to make up for the loop's delay",
+        "the law gets the reference this long after each sample's stamp, to make up for the "
+        "loop's delay",
+        unit="s",
+        allowed=Range(0.0, MAX_REFERENCE_LEAD),
     ),
-    ParameterSpec(REALTIME_PRIORITY_PARAMETER, 0, REALTIME_PRIORITY_DESCRIPTION, read_only=True),
-    ParameterSpec(STATS_FILE_PARAMETER, "", STATS_FILE_DESCRIPTION, read_only=True),
+    REALTIME_PRIORITY,
+    STATS_FILE,
 )
 
 
@@ -155,15 +189,23 @@ class ControllerNode(Node):
 
     @staticmethod
     def _reference_lead_ns(values: ParameterValues) -> int:
-        lead = float(values["reference_lead"])
-        if not 0.0 <= lead <= MAX_REFERENCE_LEAD:
-            msg = f"reference_lead must be in [0, {MAX_REFERENCE_LEAD:g}] s, got {lead}"
-            raise ValueError(msg)
-        return round(lead * 1e9)
+        return round(float(values["reference_lead"]) * 1e9)
+
+    def set_parameters_atomically(self, parameter_list: list[Parameter]) -> SetParametersResult:
+        """As rclpy's, but a value the declaration does not allow is refused with its reason.
+
+        ``ros2 param set`` comes this way; rclpy's own check of the descriptor's range, which
+        comes first otherwise, would refuse a value outside it in its own words.
+        """
+        refusal = refuse_invalid(self, self._specs, parameter_list)
+        return refusal or super().set_parameters_atomically(parameter_list)
 
     def _on_set_parameters(self, changes: list[Parameter]) -> SetParametersResult:
         if not any(p.name in self._names for p in changes):
             return SetParametersResult(successful=True)  # another's (a declaration, run_node's)
+        refusal = refuse_invalid(self, self._specs, changes)
+        if refusal is not None:
+            return refusal
         values = self._values(changes)
         try:
             limits = self._input_limits(values)

@@ -15,8 +15,6 @@ publishes the trajectory up to that time and exits once its clock has passed it.
 
 from __future__ import annotations
 
-import math
-
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
@@ -24,44 +22,64 @@ from dea_controller.loop.reference import WAVEFORMS, Trajectory, make_trajectory
 from dea_interfaces.contract import REFERENCE_TOPIC, set_stamp
 from dea_interfaces.msg import Reference
 from dea_interfaces.node_runtime import (
-    REALTIME_PRIORITY_DESCRIPTION,
-    REALTIME_PRIORITY_PARAMETER,
-    STATS_FILE_DESCRIPTION,
     STATS_FILE_PARAMETER,
     declare_parameters,
     run_node,
     write_stats_file,
 )
-from dea_interfaces.parameters import ParameterSpec, ParameterValue
+from dea_interfaces.parameters import (
+    ANY,
+    NON_NEGATIVE,
+    POSITIVE,
+    REALTIME_PRIORITY,
+    STATS_FILE,
+    Choices,
+    ParameterSpec,
+)
 from dea_interfaces.qos import REFERENCE_HISTORY_DEPTH, REFERENCE_QOS
 
-_ROWS: tuple[tuple[str, ParameterValue, str], ...] = (
-    ("waveform", "sine", f"one of {', '.join(WAVEFORMS)}"),
-    ("amplitude", 1.0e-4, "m; A of eq. (A.4) (half the peak-to-peak stroke; step height)"),
-    ("offset", 1.5e-4, "m; B of eq. (A.4) (mid-stroke; the level before a step)"),
-    ("frequency", 1.0, "Hz; f of the sine"),
-    ("period", 12.0, "s; period of the triangle"),
-    ("step_time", 0.0, "s; time of the step"),
-    ("duration", 0.0, "s; trajectory length, 0 = forever"),
-    (
-        "publish_rate",
-        100.0,
-        "Hz; reference samples per second of trajectory time (the controller interpolates)",
-    ),
-    ("lookahead", 0.5, "s; how far ahead of the node's clock samples are published"),
-)
+_TICK = 0.05  # s of wall-clock time: how often the published horizon is extended
 PARAMETERS: tuple[ParameterSpec, ...] = (
     *(
-        ParameterSpec(name, default, description, read_only=True)
-        for name, default, description in _ROWS
+        ParameterSpec(name, default, description, read_only=True, unit=unit, allowed=allowed)
+        for name, default, unit, allowed, description in (
+            ("waveform", "sine", "", Choices(WAVEFORMS), "the trajectory's shape"),
+            (
+                "amplitude",
+                1.0e-4,
+                "m",
+                ANY,
+                "A of eq. (A.4) (half the peak-to-peak stroke; step height)",
+            ),
+            ("offset", 1.5e-4, "m", ANY, "B of eq. (A.4) (mid-stroke; the level before a step)"),
+            ("frequency", 1.0, "Hz", POSITIVE, "f of the sine"),
+            ("period", 12.0, "s", POSITIVE, "period of the triangle"),
+            ("step_time", 0.0, "s", ANY, "time of the step"),
+            ("duration", 0.0, "s", NON_NEGATIVE, "trajectory length, 0 = forever"),
+            (
+                "publish_rate",
+                100.0,
+                "Hz",
+                POSITIVE,
+                "reference samples per second of trajectory time (the controller interpolates)",
+            ),
+            (
+                "lookahead",
+                0.5,
+                "s",
+                POSITIVE,
+                f"how far ahead of the node's clock samples are published ((lookahead + "
+                f"{2 * _TICK:g} s) * publish_rate below the topic's history of "
+                f"{REFERENCE_HISTORY_DEPTH})",
+            ),
+        )
     ),
     # The generator is part of a wall-clock loop: under a SCHED_FIFO plant and controller on a
     # busy machine it was starved for over a second at a time, longer than its lookahead, and
     # the controller held a stale reference for 600 of 3800 samples.
-    ParameterSpec(REALTIME_PRIORITY_PARAMETER, 0, REALTIME_PRIORITY_DESCRIPTION, read_only=True),
-    ParameterSpec(STATS_FILE_PARAMETER, "", STATS_FILE_DESCRIPTION, read_only=True),
+    REALTIME_PRIORITY,
+    STATS_FILE,
 )
-_TICK = 0.05  # s of wall-clock time: how often the published horizon is extended
 
 
 class ReferenceGeneratorNode(Node):
@@ -84,17 +102,11 @@ class ReferenceGeneratorNode(Node):
             float(values["lookahead"]),
             float(values["duration"]),
         )
-        if not (math.isfinite(rate) and rate > 0.0):
-            msg = f"publish_rate must be positive, got {rate}"
-            raise ValueError(msg)
-        if not (lookahead > 0.0 and (lookahead + 2 * _TICK) * rate < REFERENCE_HISTORY_DEPTH):
+        if not (lookahead + 2 * _TICK) * rate < REFERENCE_HISTORY_DEPTH:
             msg = (
-                f"lookahead must be positive and (lookahead + {2 * _TICK} s) * publish_rate below "
-                f"the topic's history of {REFERENCE_HISTORY_DEPTH} samples, got {lookahead} s"
+                f"(lookahead + {2 * _TICK:g} s) * publish_rate must be below the topic's history "
+                f"of {REFERENCE_HISTORY_DEPTH} samples, got {lookahead} s at {rate:g} Hz"
             )
-            raise ValueError(msg)
-        if not (math.isfinite(duration) and duration >= 0.0):
-            msg = f"duration must be >= 0 (0 = forever), got {duration}"
             raise ValueError(msg)
         self._period_ns = round(1e9 / rate)
         self._lookahead_ns = round(lookahead * 1e9)

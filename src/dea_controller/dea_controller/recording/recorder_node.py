@@ -39,20 +39,17 @@ recorder had read its nodes' parameters. The bag is shared under a lock.
 
 from __future__ import annotations
 
-import math
 import os
 import threading
 import time
 import traceback
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.srv import GetParameters, ListParameters
-from rclpy.client import Client
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
@@ -61,6 +58,12 @@ from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 
 from dea_controller.recording.bag_writer import BagWriteError, BagWriter, typestore_for
+from dea_controller.recording.parameter_reads import ParameterRead, plain_value
+from dea_controller.recording.recorder_parameters import (
+    DEFAULT_TOPICS,
+    PARAMETERS,
+    parse_custom_data,
+)
 from dea_controller.recording.recorder_status import (
     DIAGNOSTICS_TOPIC,
     LAST_STAMP_KEY,
@@ -78,7 +81,6 @@ from dea_interfaces.contract import (
     stamp_to_ns,
 )
 from dea_interfaces.node_runtime import (
-    STATS_FILE_DESCRIPTION,
     STATS_FILE_PARAMETER,
     NodeStartError,
     declare_parameters,
@@ -86,108 +88,15 @@ from dea_interfaces.node_runtime import (
     spin_until,
     write_stats_file,
 )
-from dea_interfaces.parameters import EXECUTORS, ParameterSpec
 from dea_interfaces.qos import LOOP_QOS, REFERENCE_HISTORY_DEPTH, REFERENCE_QOS
 
-# every loop topic is subscribed from the start, the applied voltage too: the driver and
-# plant_sim on the wall clock publish it from their first command on, before a discovery round
-# would have found it
-DEFAULT_TOPICS = list(LOOP_TOPIC_TYPES)
 # s between looks at the graph for new nodes (whose parameters are read) and topics: each of a
 # read's steps (node seen, its services matched, list, get) waits for the next look, and a
 # wall-clock run of a few seconds must not end before its plant's parameters are in (at the
 # status period, 0.25 s in a sweep, they came 0.7-0.8 s after the driver started, once never
 # in a 3 s run)
 DISCOVERY_PERIOD = 0.05
-# s a parameter read (list, then get) may go unanswered before it is asked again. A request sent
-# once the client is matched with the service can still go unanswered: the service answers
-# whether or not its response writer has matched the client's reader yet (rmw_fastrtps waits
-# 0.1 s for it), and an answer sent before that match is lost. In CI at nice 19 beside two other
-# suites, a controller's read asked once was never answered, and the run failed after 30 s.
-PARAMETER_RETRY_PERIOD = 1.0
-PARAMETER_RETRY_LIMIT = 8.0  # s, the longest wait between two requests
 KNOWN_TYPES = LOOP_TOPIC_TYPES
-
-PARAMETERS: tuple[ParameterSpec, ...] = (
-    ParameterSpec(
-        "output",
-        "",
-        "bag directory to create (must not exist); empty = bags/rosbag2_<date-time> in the cwd",
-        read_only=True,
-    ),
-    ParameterSpec(
-        "chunk_period",
-        0.5,
-        "s; how often the pending chunk is written to disk (a kill -9 loses at most two of these)",
-        read_only=True,
-    ),
-    ParameterSpec("status_period", 0.5, "s; how often /diagnostics is published", read_only=True),
-    ParameterSpec(
-        "record_parameters",
-        True,
-        "keep the parameters of every node in the graph in the bag",
-        read_only=True,
-    ),
-    ParameterSpec(
-        "niceness",
-        0,
-        "0-19: the nice value of the thread that takes and writes the messages; it buffers "
-        "(queue_depth), so on a busy machine it can yield the CPU to a wall-clock loop (e.g. 10)",
-        read_only=True,
-    ),
-    ParameterSpec(
-        "queue_depth",
-        10000,
-        "messages each subscription buffers while the recorder is busy (keep-last history)",
-        read_only=True,
-    ),
-    ParameterSpec(
-        "message_executor",
-        "events",
-        f"{' or '.join(EXECUTORS)}: the executor that takes the recorded topics' messages, on a "
-        "thread of its own (the recorder's timers and services stay on single_threaded)",
-        read_only=True,
-    ),
-    ParameterSpec(STATS_FILE_PARAMETER, "", STATS_FILE_DESCRIPTION, read_only=True),
-)
-
-
-def parse_custom_data(items: list[str]) -> dict[str, str]:
-    """``["key=value", ...]`` -> dict; raises ValueError for an item without ``=``."""
-    pairs: dict[str, str] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            msg = f"custom_data items must be key=value, got {item!r}"
-            raise ValueError(msg)
-        pairs[key] = value
-    return pairs
-
-
-@dataclass
-class _ParameterRead:
-    """A node's parameter read in progress: its two clients and when it was last asked."""
-
-    lister: Client
-    getter: Client
-    asked_at: float = 0.0  # steady s of the last request (list, or the get that answered it)
-    requests: int = 0  # list requests sent
-
-    def due(self, now: float) -> bool:
-        """Whether to send a list request at ``now``: first, or unanswered for long enough.
-
-        The wait doubles with each request: a node too loaded to answer within the first
-        period is asked again, not flooded; whichever answer comes first is taken.
-        """
-        if not self.requests:
-            return True
-        wait = min(PARAMETER_RETRY_PERIOD * 2.0 ** (self.requests - 1), PARAMETER_RETRY_LIMIT)
-        return now - self.asked_at >= wait
-
-
-def _plain(value: Any) -> Any:  # noqa: ANN401 (any parameter value)
-    """A parameter value as YAML can write it (arrays come back as array.array)."""
-    return value if isinstance(value, str | bool | int | float | None) else list(value)
 
 
 class RecorderNode(Node):
@@ -208,28 +117,12 @@ class RecorderNode(Node):
         custom = parse_custom_data(
             self._string_array("custom_data", [], "key=value strings for metadata custom_data")
         )
-        for name in ("chunk_period", "status_period"):
-            period = float(values[name])
-            if not (math.isfinite(period) and period > 0.0):
-                msg = f"{name} must be positive, got {period}"
-                raise ValueError(msg)
-        depth = int(values["queue_depth"])
-        if depth < 1:
-            msg = f"queue_depth must be >= 1, got {depth}"
-            raise ValueError(msg)
         if not topics:
             msg = "topics must name at least one topic"
             raise ValueError(msg)
+        depth = int(values["queue_depth"])
         message_executor = str(values["message_executor"])
-        if message_executor not in EXECUTORS:
-            msg = (
-                f"message_executor must be one of {', '.join(EXECUTORS)}, got {message_executor!r}"
-            )
-            raise ValueError(msg)
         niceness = int(values["niceness"])
-        if not 0 <= niceness <= 19:
-            msg = f"niceness must be 0-19, got {niceness}"
-            raise ValueError(msg)
         output = str(values["output"]) or time.strftime("bags/rosbag2_%Y_%m_%d-%H_%M_%S")
         self._depth = depth
         self._wanted = [self.resolve_topic_name(t) for t in topics]
@@ -251,7 +144,7 @@ class RecorderNode(Node):
         self._record_parameters = bool(values["record_parameters"])
         # by node: the reads in progress, their clients destroyed once answered (every entity is
         # in the wait set SingleThreadedExecutor rebuilds for each message)
-        self._parameter_reads: dict[str, _ParameterRead] = {}
+        self._parameter_reads: dict[str, ParameterRead] = {}
         self._parameters_read: set[str] = set()  # nodes whose parameters are in the bag
         # The node that takes the known topics' messages: the topics are resolved here (remaps
         # and namespace applied), so it takes none of the process's arguments, which would also
@@ -486,7 +379,7 @@ class RecorderNode(Node):
                 services = self.get_service_names_and_types_by_node(name, namespace)
                 if f"{fqn}/list_parameters" not in {s for s, _ in services}:
                     continue
-                read = _ParameterRead(
+                read = ParameterRead(
                     self.create_client(ListParameters, f"{fqn}/list_parameters"),
                     self.create_client(GetParameters, f"{fqn}/get_parameters"),
                 )
@@ -526,7 +419,7 @@ class RecorderNode(Node):
             self.destroy_client(client)
         if self.failure is not None:
             return
-        values = [_plain(parameter_value_to_python(v)) for v in future.result().values]
+        values = [plain_value(parameter_value_to_python(v)) for v in future.result().values]
         parameters = dict(zip(names, values, strict=True))
         with self._bag_lock:
             try:
