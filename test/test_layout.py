@@ -44,6 +44,7 @@ ROS_MODULES = {
         "driver_diagnostics",
         "internal_error_guard",
         "lifecycle_refusal",
+        "error_processing",
     },
     # the sweep's monitor reads the recorder's /diagnostics; play publishes a bag, with the
     # recorder's conversions between rclpy and bag QoS

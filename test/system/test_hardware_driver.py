@@ -624,7 +624,10 @@ def test_a_signal_stops_the_driver_at_zero_volts(tmp_path: Path, how: int) -> No
         ({"safety.max_voltage": 5000.0}, "above the absolute ceiling 4500.0 V"),
         ({"safety.command_max_age": 0.0005}, "safety.command_max_age 0.0005 s is below one"),
         ({"safety.command_max_age": 0.1}, "exceeds command_timeout 0.05 s"),
-        ({"safety.command_max_age": 0.0}, "hardware_driver: safety.command_max_age must be > 0 s, got 0.0"),
+        (
+            {"safety.command_max_age": 0.0},
+            "hardware_driver: safety.command_max_age must be > 0 s, got 0.0",
+        ),
         ({"backend": "can"}, "backend must be one of udp, serial"),
         ({"sample_rate": 0.0}, "hardware_driver: sample_rate must be > 0 Hz, got 0.0"),
         ({"backend": "serial", "serial.port": "/dev/no_such_port"}, "autostart failed"),

@@ -43,7 +43,6 @@ import functools
 import threading
 import time
 import traceback
-from collections.abc import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
@@ -51,6 +50,7 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
+from dea_hardware.device_io import DeviceIoThread
 from dea_hardware.driver import DeviceClock, DriverSnapshot, Exchange, HardwareDriver
 from dea_hardware.driver_diagnostics import (
     DIAGNOSTICS_TOPIC,
@@ -61,6 +61,7 @@ from dea_hardware.driver_diagnostics import (
     status_level,
     status_values,
 )
+from dea_hardware.error_processing import ErrorProcessing
 from dea_hardware.gil_free_publisher import GilFreePublisher
 from dea_hardware.internal_error_guard import error_return, failed_response, guarded
 from dea_hardware.lifecycle_refusal import refuse_invalid_transitions, trigger
@@ -94,9 +95,6 @@ NODE_NAME = "hardware_driver"
 PARAMETERS = DRIVER_PARAMETERS
 
 
-_ERROR_POLL = 0.01  # s: how soon an internal error's transition runs on the executor
-
-
 class HardwareDriverNode(LifecycleNode):
     """The device link behind the loop's topics, through the safety layer."""
 
@@ -128,21 +126,13 @@ class HardwareDriverNode(LifecycleNode):
         self._safety = SafetyLayer(self.settings.safety)
         self._driver: HardwareDriver | None = None
         self._state = "unconfigured"
-        self._io_thread: threading.Thread | None = None
-        self._io_stop = threading.Event()
+        self._io: DeviceIoThread | None = None
         self._status_samples = 0
         self._status_time = time.monotonic()
         # Written by the I/O thread (published), read by the executor (commands): its lock.
         self._gate = CommandGate(round(limits.command_max_age * 1e9))
         self._gate_lock = threading.Lock()
-        self._error_lock = threading.Lock()
-        self._error: str | None = None  # the last internal error, until ~/reset
-        self._fail_next_transition = False  # the ErrorProcessing path after an internal error
-        # The I/O thread cannot run a transition itself (the executor owns the state machine):
-        # it sets this, and a steady timer runs the transition on the executor within
-        # _ERROR_POLL s. Not a guard condition: rclpy's EventsExecutor, the nodes' executor,
-        # refuses them. 0 V does not wait for it (internal_error applies it at once).
-        self._error_scheduled = threading.Event()
+        self._errors = ErrorProcessing(self, lambda: self._state)
         refuse_invalid_transitions(self, lambda: self._state)
 
         # the I/O thread never publishes itself: a DDS write can block it (see outbox.py), and
@@ -166,7 +156,6 @@ class HardwareDriverNode(LifecycleNode):
         self.create_service(Trigger, "~/reset", self._on_reset)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(status_period, self._publish_diagnostics, clock=steady)
-        self.create_timer(_ERROR_POLL, self._run_scheduled_error, clock=steady)
         self.get_logger().info(
             f"hardware_driver up: {self.settings.device}, output 0..{limits.max_voltage:g} V, "
             f"slew {limits.slew_rate:g} V/s, command timeout {limits.command_timeout * 1e3:g} ms, "
@@ -174,25 +163,12 @@ class HardwareDriverNode(LifecycleNode):
         )
         if bool(value["autostart"]):
             for transition in (self.trigger_configure, self.trigger_activate):
-                if self._trigger(transition) != TransitionCallbackReturn.SUCCESS:
+                if trigger(self, transition, self._state) != TransitionCallbackReturn.SUCCESS:
                     self._stop_io()
                     msg = f"autostart failed in state {self._state}: see the log above"
                     raise NodeStartError(msg)
 
     # -- lifecycle ----------------------------------------------------------------------------
-
-    def _trigger(
-        self, transition: Callable[[], TransitionCallbackReturn]
-    ) -> TransitionCallbackReturn | None:
-        return trigger(self, transition, self._state)
-
-    def _failing_into_error_processing(self, transition: str) -> bool:
-        """Whether this transition is the one scheduled after an internal error."""
-        if not self._fail_next_transition:
-            return False
-        self._fail_next_transition = False
-        self.get_logger().error(f"{transition}: an internal error; to ErrorProcessing")
-        return True
 
     @guarded("configure", error_return)
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -204,9 +180,18 @@ class HardwareDriverNode(LifecycleNode):
             self.get_logger().error(f"configure: {error}")
             return TransitionCallbackReturn.FAILURE
         self._driver = HardwareDriver(link, self.settings.scaling, self._safety, self._period)
-        self._io_stop.clear()
-        self._io_thread = threading.Thread(target=self._io_loop, name="device_io", daemon=True)
-        self._io_thread.start()
+        self._io = DeviceIoThread(
+            self._driver,
+            open_link=self.settings.open_link,
+            reconnect_period=self._reconnect_period,
+            on_exchange=self._on_exchange,
+            on_link_lost=self._link_lost,
+            on_error=lambda error, driver: self._internal_error(
+                "the device I/O thread", error, driver
+            ),
+            logger=self.get_logger(),
+            device=self.settings.device,
+        )
         self._state = "inactive"
         self.get_logger().info(f"configured: {self.settings.device} open, output disabled")
         return TransitionCallbackReturn.SUCCESS
@@ -227,7 +212,7 @@ class HardwareDriverNode(LifecycleNode):
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """0 V, output disabled, before returning."""
         del state
-        if self._failing_into_error_processing("deactivate"):
+        if self._errors.failing("deactivate"):
             return TransitionCallbackReturn.ERROR  # on_error releases the device
         self._disable()
         self._state = "inactive"
@@ -238,7 +223,7 @@ class HardwareDriverNode(LifecycleNode):
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         """0 V, then stop the I/O thread and close the link."""
         del state
-        if self._failing_into_error_processing("cleanup"):
+        if self._errors.failing("cleanup"):
             return TransitionCallbackReturn.ERROR  # on_error releases the device
         self._release()
         return TransitionCallbackReturn.SUCCESS
@@ -271,8 +256,7 @@ class HardwareDriverNode(LifecycleNode):
         thread passes its ``driver``: it may outlive the node's reference to it.
         """
         reason = f"{where}: {type(error).__name__}: {error}"
-        with self._error_lock:
-            self._error = reason
+        self._errors.latch(reason)
         with contextlib.suppress(Exception):  # this must reach the trigger below
             driver = driver or self._driver
             if driver is not None:
@@ -283,27 +267,7 @@ class HardwareDriverNode(LifecycleNode):
         with contextlib.suppress(Exception):
             trace = "".join(traceback.format_exception(error))
             self.get_logger().error(f"INTERNAL ERROR in {reason}; 0 V until ~/reset\n{trace}")
-        self._error_scheduled.set()
-
-    def _run_scheduled_error(self) -> None:
-        if self._error_scheduled.is_set():
-            self._error_scheduled.clear()
-            self._on_error_scheduled()
-
-    def _on_error_scheduled(self) -> None:
-        """On the executor: the transition whose callback fails, so that on_error runs."""
-        try:
-            if self._state == "active":
-                transition = self.trigger_deactivate
-            elif self._state == "inactive":
-                transition = self.trigger_cleanup
-            else:
-                return  # unconfigured or finalized: no device held
-            self._fail_next_transition = True
-            self._trigger(transition)
-        except Exception as error:  # the fault is latched already
-            self._fail_next_transition = False
-            self.get_logger().error(f"could not run ErrorProcessing: {error!r}")
+        self._errors.schedule()
 
     def destroy_node(self) -> None:
         """0 V and release the device (SIGINT, SIGTERM, end of ``duration``), then tear down."""
@@ -349,10 +313,9 @@ class HardwareDriverNode(LifecycleNode):
             self._publish_applied(self._driver.disable())
 
     def _stop_io(self) -> None:
-        self._io_stop.set()
-        if self._io_thread is not None and self._io_thread is not threading.current_thread():
-            self._io_thread.join(timeout=5.0)
-        self._io_thread = None
+        if self._io is not None:
+            self._io.stop()
+        self._io = None
 
     def _release(self) -> None:
         """0 V with the output disabled, then stop exchanging and close the link."""
@@ -369,44 +332,9 @@ class HardwareDriverNode(LifecycleNode):
 
     # -- the device's side --------------------------------------------------------------------
 
-    def _io_loop(self) -> None:
-        """The I/O thread: any exception ends it as a fault, never silently."""
-        driver = self._driver
-        if driver is None:
-            return
-        try:
-            self._exchange_until_stopped(driver)
-        except Exception as error:  # any: that is the point
-            self._internal_error("the device I/O thread", error, driver)
-
-    def _exchange_until_stopped(self, driver: HardwareDriver) -> None:
-        """One exchange per sample period until stopped; a broken link is reopened."""
-        while not self._io_stop.is_set() and self._driver is driver:
-            if driver.link_down:
-                self._reconnect(driver)
-                continue
-            try:
-                exchange = driver.exchange()
-            except LinkError as error:
-                self._link_lost(error)
-                continue
-            self._on_exchange(exchange)
-
     def _link_lost(self, error: LinkError) -> None:
         self._publish_applied(0.0)
         self.get_logger().error(f"device link lost, holding 0 V: {error}")
-
-    def _reconnect(self, driver: HardwareDriver) -> None:
-        driver.close_link()
-        if self._io_stop.wait(self._reconnect_period):
-            return
-        try:
-            link = self.settings.open_link()
-        except LinkError as error:
-            self.get_logger().warning(f"device link still down: {error}", throttle_duration_sec=10)
-            return
-        driver.link_restored(link)
-        self.get_logger().info(f"device link restored: {self.settings.device}")
 
     def _on_exchange(self, exchange: Exchange) -> None:
         reading = exchange.reading
@@ -513,8 +441,7 @@ class HardwareDriverNode(LifecycleNode):
         else:
             self._safety.reset()  # no I/O thread: the executor's alone
             active = self._safety.faults(time.monotonic())
-        with self._error_lock:
-            self._error = None
+        self._errors.clear()
         self.get_logger().info(f"reset: latched faults cleared; active: {fault_names(active)}")
         response.success = True
         response.message = f"latched faults cleared; still active: {fault_names(active)}"
@@ -535,8 +462,7 @@ class HardwareDriverNode(LifecycleNode):
         with self._gate_lock:
             dropped_commands = dict(self._gate.drops)
             accepted = self._gate.accepted
-        with self._error_lock:
-            error = self._error
+        error = self._errors.reason
         now = time.monotonic()
         elapsed = now - self._status_time
         rate = (snap.counts.samples - self._status_samples) / elapsed if elapsed > 0 else 0.0

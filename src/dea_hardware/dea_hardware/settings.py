@@ -21,7 +21,7 @@ from typing import Any
 from dea_hardware.links import DeviceLink, SerialLink, UdpLink
 from dea_hardware.safety import SafetyConfig
 from dea_hardware.scaling import RigScaling
-from dea_interfaces.actuator_run import RUN_PARAMETERS
+from dea_interfaces.actuator_run import FRAME_ID, RUN_PARAMETERS
 from dea_interfaces.parameters import (
     ANY,
     PORT_NUMBERS,
@@ -166,9 +166,9 @@ GROUP_PARAMETERS: dict[str, tuple[ParameterSpec, ...]] = {
                 "command_timeout",
                 "s",
                 POSITIVE,
-                "after the sample the last valid command answered, then 0 V",
+                "time after the sample the last valid command answered, then 0 V",
             ),
-            ("sample_timeout", "s", POSITIVE, "without a valid sensor sample, then 0 V"),
+            ("sample_timeout", "s", POSITIVE, "time without a valid sensor sample, then 0 V"),
             (
                 "command_max_age",
                 "s",
@@ -219,16 +219,16 @@ DRIVER_PARAMETERS: tuple[ParameterSpec, ...] = (
         # should resume within a second of it
         "reconnect_period",
         0.2,
-        "between attempts to reopen a broken link",
+        "time between attempts to reopen a broken link",
         read_only=True,
         unit="s",
         allowed=POSITIVE,
     ),
-    ParameterSpec("frame_id", "dea_laser", "frame_id of the displacement samples", read_only=True),
+    FRAME_ID,
     ParameterSpec(
         "status_period",
         0.5,
-        "between /diagnostics reports",
+        "time between /diagnostics reports",
         read_only=True,
         unit="s",
         allowed=POSITIVE,

@@ -21,12 +21,16 @@ from dea_interfaces.parameters import (
     validate_all,
 )
 
+# the frame of the samples of either end (the simulated plant's, the driver's)
+FRAME_ID = ParameterSpec(
+    "frame_id", "dea_laser", "frame_id of the displacement samples", read_only=True
+)
 RUN_PARAMETERS = (
     ParameterSpec(
         "duration",
         0.0,
-        "of samples (sim time in lockstep, from the first sample on the wall clock), then the "
-        "node exits; 0 = until stopped",
+        "length of the run (sim time in lockstep, from the first sample on the wall clock), "
+        "then the node exits; 0 = until stopped",
         read_only=True,
         unit="s",
         allowed=NON_NEGATIVE,

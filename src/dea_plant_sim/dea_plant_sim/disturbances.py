@@ -117,17 +117,17 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     *(
         ParameterSpec(name, 0.0, description, read_only=True, unit="s", allowed=NON_NEGATIVE)
         for name, description in (
-            ("push_start", "after the run's first sample the push begins"),
-            ("push_duration", "the push lasts (0 = no push)"),
+            ("push_start", "when the push begins, after the run's first sample"),
+            ("push_duration", "how long the push lasts (0 = no push)"),
             (
                 "estop_start",
-                "after the run's first sample the e-stop holds the output at 0 V (its samples "
-                "flagged)",
+                "when the e-stop begins holding the output at 0 V (its samples flagged), after "
+                "the run's first sample",
             ),
-            ("estop_duration", "the e-stop lasts (0 = no e-stop)"),
+            ("estop_duration", "how long the e-stop lasts (0 = no e-stop)"),
             ("dropout_every", "the sensor falls silent once every this long (0 = never)"),
-            ("dropout_length", "of each silence: no samples taken"),
-            ("dropout_start", "after the run's first sample of the first silence"),
+            ("dropout_length", "length of each silence: no samples taken"),
+            ("dropout_start", "when the first silence begins, after the run's first sample"),
         )
     ),
 )

@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from dea_interfaces.actuator_run import RUN_PARAMETERS
+from dea_interfaces.actuator_run import FRAME_ID, RUN_PARAMETERS
 from dea_interfaces.command_freshness import validate_max_age
 from dea_interfaces.contract import DEFAULT_MAX_VOLTAGE
 from dea_interfaces.parameters import (
@@ -124,11 +124,11 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "substeps", 1, "integrator steps per sample", read_only=True, allowed=Range(1, None)
     ),
-    ParameterSpec("frame_id", "dea_laser", "frame_id of the displacement samples", read_only=True),
+    FRAME_ID,
     ParameterSpec(
         "resend_period",
         0.1,
-        "(wall clock); lockstep re-sends an unanswered sample this often",
+        "wall-clock time after which lockstep re-sends an unanswered sample",
         read_only=True,
         unit="s",
         allowed=POSITIVE,
@@ -136,7 +136,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "clock_period",
         0.01,
-        "of sim time between /clock messages in lockstep (0 = with every sample); the "
+        "sim time between /clock messages in lockstep (0 = with every sample); the "
         "samples' stamps always carry the exact time",
         read_only=True,
         unit="s",

@@ -33,19 +33,33 @@ from dea_controller.laws.pid import (
     PidGains,
 )
 from dea_controller.loop.voltage_map import VoltageMap
-from dea_interfaces.parameters import NON_NEGATIVE, POSITIVE, ParameterSpec, ParameterValue
+from dea_interfaces.parameters import (
+    NON_NEGATIVE,
+    POSITIVE,
+    ParameterSpec,
+    ParameterValue,
+    Range,
+)
 from dea_plant_sim.model import MODEL_RANGES, DeaModelParams, quasi_static_voltage
 
 if TYPE_CHECKING:  # the batched loop (and its compiled plant) is not a node's to import
     from dea_controller.loop.batch_loop import BatchController
 
 ParameterValues = Mapping[str, ParameterValue]
-# the three gains of a PID coupling (PBSMC's proxy coupling is one too): name, term, SI unit
-_PID_TERMS = (
-    ("kp", "proportional", "N/m"),
-    ("ki", "integral", "N/(m s)"),
-    ("kd", "derivative", "N s/m"),
-)
+
+
+def _coupling_gains(
+    defaults: PbsmcGains | PidGains, of: str, allowed: Range
+) -> tuple[ParameterSpec, ...]:
+    """``kp``, ``ki``, ``kd`` of a PID coupling (PBSMC's proxy coupling is one too)."""
+    return tuple(
+        ParameterSpec(name, getattr(defaults, name), f"{term} gain{of}", unit=unit, allowed=allowed)
+        for name, term, unit in (
+            ("kp", "proportional", "N/m"),
+            ("ki", "integral", "N/(m s)"),
+            ("kd", "derivative", "N s/m"),
+        )
+    )
 
 
 class ControlLaw(Protocol):
@@ -96,16 +110,7 @@ class PbsmcLaw:
             unit="N",
             allowed=POSITIVE,
         ),
-        *(
-            ParameterSpec(
-                name,
-                getattr(DEFAULT_PBSMC_GAINS, name),
-                f"{term} gain of the proxy coupling",
-                unit=unit,
-                allowed=POSITIVE,
-            )
-            for name, term, unit in _PID_TERMS
-        ),
+        *_coupling_gains(DEFAULT_PBSMC_GAINS, " of the proxy coupling", POSITIVE),
     )
 
     @staticmethod
@@ -167,16 +172,7 @@ class PidLaw:
 
     kind = PID
     parameters = (
-        *(
-            ParameterSpec(
-                name,
-                getattr(DEFAULT_PID_GAINS, name),
-                f"{term} gain",
-                unit=unit,
-                allowed=NON_NEGATIVE,
-            )
-            for name, term, unit in _PID_TERMS
-        ),
+        *_coupling_gains(DEFAULT_PID_GAINS, "", NON_NEGATIVE),
         ParameterSpec(
             "anti_windup", True, "stop integrating into a saturated output", read_only=True
         ),
