@@ -6,6 +6,8 @@ Read back from real node processes through their parameter services (``list_para
 
 from __future__ import annotations
 
+import os
+import subprocess
 import threading
 from pathlib import Path
 from typing import Any
@@ -14,7 +16,7 @@ import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import DescribeParameters, ListParameters, SetParameters
 
-from dea_controller.experiments.processes import NodeProcess
+from dea_controller.experiments.processes import NodeProcess, find_executable
 from dea_controller.loop.law_builders import PbsmcLaw
 from dea_controller.nodes.controller_node import COMMON_PARAMETERS
 from dea_interfaces.parameters import EXIT_ACK_TIMEOUT, Range
@@ -130,3 +132,22 @@ def test_a_value_inside_the_ros_range_but_outside_the_open_end_is_refused_with_t
                 assert answer.results[0].reason == reason
         finally:
             node.stop()
+
+
+def test_a_value_outside_the_ros_range_from_a_params_file_is_refused_with_the_reason(
+    tmp_path: Path,
+) -> None:
+    """rclpy refuses an override outside the descriptor's range at declaration, in its own
+    words; the node still exits with status 2 and the declaration's reason."""
+    params = tmp_path / "bad.yaml"
+    params.write_text("plant_sim:\n  ros__parameters:\n    sample_rate: -5.0\n", encoding="utf-8")
+    result = subprocess.run(
+        [str(find_executable("dea_plant_sim", "plant_sim")), "--ros-args", "--params-file", params],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        env={**os.environ, **env_for(new_domain_id())},
+        check=False,
+    )
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert "plant_sim: sample_rate must be in (0, 100000] Hz, got -5.0" in result.stderr
