@@ -29,7 +29,7 @@ test: setup
 	@tools/test.sh
 
 lint: setup
-	@source env.sh && ruff check src test bench tools && ruff format --check src test bench tools && mypy
+	@source env.sh && ruff check src testkit test bench tools && ruff format --check src testkit test bench tools && mypy
 
 unit: setup
 	@source env.sh && python -m pytest -m "not system"

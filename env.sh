@@ -33,6 +33,13 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST
 export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_dea_repo/install/dea_interfaces/share/dea_interfaces/config/fastdds_profile.xml}"
 # shellcheck disable=SC1091
 . "$_dea_repo/install/setup.bash"
+# The test kit (testkit/: the rig test kit, shared by test/ and bench/, never installed) by
+# name, for pytest, `python bench/x.py` and what they start.
+# First, so that this checkout's kit wins over one another checkout's env.sh put here.
+case ":${PYTHONPATH:-}:" in
+  *":$_dea_repo/testkit:"*) ;;
+  *) export PYTHONPATH="$_dea_repo/testkit${PYTHONPATH:+:$PYTHONPATH}" ;;
+esac
 # No ros2cli wheel exists: where no real `ros2` is on PATH, put the run-only stand-in there.
 if ! command -v ros2 >/dev/null 2>&1; then
   export PATH="$_dea_repo/tools/bin:$PATH"

@@ -1,5 +1,8 @@
 """The layout's promises: which package and folder may import which, and what a core needs.
 
+The test kit (``testkit/``: the rig test kit) is outside the product: no package imports it,
+and the tests and benchmarks import it by name, never by path.
+
 Read from the source (``ast``), so a new import that breaks the direction fails here whether or
 not a test happens to execute it; and checked once by importing, in a fresh interpreter where
 the libraries a controller must not need cannot be imported at all.
@@ -15,7 +18,9 @@ from pathlib import Path
 
 import pytest
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+REPO = Path(__file__).resolve().parents[1]
+SRC = REPO / "src"
+TESTKIT = REPO / "testkit"
 PACKAGES = ("dea_interfaces", "dea_plant_sim", "dea_hardware", "dea_controller")
 
 # The packages below a package, which it may import (itself aside).
@@ -52,6 +57,9 @@ ROS_MODULES = {
     },
 }
 ROS_LIBRARIES = {"rclpy", "rcl_interfaces", "builtin_interfaces", "diagnostic_msgs", "std_msgs"}
+# The test kit's modules that start or are nodes (the reliability experiments listen over DDS):
+# the rest is ROS-free, for the unit tests of the packages' cores.
+KIT_ROS_MODULES = {"rigkit.reliability"}
 
 
 def _modules(package: str) -> list[tuple[str, Path]]:
@@ -60,6 +68,18 @@ def _modules(package: str) -> list[tuple[str, Path]]:
         (".".join(path.relative_to(root).with_suffix("").parts), path)
         for path in sorted(root.rglob("*.py"))
     ]
+
+
+def _kit_modules() -> list[tuple[str, Path]]:
+    return [
+        (".".join(path.relative_to(TESTKIT).with_suffix("").parts).removesuffix(".__init__"), path)
+        for path in sorted(TESTKIT.rglob("*.py"))
+    ]
+
+
+def _kit_tops() -> set[str]:
+    """The names the test kit is imported by (its packages and top-level modules)."""
+    return {module.split(".")[0] for module, _ in _kit_modules()}
 
 
 def _imports(path: Path) -> set[str]:
@@ -133,6 +153,68 @@ def test_only_the_node_modules_import_ros(package: str) -> None:
         if name.split(".")[0] in ROS_LIBRARIES or name.startswith("dea_interfaces.msg")
     }
     assert not wrong, sorted(wrong)
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_no_package_imports_the_test_kit(package: str) -> None:
+    """The kit is not installed (colcon builds only src/): a product module needing it would
+    work in a workspace shell and fail on a rig."""
+    kit = _kit_tops()
+    assert "rigkit" in kit
+    wrong = {
+        f"{module}: {name}"
+        for module, path in _modules(package)
+        for name in _imports(path)
+        if name.split(".")[0] in kit
+    }
+    assert not wrong, sorted(wrong)
+
+
+def test_the_test_kit_is_no_package_colcon_builds() -> None:
+    assert not list(TESTKIT.rglob("package.xml"))
+    assert not list(TESTKIT.rglob("setup.py"))
+    assert not (SRC / "rigkit").exists()
+
+
+def test_the_test_kit_imports_ros_only_in_its_node_modules() -> None:
+    assert {module for module, _ in _kit_modules()} >= KIT_ROS_MODULES
+    wrong = {
+        f"{module}: {name}"
+        for module, path in _kit_modules()
+        if module not in KIT_ROS_MODULES
+        for name in _imports(path)
+        if name.split(".")[0] in ROS_LIBRARIES
+        or name.startswith("dea_interfaces.msg")
+        or name.startswith("dea_controller.experiments.run_monitor")
+    }
+    assert not wrong, sorted(wrong)
+
+
+def _loads_by_path_or_edits_sys_path(path: Path) -> list[str]:
+    """Where ``path`` loads a module from a file path, or changes the import path."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Attribute) and node.attr in {
+            "spec_from_file_location",
+            "SourceFileLoader",
+        }:
+            found.append(f"{path.name}:{node.lineno}: {node.attr}")
+        elif (
+            isinstance(node, ast.Attribute)
+            and node.attr == "path"
+            and isinstance(node.value, ast.Name)
+            and node.value.id == "sys"
+        ):
+            found.append(f"{path.name}:{node.lineno}: sys.path")
+    return found
+
+
+def test_tests_and_benchmarks_import_by_name_not_by_path() -> None:
+    """One mechanism puts the kit on the import path (env.sh); none of its own per file."""
+    files = sorted((REPO / "test").rglob("*.py")) + sorted((REPO / "bench").glob("*.py"))
+    files += sorted(TESTKIT.rglob("*.py"))
+    wrong = [hit for path in files for hit in _loads_by_path_or_edits_sys_path(path)]
+    assert not wrong, wrong
 
 
 def _run_python(code: str) -> subprocess.CompletedProcess[str]:

@@ -8,8 +8,8 @@ set +u  # the colcon-generated setup scripts read unset variables
 source env.sh
 set -u
 echo "[test] ruff"
-ruff check src test bench tools
-ruff format --check src test bench tools
+ruff check src testkit test bench tools
+ruff format --check src testkit test bench tools
 echo "[test] mypy"
 mypy
 echo "[test] pytest"

@@ -18,7 +18,6 @@ from pathlib import Path
 import pytest
 
 from dea_hardware.device_emulator import Rig, default_dac_ceiling
-from dea_hardware.fuzz import extreme_frames
 from dea_hardware.links import DeviceLink, SerialLink, UdpLink
 from dea_hardware.scaling import RigScaling
 from dea_hardware.wire import (
@@ -29,50 +28,13 @@ from dea_hardware.wire import (
     encode_command,
     slip_encode,
 )
-from dea_hardware.wire_tap import udp_kernel_drops
+from rigkit.emulator import emulator_process as emulator
+from rigkit.emulator import exit_output, exit_report
+from rigkit.fuzz import extreme_frames
+from rigkit.wire_tap import udp_kernel_drops
 
 RIG = RigScaling()
 HOST_SESSION = 7_000
-
-
-@contextmanager
-def emulator(*args: str) -> Iterator[tuple[subprocess.Popen[str], str]]:
-    """The emulator process and the address line it printed once ready."""
-    process = subprocess.Popen(
-        [sys.executable, "-m", "dea_hardware.device_emulator", *args],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    try:
-        assert process.stdout is not None
-        ready = process.stdout.readline().split()
-        assert len(ready) == 2, ready
-        yield process, ready[1]
-    finally:
-        process.terminate()
-        process.wait(timeout=10)
-
-
-def exit_output(process: subprocess.Popen[str]) -> list[str]:
-    """SIGTERM; the lines the emulator printed after its address, the last its report."""
-    process.terminate()
-    out, _ = process.communicate(timeout=10)
-    lines = out.strip().splitlines()
-    assert lines[-1].startswith("device_emulator done"), out
-    return lines
-
-
-def exit_report(process: subprocess.Popen[str]) -> tuple[str, dict[str, int]]:
-    """SIGTERM; the emulator's last line and its drops by reason."""
-    line = exit_output(process)[-1]
-    listed = line.split("dropped: ")[1].split(";")[0]
-    drops = {}
-    if listed != "none":
-        for item in listed.split(", "):
-            reason, count = item.rsplit(" ", 1)
-            drops[reason] = int(count)
-    return line, drops
 
 
 @contextmanager
@@ -443,7 +405,7 @@ FUZZED = 2500
 def test_thousands_of_valid_crc_frames_from_its_host_are_all_counted_and_survived(
     backend: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """Frames with a valid CRC and extreme fields (dea_hardware.fuzz), from the host's own
+    """Frames with a valid CRC and extreme fields (rigkit.fuzz), from the host's own
     address or on its port: each is applied or dropped and counted by reason (over UDP, but for
     those the kernel itself dropped), and the emulator still obeys its host afterwards."""
     if backend == "udp":

@@ -35,7 +35,7 @@ from dea_hardware.wire import (
     encode_sample,
     slip_encode,
 )
-from dea_hardware.wire_tap import udp_no_ports
+from rigkit.wire_tap import udp_no_ports
 
 LOOPBACK = "127.0.0.1"
 SESSION = 4242  # the device's boot session

@@ -12,7 +12,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dea_hardware.fuzz import extreme_frames
 from dea_hardware.wire import (
     CANDIDATE_PATIENCE,
     CONFIRMATIONS,
@@ -34,6 +33,7 @@ from dea_hardware.wire import (
     next_session,
     slip_encode,
 )
+from rigkit.fuzz import extreme_frames
 
 SESSION = 1_000_000  # the device boot session of the frames made here
 

@@ -20,9 +20,8 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSProfile
 
-from dea_controller.experiments.processes import NodeProcess, find_executable
+from dea_controller.experiments.processes import NodeProcess
 from dea_controller.experiments.run_monitor import BackgroundNode
-from dea_hardware.wire_tap import free_udp_port
 from dea_interfaces.contract import (
     APPLIED_VOLTAGE_TOPIC,
     CONTROLLER_STATE_TOPIC,
@@ -30,28 +29,13 @@ from dea_interfaces.contract import (
     stamp_to_ns,
 )
 from dea_interfaces.msg import ControllerState, Displacement, VoltageCommand
+from rigkit.emulator import start_emulator
+from rigkit.wire_tap import free_udp_port
 
 from .harness import env_for, new_domain_id, udp_port_range
 
 DEEP = QoSProfile(depth=5000)
 DRIVER = "hardware_driver"
-
-
-def _start_emulator(backend: str, args: tuple[str, ...]) -> tuple[subprocess.Popen[str], str]:
-    """The emulator process, and the address it printed once ready."""
-    process = subprocess.Popen(
-        [str(find_executable("dea_hardware", "device_emulator")), backend, *args],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    assert process.stdout is not None
-    ready = process.stdout.readline().split()
-    if len(ready) != 2:
-        process.kill()
-        process.wait(timeout=10)
-        raise AssertionError(f"device_emulator did not start: {ready}")
-    return process, ready[1]
 
 
 @dataclass
@@ -96,7 +80,7 @@ class Emulator:
         self.process.kill()
         self.process.wait(timeout=10)
         bind = ("--bind", self.address) if self.backend == "udp" else ()
-        self.process, address = _start_emulator(self.backend, (*bind, *self.args))
+        self.process, address = start_emulator(self.backend, *bind, *self.args)
         ready = time.monotonic()
         assert address == self.address, (address, self.address)
         return ready
@@ -109,7 +93,7 @@ def emulator(backend: str, *args: str) -> Iterator[Emulator]:
     if driver_port is not None:
         args = ("--host", f"127.0.0.1:{driver_port}", *args)
     bind = ("--bind", "127.0.0.1:0") if backend == "udp" else ()
-    process, address = _start_emulator(backend, (*bind, *args))
+    process, address = start_emulator(backend, *bind, *args)
     device = Emulator(process, backend, address, args, driver_port)
     try:
         yield device

@@ -29,11 +29,12 @@ from pathlib import Path
 import pytest
 
 from dea_hardware.wire import FrameError, decode_command
-from dea_hardware.wire_tap import udp_kernel_drops, udp_no_ports
+from rigkit import junk_flood
+from rigkit.junk_flood import LENGTHS, Flood
+from rigkit.kernel_tap import KernelTap, Tapped, backlog_drops
+from rigkit.wire_tap import udp_kernel_drops, udp_no_ports
 
 from .hardware_harness import DRIVER, Seen, emulator, hardware_run, start_loop
-from .junk_flood import LENGTHS, Flood
-from .kernel_tap import KernelTap, Tapped, backlog_drops
 
 START = 30.0  # s for a loop to come up on a busy machine
 TIMEOUT = 0.05  # s: command_timeout, and the emulator's watchdog (defaults)
@@ -43,7 +44,7 @@ FLOODER_NICE = -20
 FLOOD_TARGET = 100_000  # datagrams/s: the rate the device contract is held to
 FLOOD_MAX = 3_000_000  # datagrams, each
 PERIOD = 1e-3  # s: the emulator's sample period (its default)
-FLOODER = Path(__file__).with_name("junk_flood.py")  # a script: one process each
+FLOODER = Path(junk_flood.__file__)  # a script (standard library only): one process each
 
 
 def test_the_flooder_sends_the_datagrams_it_counts() -> None:

@@ -29,12 +29,12 @@ from std_srvs.srv import Trigger
 
 from dea_controller.experiments.processes import NodeProcess
 from dea_controller.recording.bag_reader import node_parameters, read_bag
-from dea_hardware.fuzz import extreme_frames
 from dea_hardware.scaling import RigScaling
 from dea_hardware.wire import FRAME_SIZE, Sample, encode_sample, slip_encode
-from dea_hardware.wire_tap import udp_kernel_drops
 from dea_interfaces.contract import APPLIED_VOLTAGE_TOPIC, DISPLACEMENT_TOPIC, REFERENCE_TOPIC
 from dea_interfaces.msg import ControllerState
+from rigkit.fuzz import extreme_frames
+from rigkit.wire_tap import udp_kernel_drops
 
 from .hardware_harness import (
     DRIVER,

@@ -10,27 +10,11 @@ driven again. The figures are printed in the suite's summary.
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
-from types import ModuleType
 
 import pytest
 
-BENCH = Path(__file__).resolve().parents[2] / "bench" / "reliability.py"
-
-
-def load_bench() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("reliability_bench", BENCH)
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses resolve their module by name
-    spec.loader.exec_module(module)
-    return module
-
-
-reliability = load_bench()
+from rigkit import reliability
 
 
 def test_hostile_commands_never_reach_the_device_above_the_ceiling_or_faster_than_the_slew(

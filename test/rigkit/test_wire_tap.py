@@ -1,4 +1,4 @@
-"""The test-side helpers of dea_hardware.wire_tap: loopback ports, and writes to a pty that
+"""The test-side helpers of rigkit.wire_tap: loopback ports, and writes to a pty that
 lose nothing."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import tty
 
 import pytest
 
-from dea_hardware.wire_tap import free_udp_port, write_all
+from rigkit.wire_tap import free_udp_port, write_all
 
 
 def test_free_udp_port_stays_in_its_range_and_skips_a_held_port() -> None:

@@ -1,6 +1,7 @@
-"""A passive tap on loopback UDP: every datagram the kernel delivers to one port, with the
-kernel's arrival time, seen beside the receiver (not in its path, so the device contract's
-"commands only from the configured host" is untouched).
+"""A passive tap on loopback UDP: every datagram the kernel delivers to one port, with its time.
+
+The tap sees them beside the receiver, with the kernel's arrival time (not in its path, so the
+device contract's "commands only from the configured host" is untouched).
 
 A raw IPv4 socket gets a copy of every UDP datagram the machine receives (root only). A
 classic BPF filter in the kernel keeps only those to ``port``: under a junk flood at another
@@ -129,8 +130,10 @@ class KernelTap:
 
 
 def backlog_drops() -> tuple[int, int]:
-    """The kernel's receive backlog, summed over the CPUs: (datagrams dropped because it was
-    full, times its processing ran out of budget with work left), from /proc/net/softnet_stat.
+    """The kernel's receive backlog, summed over the CPUs, from /proc/net/softnet_stat.
+
+    (datagrams dropped because it was full, times its processing ran out of budget with work
+    left).
 
     Loopback delivers every datagram through this backlog, the flood's and the loop's alike;
     work left over goes to ksoftirqd, a normal-priority thread.
