@@ -13,7 +13,8 @@ help:
 	@echo "make test    setup if needed, then lint, type checks and the whole test suite"
 	@echo "make lint    ruff and mypy only"
 	@echo "make quick   the unit tests and the system tests on the simulated clock (nothing timed)"
-	@echo "make bench   the benchmarks (loop speed and timing, BLAS threads, bag metrics, delay robustness, the reference lead, the rig's reliability, play, batched simulation, the gain search)"
+	@echo "make bench   the benchmarks (the machine's bare timer, loop speed and timing, BLAS threads, bag metrics, delay robustness, the reference lead, the rig's reliability, play, batched simulation, the gain search);"
+	@echo "             each writes its figures, with the floor measured beside them, to bench/results/<name>.json and .md"
 	@echo "make lock    re-pin requirements/lock.txt from requirements/requirements.in"
 	@echo "make clean   remove build/, install/, log/ (keeps .venv)"
 
@@ -41,7 +42,7 @@ quick: setup
 	@source env.sh && python -m pytest -m "(not system or lockstep) and not wallclock"
 
 bench: setup
-	@source env.sh && python bench/loop_bench.py && python bench/blas_threads_bench.py && python bench/bag_metrics_bench.py && python bench/delay_robustness.py && python bench/reference_lead.py && python bench/reliability.py && python bench/play_bench.py && python bench/batch_bench.py && python bench/batch_loop_bench.py && python bench/tuning_bench.py
+	@source env.sh && python bench/timer_floor.py && python bench/loop_bench.py && python bench/blas_threads_bench.py && python bench/bag_metrics_bench.py && python bench/delay_robustness.py && python bench/reference_lead.py && python bench/reliability.py && python bench/play_bench.py && python bench/batch_bench.py && python bench/batch_loop_bench.py && python bench/tuning_bench.py
 
 lock: setup
 	@source env.sh && pip install -q -r requirements/requirements.in && python tools/lock.py

@@ -33,8 +33,8 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST
 export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_dea_repo/install/dea_interfaces/share/dea_interfaces/config/fastdds_profile.xml}"
 # shellcheck disable=SC1091
 . "$_dea_repo/install/setup.bash"
-# The test kit (testkit/: the rig test kit, shared by test/ and bench/, never installed) by
-# name, for pytest, `python bench/x.py` and what they start.
+# The test kit (testkit/: the rig test kit and the benchmarks' results writer, shared by test/
+# and bench/, never installed) by name, for pytest, `python bench/x.py` and what they start.
 # First, so that this checkout's kit wins over one another checkout's env.sh put here.
 case ":${PYTHONPATH:-}:" in
   *":$_dea_repo/testkit:"*) ;;

@@ -4,7 +4,7 @@ Writes a synthetic bag (a 1 Hz sine reference at 100 Hz, a displacement lagging 
 1 kHz) with the project's bag writer, then times
 :func:`dea_controller.analysis.bag_metrics.bag_metrics` on it, and, as the baseline measured
 in the same run, rosbags' own reading of the same messages without decoding. Prints the
-figures; asserts nothing about time.
+figures (and writes them to ``bench/results/``); asserts nothing about time.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from rosbags.highlevel import AnyReader
 
+from bench_results import Figure, Floor, write_results
 from dea_controller.analysis.bag_metrics import DISPLACEMENT, bag_metrics
 from dea_controller.recording.bag_writer import write_loop_bag
 
@@ -62,6 +63,20 @@ def main() -> None:
             f"(e_m {result.e_m:.3f} %, e_rms {result.e_rms:.3f} %); "
             f"{n / elapsed / 1e3:.0f} k samples/s; {elapsed / bare:.2f} x the bare read"
         )
+    bare_read = Floor(f"rosbags reading the {count} messages, undecoded", bare, "s")
+    write_results(
+        "bag_metrics_bench",
+        [
+            Figure(f"bag_metrics over {n} samples", elapsed, "s", bare_read),
+            Figure("bag_metrics samples per second", n / elapsed, "1/s"),
+            Figure("bag_metrics against the bare read", elapsed / bare, "1"),
+            Figure(f"writing the bag ({size:.1f} MB)", written, "s"),
+            Figure("e_m of the synthetic run", result.e_m, "%"),
+            Figure("e_rms of the synthetic run", result.e_rms, "%"),
+        ],
+        details={"samples": n, "window_samples": result.samples, "bag_mb": size},
+        note="The floor is rosbags' own read of the same messages, in the same run.",
+    )
 
 
 if __name__ == "__main__":

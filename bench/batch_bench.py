@@ -13,7 +13,7 @@ The three are timed in turn, ``--rounds`` times (the machine is shared: a slow s
 every path alike), after a first call of each that loads the compiled step (compiles it, the
 first time on a machine) and starts the processes. Prints the median evaluations per second,
 the ratios (of the medians, and of each round), and the largest difference between the two
-paths' losses; asserts nothing about time.
+paths' losses (and writes them to ``bench/results/``); asserts nothing about time.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from bench_results import Figure, Floor, write_results
 from dea_interfaces.blas_threads import limit_blas_threads
 from dea_plant_sim.identification import (
     OpenLoopRecord,
@@ -142,6 +143,31 @@ def main() -> None:
     print(
         f"  largest relative difference of the losses, batched against one at a time: "
         f"{difference:.1e}; the same on processes: {np.array_equal(pooled, batched)}"
+    )
+    alone = Floor("one at a time (loss): evaluations/s", median["single"], "1/s")
+    write_results(
+        "batch_bench",
+        [
+            Figure(
+                f"batched, {args.batch} at once: evaluations/s", median["batched"], "1/s", alone
+            ),
+            Figure(
+                f"batched on {args.workers} processes: evaluations/s",
+                median["pooled"],
+                "1/s",
+                alone,
+            ),
+            Figure("largest relative difference of the losses", float(difference), "1"),
+        ],
+        details={
+            "rates": rates,
+            "records": len(data),
+            "same_on_processes": bool(np.array_equal(pooled, batched)),
+        },
+        note=(
+            f"Medians of {args.rounds} rounds, each path in turn; the floor is the "
+            "one-at-a-time path."
+        ),
     )
 
 

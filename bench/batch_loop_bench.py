@@ -11,7 +11,7 @@ within +-30 %, seeded). Times, in one run:
 - the same on ``--workers`` local processes (:class:`~dea_plant_sim.parallel.ChunkedMap`).
 
 Prints runs per second and the ratios, and the largest difference between the two paths'
-e_m; asserts nothing about time.
+e_m (and writes them to ``bench/results/``); asserts nothing about time.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 
+from bench_results import Figure, Floor, write_results
 from dea_controller.analysis.metrics import tracking_errors, whole_periods
 from dea_controller.experiments.robustness import LAWS, draw_factors, plant, plant_errors
 from dea_controller.experiments.sweep_plan import default_duration
@@ -95,6 +96,17 @@ def main() -> None:
     print(
         f"  largest difference of e_m, batched against one at a time: {difference:.1e} "
         f"points; the same on processes: {np.array_equal(pooled.reshape(batched.shape), batched)}"
+    )
+    alone = Floor("one at a time (simulate): runs/s", single_rate, "1/s")
+    write_results(
+        "batch_loop_bench",
+        [
+            Figure(f"batched, {args.batch} plants: runs/s", batched_rate, "1/s", alone),
+            Figure(f"batched on {args.workers} processes: runs/s", pooled_rate, "1/s", alone),
+            Figure("largest difference of e_m", float(difference), "%"),
+        ],
+        details={"same_on_processes": bool(np.array_equal(pooled.reshape(batched.shape), batched))},
+        note="The floor is the one-at-a-time path, timed in the same run.",
     )
 
 

@@ -6,7 +6,8 @@ steps of the plant under 2 kV (eq. 15, Table 1), and prints the median and p99 t
 and their ratio. Why the node runtime calls ``dea_interfaces.blas_threads.limit_blas_threads``.
 
 Usage (after ``source env.sh``): ``python bench/blas_threads_bench.py [--steps 5000]``.
-A benchmark, not a test: it prints figures and never fails on them.
+A benchmark, not a test: it prints figures (and writes them to ``bench/results/``) and never
+fails on them.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import time
 
 import numpy as np
 
+from bench_results import Figure, Floor, write_results
 from dea_interfaces.blas_threads import USER_SETTINGS, limit_blas_threads
 from dea_plant_sim.plant import DeaPlant
 
@@ -73,6 +75,22 @@ def main() -> int:
     print(
         f"ratio default / one thread: median {np.median(default) / np.median(limited):.2f}, "
         f"p99 {np.percentile(default, 99) / np.percentile(limited, 99):.2f}"
+    )
+    figures = []
+    for stat, of in (("median", np.median), ("p99", lambda a: np.percentile(a, 99))):
+        figures.append(
+            Figure(
+                f"plant step, one BLAS thread: {stat}",
+                float(of(limited)),
+                "s",
+                Floor(f"plant step, default threads: {stat}", float(of(default)), "s"),
+            )
+        )
+    write_results(
+        "blas_threads_bench",
+        figures,
+        details={"steps": args.steps},
+        note="The floor is the same steps with OpenBLAS's default threads, in the same run.",
     )
     return 0
 

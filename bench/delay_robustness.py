@@ -6,15 +6,19 @@ applies it some time later and now and then misses a sample. This runs the same 
 simulated plant (eq. 15, Table 1) with the command taking effect ``delay`` after its sample and
 a share of samples left unanswered (the last command held, dt measured across the gap), through
 :func:`dea_controller.loop.closed_loop.simulate`'s ``latency``, and prints e_m / e_rms (eq. 17)
-for the gains the search found and for the defaults.
+for the gains the search found and for the defaults (and writes them to ``bench/results/``).
 
 Usage: ``python bench/delay_robustness.py``.
 """
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
+
 import numpy as np
 
+from bench_results import Figure, write_results
 from dea_controller.analysis.metrics import tracking_errors, whole_periods
 from dea_controller.laws import PbsmcController, PbsmcGains
 from dea_controller.laws.pbsmc import DEFAULT_PBSMC_GAINS
@@ -52,16 +56,30 @@ def run(
 
 
 def main() -> None:
-    """Print the table."""
+    """Print the table, and write it."""
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     header = " | ".join(f"{d * 1e3:.1f} ms, {m:.0%} missed" for d, m in CASES)
     print(f"e_m / e_rms (%), 1 kHz; command delay and missed samples: {header}")
+    figures = []
     for name, gains in (("searched", SEARCHED), ("default", DEFAULT_PBSMC_GAINS)):
         print(f"{name}: ki {gains.ki:g}, kd {gains.kd:g}")
         for frequency in (0.5, 1.0, 4.0):
-            row = " | ".join(
-                "{:.2f} / {:.2f}".format(*run(gains, frequency, d, m)) for d, m in CASES
-            )
+            errors = [run(gains, frequency, d, m) for d, m in CASES]
+            row = " | ".join("{:.2f} / {:.2f}".format(*e) for e in errors)
             print(f"  {frequency:g} Hz: {row}")
+            for (delay, missed), (e_m, e_rms) in zip(CASES, errors, strict=True):
+                case = f"{name} gains, {frequency:g} Hz, {delay * 1e3:.1f} ms, {missed:.0%} missed"
+                figures += [Figure(f"{case}: e_m", e_m, "%"), Figure(f"{case}: e_rms", e_rms, "%")]
+    write_results(
+        "delay_robustness",
+        figures,
+        details={
+            "searched": dataclasses.asdict(SEARCHED),
+            "default": dataclasses.asdict(DEFAULT_PBSMC_GAINS),
+            "cases": [{"delay": d, "missed": m} for d, m in CASES],
+        },
+        note="Simulated on the plant (eq. 15, Table 1): no timing figure, no machine floor.",
+    )
 
 
 if __name__ == "__main__":

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from bench_results import Figure, Floor, bare_timer, timer_floor, write_results
 from dea_controller.experiments.processes import NodeProcess, realtime_environment
 from dea_interfaces.loop_timing import HISTOGRAM_BIN
 
@@ -162,7 +163,14 @@ def ping_pong(
     )
     try:
         out = subprocess.run(
-            [sys.executable, script, "ping", "--count", str(count), "--rate", str(rate), *common],
+            [
+                sys.executable,
+                script,
+                "ping",
+                # this bench's results hold the round trips: the ping writes none of its own
+                *("--count", str(count), "--rate", str(rate), "--no-results"),
+                *common,
+            ],
             env=env,
             check=True,
             capture_output=True,
@@ -173,32 +181,6 @@ def ping_pong(
         echo.terminate()
         echo.wait()
     result: dict[str, Any] = json.loads(out.strip().splitlines()[-1])
-    return result
-
-
-def bare_timer(rate: float, seconds: float, priority: int) -> dict[str, Any]:
-    """The machine's own floor at ``rate`` (``timer_floor.py``), or ``{"error": why}``."""
-    done = subprocess.run(
-        [
-            sys.executable,
-            str(HERE / "timer_floor.py"),
-            "--rate",
-            str(rate),
-            "--seconds",
-            str(seconds),
-            "--realtime-priority",
-            str(priority),
-            "--json",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=seconds + START_TIMEOUT,
-        check=False,
-    )
-    if done.returncode != 0:  # SCHED_FIFO refused, say
-        lines = done.stderr.strip().splitlines() or [f"exit status {done.returncode}"]
-        return {"error": lines[-1]}
-    result: dict[str, Any] = json.loads(done.stdout.strip().splitlines()[-1])
     return result
 
 
@@ -215,6 +197,65 @@ def ms(value: float) -> str:
 def target(ok: bool) -> str:
     """How a figure stands against its target."""
     return "met" if ok else "NOT met"
+
+
+def loop_figures(
+    cases: list[Case],
+    runs: Mapping[str, Mapping[str, Any]],
+    floors: Mapping[str, Mapping[str, Any]],
+    timers: Mapping[str, Mapping[str, Any]],
+) -> list[Figure]:
+    """Each case's figures, each beside its floor from this run.
+
+    Lockstep: steps per second against the one-at-a-time ping-pong's round trips per second (the
+    ceiling of a lockstep step). Wall clock: the share of samples answered within one period
+    against the bare timer measured just before the unloaded case of the same rate and
+    scheduler, and the latency against the ping-pong on the loop's executor at that rate.
+    """
+    ceiling = floors["events lockstep"]
+    # the unloaded case of each rate and scheduler, before which the bare timer was measured
+    timed_before = {(c.rate, c.priority): c.label for c in cases if c.label in timers}
+    figures = []
+    for case in cases:
+        r = runs[case.label]
+        if case.mode == "lockstep":
+            figures.append(
+                Figure(
+                    f"{case.label}: steps per second",
+                    float(r["sample_rate"]),
+                    "1/s",
+                    Floor("events ping-pong, one at a time: round trips/s", ceiling["rate"], "1/s"),
+                )
+            )
+            continue
+        timed = timed_before[(case.rate, case.priority)]
+        figures.append(
+            Figure(
+                f"{case.label}: samples answered within one period",
+                float(r["within_period"]),
+                "1",
+                timer_floor(timers[timed], f"before '{timed}'"),
+            )
+        )
+        if "second_loop" in r:
+            figures.append(
+                Figure(
+                    f"{case.label}: the second loop within one period",
+                    float(r["second_loop"]["within_period"]),
+                    "1",
+                    timer_floor(timers[timed], f"before '{timed}'"),
+                )
+            )
+        key = f"events {case.rate / 1000:g} kHz p{case.priority}"
+        pong = floors.get(key)
+        for stat, quantile in (("median", "median"), ("p99", "p99"), ("p999", "p99.9")):
+            floor = None
+            if pong is not None:
+                floor = Floor(f"{key} ping-pong, round trip {quantile}", pong[f"rtt_{stat}"], "s")
+            figures.append(
+                Figure(f"{case.label}: latency {quantile}", float(r[f"latency_{stat}"]), "s", floor)
+            )
+    return figures
 
 
 def plot_histograms(path: Path, curves: Mapping[str, list[int]]) -> None:
@@ -283,8 +324,18 @@ def main() -> int:
             if case.mode == "realtime" and not case.load:
                 timers[case.label] = bare_timer(case.rate, args.seconds, case.priority)
             runs[case.label] = run_case(case, args.seconds, Path(tmp), domain)
+    record = {"floors": floors, "timers": timers, "loops": runs}
+    write_results(
+        "loop_bench",
+        loop_figures(cases, runs, floors, timers),
+        details=record,
+        note=(
+            "Floors of the same run: the bare timer (bench/timer_floor.py) just before each "
+            "unloaded wall-clock case, the two-process ping-pong (bench/ping_pong.py)."
+        ),
+    )
     if args.json:
-        print(json.dumps({"floors": floors, "timers": timers, "loops": runs}, indent=2))
+        print(json.dumps(record, indent=2))
         return 0
 
     print("floors (bare two-process ping-pong, this run):")

@@ -6,7 +6,8 @@ N pings and prints one JSON line with the round trips: one at a time, each after
 pong (the ceiling of a lockstep loop), or with ``--rate R`` one every 1/R s of the steady clock
 whatever came back (as the plant samples on the wall clock). Same message types, QoS, executor
 (``--executor``, as the nodes' ``executor`` parameter) and scheduling
-(``--realtime-priority``) as the loop, none of its computation.
+(``--realtime-priority``) as the loop, none of its computation. The round trips also go to
+``bench/results/ping_pong.json`` and ``.md`` (not with ``--no-results``, as loop_bench runs it).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
+from bench_results import Figure, write_results
 from dea_interfaces.contract import set_stamp, stamp_to_ns
 from dea_interfaces.loop_timing import latency_histogram
 from dea_interfaces.msg import Displacement, VoltageCommand
@@ -127,29 +129,40 @@ def ping(args: argparse.Namespace) -> None:
         sys.exit("ping: no pong came back (is the echo running on this ROS_DOMAIN_ID?)")
     period = 1.0 / args.rate if args.rate else float("nan")
     elapsed = state["end"] - state["start"]
-    print(
-        json.dumps(
-            {
-                "executor": args.executor,
-                "rate_asked": args.rate,
-                "realtime_priority": args.realtime_priority,
-                "sent": state["sent"] - _WARM_UP,
-                "round_trips": int(r.size),
-                "rtt_median": float(np.median(r)),
-                "rtt_p99": float(np.percentile(r, 99)),
-                "rtt_p999": float(np.percentile(r, 99.9)),
-                "rtt_max": float(np.max(r)),
-                # a ping never answered is a miss too
-                "within_period": (
-                    float(np.count_nonzero(r <= period)) / (state["sent"] - _WARM_UP)
-                    if args.rate
-                    else float("nan")
-                ),
-                "rate": r.size / elapsed if elapsed > 0 else float("nan"),
-                "latency_histogram": latency_histogram(r),
-            }
+    result = {
+        "executor": args.executor,
+        "rate_asked": args.rate,
+        "realtime_priority": args.realtime_priority,
+        "sent": state["sent"] - _WARM_UP,
+        "round_trips": int(r.size),
+        "rtt_median": float(np.median(r)),
+        "rtt_p99": float(np.percentile(r, 99)),
+        "rtt_p999": float(np.percentile(r, 99.9)),
+        "rtt_max": float(np.max(r)),
+        # a ping never answered is a miss too
+        "within_period": (
+            float(np.count_nonzero(r <= period)) / (state["sent"] - _WARM_UP)
+            if args.rate
+            else float("nan")
+        ),
+        "rate": r.size / elapsed if elapsed > 0 else float("nan"),
+        "latency_histogram": latency_histogram(r),
+    }
+    if not args.no_results:
+        write_results(
+            "ping_pong",
+            [
+                Figure("round trip median", result["rtt_median"], "s"),
+                Figure("round trip p99", result["rtt_p99"], "s"),
+                Figure("round trip p99.9", result["rtt_p999"], "s"),
+                Figure("round trip max", result["rtt_max"], "s"),
+                Figure("round trips per second", result["rate"], "1/s"),
+                Figure("pongs within one period", result["within_period"], "1", why="not paced"),
+            ],
+            details=result,
+            note="The floor under the loop's latency (loop_bench.py measures it beside the loop).",
         )
-    )
+    print(json.dumps(result))  # the last line: what loop_bench.py reads
 
 
 def main() -> None:
@@ -166,6 +179,11 @@ def main() -> None:
     )
     parser.add_argument("--executor", choices=EXECUTORS, default=EXECUTORS[0])
     parser.add_argument("--realtime-priority", type=int, default=0, help="SCHED_FIFO 1-99, 0 = off")
+    parser.add_argument(
+        "--no-results",
+        action="store_true",
+        help="ping: write no bench/results file (for loop_bench.py, whose results hold these)",
+    )
     args = parser.parse_args()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     try:

@@ -11,8 +11,8 @@ Usage (after ``source env.sh``)::
 
     python bench/play_bench.py [--seconds 10] [--rates 1 inf]
 
-A benchmark: it prints figures and never fails on them (``test/system/test_play.py`` asserts
-the properties).
+A benchmark: it prints figures (and writes them to ``bench/results/``) and never fails on
+them (``test/system/test_play.py`` asserts the properties).
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench_results import Figure, Floor, write_results
 from dea_controller.experiments.processes import find_executable, middleware_environment
 from dea_controller.experiments.run_monitor import RunMonitor
 from dea_controller.experiments.sweep import SweepOptions, run_sweep
@@ -36,8 +37,8 @@ from dea_controller.recording.playback import COMMAND_TOPICS, bag_topics
 PLAYED = re.compile(r"played (\d+) messages in ([\d.]+) s \((\d+) messages/s\)")
 
 
-def play_once(source: Path, workdir: Path, rate: str, domain: int) -> str:
-    """One play of ``source`` at ``rate`` into a fresh recorder; the line of figures."""
+def play_once(source: Path, workdir: Path, rate: str, domain: int) -> tuple[str, list[Figure]]:
+    """One play of ``source`` at ``rate`` into a fresh recorder; the line of figures, and them."""
     env = {
         **os.environ,
         **middleware_environment(),
@@ -82,15 +83,26 @@ def play_once(source: Path, workdir: Path, rate: str, domain: int) -> str:
         recorder.wait(timeout=30)
         monitor.close()
     if played.returncode != 0 or figures is None:
-        return f"rate {rate}: play failed ({played.returncode}): {played.stderr[-300:]}"
+        return f"rate {rate}: play failed ({played.returncode}): {played.stderr[-300:]}", []
     arrived = sum(min(got.get(t, 0), n) for t, n in played_topics.items())
     total = sum(played_topics.values())
-    return (
+    line = (
         f"rate {rate}: {figures.group(1)} messages in {figures.group(2)} s, "
         f"{figures.group(3)} messages/s (play's figure; {wall:.1f} s with start-up); "
         f"the recorder got {arrived} of {total}"
         + ("" if status is not None else " (it stopped short)")
     )
+    return line, [
+        Figure(f"rate {rate}: messages/s (play's figure)", int(figures.group(3)), "1/s"),
+        Figure(f"rate {rate}: s from the first message to the last", float(figures.group(2)), "s"),
+        Figure(f"rate {rate}: s with start-up", wall, "s"),
+        Figure(
+            f"rate {rate}: messages the recorder got",
+            arrived,
+            "messages",
+            Floor("messages played", total, "messages"),
+        ),
+    ]
 
 
 def main() -> int:
@@ -116,8 +128,23 @@ def main() -> int:
         topics = bag_topics(source)
         count = sum(t.count for t in topics.values())
         print(f"play_bench: source bag {count} messages over {len(topics)} topics")
+        figures = []
         for index, rate in enumerate(args.rates):
-            print("  " + play_once(source, workdir, rate, (base + 3 + index) % 100 + 1))
+            line, measured = play_once(source, workdir, rate, (base + 3 + index) % 100 + 1)
+            print("  " + line)
+            figures += measured
+    if not figures:
+        print("play_bench: every play failed; no results written", file=sys.stderr)
+        return 1
+    write_results(
+        "play_bench",
+        figures,
+        details={"source_messages": count, "topics": len(topics), "rates": args.rates},
+        note=(
+            "At --rate 1 the pace is the recording's own by design; the recorder's count is "
+            "read against the messages played. No machine floor is measured here."
+        ),
+    )
     return 0
 
 

@@ -10,7 +10,9 @@ command was in flight on it then is late, whatever its code. It is the floor tha
 can run first on a new machine (as ``cyclictest`` of rt-tests, which a stock install lacks).
 
 Usage: ``python bench/timer_floor.py [--rate 1000] [--seconds 10] [--realtime-priority 50]
-[--json]``. Each CPU's figures and the worst CPU's share of wakes within one period are printed.
+[--json]``. Each CPU's figures and the worst CPU's share of wakes within one period are printed
+and written to ``bench/results/timer_floor.json`` and ``.md`` (with ``--json``, for another
+bench that measures its floor, one JSON object is printed instead and nothing written).
 """
 
 from __future__ import annotations
@@ -24,6 +26,8 @@ import time
 from typing import Any
 
 import numpy as np
+
+from bench_results import Figure, write_results
 
 
 def wake_lateness(rate: float, seconds: float, priority: int, cpu: int) -> np.ndarray:
@@ -88,7 +92,11 @@ def main() -> int:
     parser.add_argument(
         "--realtime-priority", type=int, default=0, help="SCHED_FIFO priority (0: default)"
     )
-    parser.add_argument("--json", action="store_true", help="print one JSON object instead")
+    parser.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON object instead, and write no results (for another bench)",
+    )
     args = parser.parse_args()
     if not (args.rate > 0.0 and args.seconds > 0.0) or not 0 <= args.realtime_priority <= 99:
         parser.error("--rate and --seconds must be > 0, --realtime-priority 0-99")
@@ -111,6 +119,24 @@ def main() -> int:
             f"{f['late_p999'] * 1e3:.3f} ms, max {f['late_max'] * 1e3:.2f} ms"
         )
     print(f"  worst CPU: {floor['within_period']:.3%} within one period")
+    figures = [Figure("worst CPU: wakes within one period", floor["within_period"], "1")]
+    for cpu, f in floor["cpus"].items():
+        figures += [
+            Figure(f"CPU {cpu}: wakes within one period", f["within_period"], "1"),
+            Figure(f"CPU {cpu}: late median", f["late_median"], "s"),
+            Figure(f"CPU {cpu}: late p99", f["late_p99"], "s"),
+            Figure(f"CPU {cpu}: late p99.9", f["late_p999"], "s"),
+            Figure(f"CPU {cpu}: late max", f["late_max"], "s"),
+        ]
+    write_results(
+        "timer_floor",
+        figures,
+        details=floor,
+        note=(
+            f"The machine's own floor ({args.rate:g} Hz, {scheduler} scheduler, "
+            f"{args.seconds:g} s per CPU): no loop on it can keep time better."
+        ),
+    )
     return 0
 
 

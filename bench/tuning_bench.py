@@ -13,7 +13,7 @@ loops, 66,535 samples). Times, in one run:
 - the same on ``--workers`` local processes (:class:`~dea_plant_sim.parallel.ChunkedMap`).
 
 Prints evaluations per second, the ratios, and the largest relative difference between the two
-paths' costs; asserts nothing about time.
+paths' costs (and writes them to ``bench/results/``); asserts nothing about time.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import time
 
 import numpy as np
 
+from bench_results import Figure, Floor, write_results
 from dea_controller.experiments.tuning import (
     BOUNDS,
     FAILED,
@@ -92,6 +93,26 @@ def main() -> None:
     print(
         f"  largest relative difference of a cost, batched against one at a time: "
         f"{difference:.1e}; the same on processes: {np.array_equal(pooled, batched)}"
+    )
+    alone = Floor("one at a time (simulate): candidates/s", single_rate, "1/s")
+    write_results(
+        "tuning_bench",
+        [
+            Figure(f"{args.kind}, batched, {args.batch}: candidates/s", batched_rate, "1/s", alone),
+            Figure(
+                f"{args.kind}, batched on {args.workers} processes: candidates/s",
+                pooled_rate,
+                "1/s",
+                alone,
+            ),
+            Figure("largest relative difference of a cost", float(difference), "1"),
+        ],
+        details={
+            "cases": len(cases),
+            "loops": loops,
+            "same_on_processes": bool(np.array_equal(pooled, batched)),
+        },
+        note="The floor is the one-at-a-time path, timed in the same run.",
     )
 
 

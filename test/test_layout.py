@@ -1,7 +1,7 @@
 """The layout's promises: which package and folder may import which, and what a core needs.
 
-The test kit (``testkit/``: the rig test kit) is outside the product: no package imports it,
-and the tests and benchmarks import it by name, never by path.
+The test kit (``testkit/``: the rig test kit and the benchmarks' results writer) is outside the
+product: no package imports it, and the tests and benchmarks import it by name, never by path.
 
 Read from the source (``ast``), so a new import that breaks the direction fails here whether or
 not a test happens to execute it; and checked once by importing, in a fresh interpreter where
