@@ -103,7 +103,7 @@ def main() -> None:
         [
             Figure(f"batched, {args.batch} plants: runs/s", batched_rate, "1/s", alone),
             Figure(f"batched on {args.workers} processes: runs/s", pooled_rate, "1/s", alone),
-            Figure("largest difference of e_m", float(difference), "%"),
+            Figure("largest difference of e_m", float(difference), "percentage points"),
         ],
         details={"same_on_processes": bool(np.array_equal(pooled.reshape(batched.shape), batched))},
         note="The floor is the one-at-a-time path, timed in the same run.",
