@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bench_results import Figure, Floor, bare_timer, timer_floor, write_results
+from bench_results import Figure, Floor, bare_timer, bare_timer_floor, write_results
 from dea_controller.experiments.processes import NodeProcess, realtime_environment
 from dea_interfaces.loop_timing import HISTOGRAM_BIN
 
@@ -234,7 +234,7 @@ def loop_figures(
                 f"{case.label}: samples answered within one period",
                 float(r["within_period"]),
                 "1",
-                timer_floor(timers[timed], f"before '{timed}'"),
+                bare_timer_floor(timers[timed], f"before '{timed}'"),
             )
         )
         if "second_loop" in r:
@@ -243,7 +243,7 @@ def loop_figures(
                     f"{case.label}: the second loop within one period",
                     float(r["second_loop"]["within_period"]),
                     "1",
-                    timer_floor(timers[timed], f"before '{timed}'"),
+                    bare_timer_floor(timers[timed], f"before '{timed}'"),
                 )
             )
         key = f"events {case.rate / 1000:g} kHz p{case.priority}"

@@ -47,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from bench_results import Figure, Floor, bare_timer, timer_floor, write_results
+from bench_results import Figure, Floor, bare_timer, bare_timer_floor, write_results
 from rigkit.reliability import (
     CEILING_CODE,
     DRIVER,
@@ -203,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
                         f"{run}: share at 0 V within {k.bound * 1e3:g} ms",
                         k.share_within,
                         "1",
-                        timer_floor(timer, "before the kill trials"),
+                        bare_timer_floor(timer, "before the kill trials"),
                         NO_TRIAL,
                     )
                 )

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from bench_results import BENCH, Figure, Floor, write_results
+from bench_results import BENCH, Figure, Floor, bare_timer, bare_timer_floor, write_results
 
 ARGV = [str(BENCH / "some_bench.py"), "--seconds", "2"]  # as Python gives it, from anywhere
 
@@ -84,3 +84,15 @@ def test_a_bad_name_no_figures_or_a_missing_unit_is_refused_with_the_reason(
 def test_a_value_that_is_no_number_is_refused(tmp_path: Path) -> None:
     with pytest.raises(TypeError, match="a figure is a number"):
         write_results("some_bench", [Figure("x", "1.0", "s")], directory=tmp_path, argv=ARGV)
+
+
+def test_the_bare_timer_is_measured_by_timer_floor_and_stands_as_a_floor() -> None:
+    """Its structure only: whatever the machine's timing, the figure is a share of wakes."""
+    timer = bare_timer(1000.0, 0.05)
+    assert timer["cpus"], timer
+    assert 0.0 <= timer["within_period"] <= 1.0, timer
+    floor = bare_timer_floor(timer, "before the case")
+    assert floor == Floor(
+        "bare timer before the case, worst CPU within one period", timer["within_period"], "1"
+    )
+    assert bare_timer_floor({"error": "SCHED_FIFO 50 refused"}, "before the case") is None

@@ -205,7 +205,7 @@ def bare_timer(rate: float, seconds: float, priority: int = 0) -> dict[str, Any]
     return result
 
 
-def timer_floor(timer: Mapping[str, Any], label: str) -> Floor | None:
+def bare_timer_floor(timer: Mapping[str, Any], label: str) -> Floor | None:
     """The bare timer's worst-CPU share of wakes within one period, as a floor.
 
     None if it could not be measured (SCHED_FIFO refused): the reason is in ``timer``.
