@@ -37,8 +37,13 @@ from dea_controller.recording.playback import COMMAND_TOPICS, bag_topics
 PLAYED = re.compile(r"played (\d+) messages in ([\d.]+) s \((\d+) messages/s\)")
 
 
-def play_once(source: Path, workdir: Path, rate: str, domain: int) -> tuple[str, list[Figure]]:
-    """One play of ``source`` at ``rate`` into a fresh recorder; the line of figures, and them."""
+def play_once(
+    source: Path, workdir: Path, rate: str, domain: int, pace: Floor | None = None
+) -> tuple[str, list[Figure]]:
+    """One play of ``source`` at ``rate`` into a fresh recorder; the line of figures, and them.
+
+    ``pace``: the messages/s of a play at the recorded pace in this run, beside this one's.
+    """
     env = {
         **os.environ,
         **middleware_environment(),
@@ -93,7 +98,7 @@ def play_once(source: Path, workdir: Path, rate: str, domain: int) -> tuple[str,
         + ("" if status is not None else " (it stopped short)")
     )
     return line, [
-        Figure(f"rate {rate}: messages/s (play's figure)", int(figures.group(3)), "1/s"),
+        Figure(f"rate {rate}: messages/s (play's figure)", int(figures.group(3)), "1/s", pace),
         Figure(f"rate {rate}: s from the first message to the last", float(figures.group(2)), "s"),
         Figure(f"rate {rate}: s with start-up", wall, "s"),
         Figure(
@@ -128,11 +133,15 @@ def main() -> int:
         topics = bag_topics(source)
         count = sum(t.count for t in topics.values())
         print(f"play_bench: source bag {count} messages over {len(topics)} topics")
-        figures = []
+        figures: list[Figure] = []
+        pace: Floor | None = None  # rate 1's messages/s, once measured
         for index, rate in enumerate(args.rates):
-            line, measured = play_once(source, workdir, rate, (base + 3 + index) % 100 + 1)
+            domain = (base + 3 + index) % 100 + 1
+            line, measured = play_once(source, workdir, rate, domain, pace if rate != "1" else None)
             print("  " + line)
             figures += measured
+            if rate == "1" and measured:
+                pace = Floor("rate 1 (the recorded pace): messages/s", measured[0].value, "1/s")
     if not figures:
         print("play_bench: every play failed; no results written", file=sys.stderr)
         return 1
@@ -141,8 +150,8 @@ def main() -> int:
         figures,
         details={"source_messages": count, "topics": len(topics), "rates": args.rates},
         note=(
-            "At --rate 1 the pace is the recording's own by design; the recorder's count is "
-            "read against the messages played. No machine floor is measured here."
+            "At --rate 1 the pace is the recording's own by design, and the floor of the other "
+            "rates; the recorder's count is read against the messages played."
         ),
     )
     return 0
