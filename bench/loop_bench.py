@@ -11,6 +11,7 @@ Each ping-pong is measured on the stock path (``SingleThreadedExecutor``) and on
 (``EventsExecutor``, the nodes' default ``executor``), and every loop figure is printed with its
 ratio to both, and each on-time share against the bare timer's. The targets are those of
 issue 13; the figures are shares and ratios of the same run, never a pass or a failure.
+Each figure is written beside its floor to ``bench/results/loop_bench.json`` and ``.md``.
 
 Cases: lockstep (the default ``clock_period``, and /clock on every sample); realtime with the
 recorder at 1 kHz (default scheduler, then ``realtime_priority:=50``) and at 2 kHz (FIFO); then
