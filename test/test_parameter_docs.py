@@ -3,16 +3,15 @@ agree with the nodes' declarations (``dea_interfaces.parameters.ParameterSpec`` 
 
 from __future__ import annotations
 
-import importlib.util
 import subprocess
 import sys
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import pytest
 import yaml
 
+import parameter_tables
 from dea_interfaces.parameters import validate
 
 REPO = Path(__file__).resolve().parents[1]
@@ -20,15 +19,6 @@ TOOL = REPO / "tools" / "parameter_docs.py"
 YAML_FILES = sorted(REPO.glob("src/*/config/*.yaml"))
 # parameters every rclpy node has, which no table of the suite declares
 ROS_PARAMETERS = {"use_sim_time", "start_type_description_service"}
-
-
-def _tool() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("parameter_docs", TOOL)
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_the_committed_document_is_what_the_declarations_generate() -> None:
@@ -45,7 +35,7 @@ def test_the_committed_document_is_what_the_declarations_generate() -> None:
 
 def test_a_changed_declaration_changes_the_generated_document() -> None:
     """The check can fail: a different default gives a different table."""
-    tool = _tool()
+    tool = parameter_tables
     text = tool.DOC.read_text(encoding="utf-8")
     assert tool.generate(text) == text
     original = tool.TABLES["live_view"]
@@ -58,7 +48,7 @@ def test_the_qos_table_shows_the_depths_of_qos_py() -> None:
     from dea_interfaces.qos import LOOP_QOS
 
     assert f"| `LOOP_QOS` | reliable | volatile | keep_last | {LOOP_QOS.depth:,} |" in (
-        _tool().qos_table()
+        parameter_tables.qos_table()
     )
 
 
@@ -76,7 +66,7 @@ def test_a_shipped_parameter_file_sets_only_declared_parameters_to_allowed_value
 ) -> None:
     """Each node's key is a declared parameter of that node and its value passes the
     declaration's check; ``/**`` (every node) sets only parameters every node has."""
-    nodes = _tool().NODE_PARAMETERS
+    nodes = parameter_tables.NODE_PARAMETERS
     for node, section in yaml.safe_load(path.read_text(encoding="utf-8")).items():
         values = _flat("", section["ros__parameters"])
         if node == "/**":

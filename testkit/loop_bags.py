@@ -40,7 +40,7 @@ def write_loop_bag(
     header_type = store.types["std_msgs/msg/Header"]
     time_type = store.types["builtin_interfaces/msg/Time"]
 
-    def header(stamp: int) -> Any:
+    def header(stamp: int) -> Any:  # noqa: ANN401 (a rosbags message class, built at run time)
         return header_type(
             stamp=time_type(sec=stamp // 1_000_000_000, nanosec=stamp % 1_000_000_000),
             frame_id=frame_id,
