@@ -14,7 +14,7 @@ help:
 	@echo "make lint    ruff and mypy only"
 	@echo "make quick   the unit tests and the system tests on the simulated clock (nothing timed)"
 	@echo "make compat  the unit tests and one lockstep sweep: what CI runs on the other CPythons"
-	@echo "make bench   the benchmarks (the machine's bare timer, loop speed and timing, BLAS threads, bag metrics, delay robustness, the reference lead, the rig's reliability, play, batched simulation, the gain search);"
+	@echo "make bench   the benchmarks (the machine's bare timer, loop speed and timing, BLAS threads, bag metrics, delay robustness, the reference lead, the rig's reliability, the rig swap, play, batched simulation, the gain search);"
 	@echo "             each writes its figures, with the floor measured beside them, to bench/results/<name>.json and .md"
 	@echo "make lock    re-pin requirements/lock.txt from requirements/requirements.in"
 	@echo "make clean   remove build/, install/, log/ (keeps .venv)"
@@ -46,7 +46,7 @@ compat: setup
 	@source env.sh && python -m pytest -n auto -m "(not system and not wallclock) or compat"
 
 bench: setup
-	@source env.sh && python bench/timer_floor.py && python bench/loop_bench.py && python bench/blas_threads_bench.py && python bench/bag_metrics_bench.py && python bench/delay_robustness.py && python bench/reference_lead.py && python bench/reliability.py && python bench/play_bench.py && python bench/batch_bench.py && python bench/batch_loop_bench.py && python bench/tuning_bench.py
+	@source env.sh && python bench/timer_floor.py && python bench/loop_bench.py && python bench/blas_threads_bench.py && python bench/bag_metrics_bench.py && python bench/delay_robustness.py && python bench/reference_lead.py && python bench/reliability.py && python bench/rig_swap_bench.py && python bench/play_bench.py && python bench/batch_bench.py && python bench/batch_loop_bench.py && python bench/tuning_bench.py
 
 lock: setup
 	@source env.sh && pip install -q -r requirements/requirements.in && python tools/lock.py
