@@ -17,21 +17,6 @@ from dea_interfaces.blas_threads import limit_blas_threads
 # the tests step the plant in this process, as a node would: with one BLAS thread
 limit_blas_threads()
 
-WALL_CLOCK_GROUP = "wallclock"
-
-
-def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Under pytest-xdist (``make test``) every test that runs a loop on the wall clock (a
-    system test not in lockstep, or one marked ``wallclock``) goes to one worker, one at a time,
-    as such a loop would run beside a lab's other work; the lockstep tests, whose data do not
-    depend on timing, and the ROS-free ones share the other workers."""
-    for item in items:
-        system = "test/system/" in str(item.fspath).replace("\\", "/")
-        lockstep = item.get_closest_marker("lockstep") is not None
-        if (system and not lockstep) or item.get_closest_marker("wallclock") is not None:
-            item.add_marker(pytest.mark.xdist_group(WALL_CLOCK_GROUP))
-
-
 FIGURE = "figure"  # the user_properties key of a line of figures
 FIGURES: list[str] = []
 

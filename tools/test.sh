@@ -12,7 +12,26 @@ ruff check src testkit test bench tools
 ruff format --check src testkit test bench tools
 echo "[test] mypy"
 mypy
-echo "[test] pytest"
-# every core (pytest-xdist): the wall-clock tests one at a time on one worker, the rest spread
-# over the others (test/conftest.py); the 30 slowest tests are listed at the end
-python -m pytest -n auto --dist loadgroup --durations=30 "$@"
+# Two phases. First every test whose data do not depend on the machine's timing (the ROS-free
+# and the lockstep tests), on every core (pytest-xdist, each worker on ROS domains of its own);
+# then the tests that run a loop on the wall clock, one at a time with the machine to
+# themselves, as a lab's loop would run. Each lists its 30 slowest tests.
+wall_clock="(system and not lockstep) or wallclock"
+ran=0
+failed=0
+phase() { # one phase's pytest; "no test selected" (exit 5) fails no phase
+  local status=0
+  python -m pytest --durations=30 "$@" || status=$?
+  [ "$status" = 5 ] && return 0
+  ran=$((ran + 1))
+  [ "$status" = 0 ] || failed=1
+}
+echo "[test] pytest: the ROS-free and lockstep tests, on every core"
+phase -n auto -m "not ($wall_clock)" "$@"
+echo "[test] pytest: the wall-clock tests, one at a time"
+phase -m "$wall_clock" "$@"
+if [ "$ran" = 0 ]; then
+  echo "[test] no test was selected" >&2
+  exit 5
+fi
+exit "$failed"

@@ -32,9 +32,9 @@ FRESH_VOLTAGE = 2000.0  # V
 @pytest.mark.parametrize(
     ("parameters", "reason"),
     [
-        ({"command_timeout": 0.0}, "command_timeout must be positive and finite"),
-        ({"command_timeout": "inf"}, "command_timeout must be positive and finite"),
-        ({"command_max_age": -0.001}, "command_max_age must be positive and finite"),
+        ({"command_timeout": 0.0}, "plant_sim: command_timeout must be > 0 s, got 0.0"),
+        ({"command_timeout": "inf"}, "plant_sim: command_timeout must be finite (> 0 s), got inf"),
+        ({"command_max_age": -0.001}, "plant_sim: command_max_age must be > 0 s, got -0.001"),
         ({"command_max_age": 0.0005}, "below one sample period"),
         ({"command_max_age": 0.1}, "exceeds command_timeout"),
     ],

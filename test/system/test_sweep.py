@@ -114,7 +114,7 @@ def test_a_node_that_refuses_to_start_fails_its_run_and_the_sweep_goes_on(
     )
     assert results[0].error is not None
     assert "pbsmc_controller refused to start" in results[0].error
-    assert "kp must be positive" in results[0].error
+    assert "pbsmc_controller: kp must be > 0 N/m, got -1.0" in results[0].error
     assert results[0].e_m is None
     assert results[1].error is None
     assert results[1].e_m is not None
