@@ -30,23 +30,10 @@ from typing import Any
 
 from bench_results import Figure, Floor, bare_timer, bare_timer_floor, write_results
 from dea_controller.experiments.processes import find_executable
-from rigkit.emulator import emulator_process
+from rigkit.emulator import driver_params, emulator_process
 
 DRIVER = "hardware_driver"
 FREQUENCY = 1.0  # Hz: the README's rig swap
-
-
-def driver_params(backend: str, address: str, driver_port: int | None) -> dict[str, object]:
-    """The hardware_driver parameters that reach the emulator at ``address``."""
-    if backend == "udp":
-        host, _, port = address.rpartition(":")
-        return {
-            "backend": "udp",
-            "udp.local_port": driver_port,
-            "udp.device_address": host,
-            "udp.device_port": int(port),
-        }
-    return {"backend": "serial", "serial.port": address}
 
 
 def free_port() -> int:

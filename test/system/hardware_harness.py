@@ -29,7 +29,7 @@ from dea_interfaces.contract import (
     stamp_to_ns,
 )
 from dea_interfaces.msg import ControllerState, Displacement, VoltageCommand
-from rigkit.emulator import start_emulator
+from rigkit.emulator import driver_params, start_emulator
 from rigkit.wire_tap import free_udp_port
 
 from .harness import env_for, new_domain_id, udp_port_range
@@ -54,15 +54,7 @@ class Emulator:
 
     def driver_params(self) -> dict[str, object]:
         """The hardware_driver parameters that reach this emulator."""
-        if self.backend == "udp":
-            host, _, port = self.address.rpartition(":")
-            return {
-                "backend": "udp",
-                "udp.local_port": self.driver_port,
-                "udp.device_address": host,
-                "udp.device_port": int(port),
-            }
-        return {"backend": "serial", "serial.port": self.address}
+        return driver_params(self.backend, self.address, self.driver_port)
 
     def stop(self) -> str:
         """SIGTERM; what it printed after its ready line."""

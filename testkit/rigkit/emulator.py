@@ -59,6 +59,23 @@ def emulator_process(backend: str, *args: str) -> Iterator[tuple[subprocess.Pope
         process.wait(timeout=10)
 
 
+def driver_params(backend: str, address: str, driver_port: int | None) -> dict[str, object]:
+    """The hardware_driver parameters that reach an emulator at the ``address`` it printed.
+
+    Over UDP the emulator answers only its ``--host``: ``driver_port`` is that port, which the
+    driver binds.
+    """
+    if backend == "udp":
+        host, _, port = address.rpartition(":")
+        return {
+            "backend": "udp",
+            "udp.local_port": driver_port,
+            "udp.device_address": host,
+            "udp.device_port": int(port),
+        }
+    return {"backend": "serial", "serial.port": address}
+
+
 def report_drops(output: str) -> dict[str, int]:
     """The drops by reason in the emulator's report, found in ``output``.
 
