@@ -2,8 +2,8 @@
 
 The plant's matrices are 7 x 7 (8 x 8 in the integrator's matrix exponential). OpenBLAS's
 threads do not make products of that size faster, and on a busy machine a step waits for them:
-beside one CPU hog on this 2-core machine, a plant step's p99 was 4.2 ms with OpenBLAS's two
-threads and 0.085 ms with one, medians 0.06 ms both (``bench/blas_threads_bench.py``).
+beside a CPU hog, a step's p99 grows many times over with two threads and stays near its median
+with one (``bench/blas_threads_bench.py`` measures both).
 Explicit, not an import side effect: the node runtime and the device emulator call it at start.
 """
 

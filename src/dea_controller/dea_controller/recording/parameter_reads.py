@@ -15,8 +15,8 @@ from rclpy.client import Client
 # s a parameter read (list, then get) may go unanswered before it is asked again. A request sent
 # once the client is matched with the service can still go unanswered: the service answers
 # whether or not its response writer has matched the client's reader yet (rmw_fastrtps waits
-# 0.1 s for it), and an answer sent before that match is lost. In CI at nice 19 beside two other
-# suites, a controller's read asked once was never answered, and the run failed after 30 s.
+# 0.1 s for it), and an answer sent before that match is lost: on a loaded machine a read asked
+# only once may never be answered.
 PARAMETER_RETRY_PERIOD = 1.0
 PARAMETER_RETRY_LIMIT = 8.0  # s, the longest wait between two requests
 
