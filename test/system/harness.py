@@ -111,20 +111,28 @@ class Listener:
             self.check()
         return self.done.wait(timeout)
 
-    def seen(self) -> int:
-        """Messages received so far, on every topic."""
+    def latest_stamp(self) -> int:
+        """The newest sample stamp seen on any topic, ns (-1 before any): how far the loop got.
+
+        A message re-sent with a stamp seen before (lockstep's plant re-sends a sample whose
+        answer is late) is no progress.
+        """
         with self.lock:
-            return sum(map(len, (self.displacement, self.reference, self.command, self.state)))
+            stamps = [
+                s for topic in (self.displacement, self.reference, self.command) for s, _ in topic
+            ]
+            stamps += [stamp_ns(state) for state in self.state]
+        return max(stamps, default=-1)
 
     def wait_while_progressing(self, condition: Callable[[Listener], bool], stall: float) -> bool:
         """Block until ``condition(listener)`` holds; give up only once ``stall`` s pass without
-        a message (a starved machine slows a lockstep loop, it does not stop it)."""
-        before = -1
+        a newer sample stamp (a starved machine slows a lockstep loop, it does not stop it)."""
+        before = -2  # (the first window may pass without a message: the nodes start)
         while not self.wait(condition, stall):
-            count = self.seen()
-            if count == before:
+            latest = self.latest_stamp()
+            if latest == before:
                 return False
-            before = count
+            before = latest
         return True
 
 
