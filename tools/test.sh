@@ -13,7 +13,8 @@ ruff format --check src testkit test bench tools
 echo "[test] mypy"
 mypy
 # Two phases. First every test whose data do not depend on the machine's timing (the ROS-free
-# and the lockstep tests), on every core (pytest-xdist, each worker on ROS domains of its own);
+# and the lockstep tests), on every core (pytest-xdist, a module to a worker, so that its
+# fixtures run once; each worker on ROS domains of its own);
 # then the tests that run a loop on the wall clock, one at a time with the machine to
 # themselves, as a lab's loop would run. Each lists its 30 slowest tests.
 wall_clock="(system and not lockstep) or wallclock"
@@ -27,7 +28,7 @@ phase() { # one phase's pytest; "no test selected" (exit 5) fails no phase
   [ "$status" = 0 ] || failed=1
 }
 echo "[test] pytest: the ROS-free and lockstep tests, on every core"
-phase -n auto -m "not ($wall_clock)" "$@"
+phase -n auto --dist loadscope -m "not ($wall_clock)" "$@"
 echo "[test] pytest: the wall-clock tests, one at a time"
 phase -m "$wall_clock" "$@"
 if [ "$ran" = 0 ]; then
