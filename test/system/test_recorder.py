@@ -226,7 +226,7 @@ def test_niceness_lowers_the_message_thread_only(tmp_path: Path) -> None:
         try:
             os.setpriority(os.PRIO_PROCESS, 0, base)
         except PermissionError:
-            pytest.skip("at nice 19 without CAP_SYS_NICE: no lower nice value to start at")
+            pytest.fail(f"run at nice {ours}, this test needs CAP_SYS_NICE to start below it")
     domain = new_domain_id()
     monitor = RunMonitor(domain)
     try:
