@@ -82,7 +82,6 @@ from dea_interfaces.contract import (
 from dea_interfaces.loop_timing import LoopTiming
 from dea_interfaces.msg import Displacement, VoltageCommand
 from dea_interfaces.node_runtime import (
-    STATS_FILE_PARAMETER,
     NodeStartError,
     declare_parameters,
     exit_ack_timeout,
@@ -113,7 +112,6 @@ class HardwareDriverNode(LifecycleNode):
         except ValueError as error:
             raise ValueError(f"safety.{error}") from None
         self._frame_id = str(value["frame_id"])
-        self._stats_file = str(value[STATS_FILE_PARAMETER])
         # Shared by the threads without a lock: single references (a bool, a str, the driver),
         # each written by one thread only (finished: the I/O thread; _state and _driver: the
         # executor) and read whole by the other; everything else they share has its lock.
@@ -300,7 +298,7 @@ class HardwareDriverNode(LifecycleNode):
             "applied_voltages": self._applied_published,
             **timing.as_dict(),
         }
-        write_stats_file(self, self._stats_file, stats)
+        write_stats_file(self, stats)
         super().destroy_node()
 
     def _reset_gate(self) -> None:

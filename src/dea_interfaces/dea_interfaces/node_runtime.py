@@ -139,12 +139,13 @@ def refuse_invalid(
     return None
 
 
-def write_stats_file(node: Node, path: str, stats: Mapping[str, object]) -> None:
-    """Write a loop's statistics as JSON at ``path`` (the ``stats_file`` parameter); log failures.
+def write_stats_file(node: Node, stats: Mapping[str, object]) -> None:
+    """Write a loop's statistics as JSON at the node's ``stats_file`` parameter; log failures.
 
-    An empty ``path`` writes nothing. A file that cannot be written is logged, not raised: the
-    node is exiting, and its other work (a bag, 0 V on a rig) must not be cut short by it.
+    An empty ``stats_file`` writes nothing. A file that cannot be written is logged, not raised:
+    the node is exiting, and its other work (a bag, 0 V on a rig) must not be cut short by it.
     """
+    path = str(node.get_parameter(STATS_FILE_PARAMETER).value)
     if not path:
         return
     try:

@@ -54,12 +54,7 @@ from dea_interfaces.contract import (
 )
 from dea_interfaces.loop_timing import LoopTiming
 from dea_interfaces.msg import Displacement, VoltageCommand
-from dea_interfaces.node_runtime import (
-    STATS_FILE_PARAMETER,
-    declare_parameters,
-    run_node,
-    write_stats_file,
-)
+from dea_interfaces.node_runtime import declare_parameters, run_node, write_stats_file
 from dea_interfaces.qos import LATEST_QOS, LOOP_QOS
 from dea_plant_sim.disturbances import Disturbances
 from dea_plant_sim.plant_sim_settings import PARAMETERS, PlantSimSettings, make_plant
@@ -99,7 +94,6 @@ class PlantSimNode(Node):
         self.non_finite_commands = 0  # applied as the amplifier's lowest voltage
         self.applied_voltages = 0  # published on dea/applied_voltage (realtime)
         self._timing = LoopTiming(self._period_ns * 1e-9)
-        self._stats_file = str(value[STATS_FILE_PARAMETER])
         self._displacement_pub = self.create_publisher(Displacement, DISPLACEMENT_TOPIC, LOOP_QOS)
         self._command_sub = self.create_subscription(
             VoltageCommand, VOLTAGE_COMMAND_TOPIC, self._on_command, LATEST_QOS
@@ -168,7 +162,7 @@ class PlantSimNode(Node):
             "silent_samples": self.silent_samples,
             **timing.as_dict(),
         }
-        write_stats_file(self, self._stats_file, stats)
+        write_stats_file(self, stats)
         super().destroy_node()
 
     def _make_sample(self, stamp_ns: int) -> Displacement:

@@ -26,12 +26,7 @@ from dea_interfaces.contract import (
     stamp_to_ns,
 )
 from dea_interfaces.msg import Displacement, Reference, TrackingErrors
-from dea_interfaces.node_runtime import (
-    STATS_FILE_PARAMETER,
-    declare_parameters,
-    run_node,
-    write_stats_file,
-)
+from dea_interfaces.node_runtime import declare_parameters, run_node, write_stats_file
 from dea_interfaces.parameters import NON_NEGATIVE, POSITIVE, STATS_FILE, ParameterSpec
 from dea_interfaces.qos import REFERENCE_QOS, TRACKING_ERRORS_QOS
 
@@ -91,13 +86,12 @@ class TrackingMonitorNode(Node):
             QoSProfile(depth=QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE),
         )
         self.periods = 0  # dea/tracking_errors messages published
-        self._stats_file = str(values[STATS_FILE_PARAMETER])
         # nobody answers its messages: let their readers have the last ones before the exit
         self.acknowledge_on_exit = True
 
     def destroy_node(self) -> None:
         """Write the stats file (the messages published), then destroy the node."""
-        write_stats_file(self, self._stats_file, {"periods": self.periods})
+        write_stats_file(self, {"periods": self.periods})
         super().destroy_node()
 
     def _on_reference(self, msg: Reference) -> None:

@@ -19,11 +19,13 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Sequence
+from dataclasses import fields
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from dea_controller.laws.base import ControllerTerms
 from dea_controller.loop.answer import Answer, InputLimits, SampleAnswerer
 from dea_controller.loop.law_builders import ControllerBuilder, ParameterValues
 from dea_controller.loop.reference import ReferenceSample
@@ -37,12 +39,7 @@ from dea_interfaces.contract import (
     stamp_to_ns,
 )
 from dea_interfaces.msg import ControllerState, Displacement, Reference, VoltageCommand
-from dea_interfaces.node_runtime import (
-    STATS_FILE_PARAMETER,
-    declare_parameters,
-    refuse_invalid,
-    write_stats_file,
-)
+from dea_interfaces.node_runtime import declare_parameters, refuse_invalid, write_stats_file
 from dea_interfaces.parameters import (
     ANY,
     NON_NEGATIVE,
@@ -55,6 +52,9 @@ from dea_interfaces.parameters import (
 from dea_interfaces.qos import LATEST_QOS, LOOP_QOS, REFERENCE_QOS
 
 _LIMITS = InputLimits()  # the defaults
+# the law's internal terms, each a ControllerState field of the same name (saturated is the
+# answer's: the voltage limits count too)
+TERM_FIELDS = tuple(f.name for f in fields(ControllerTerms) if f.name != "saturated")
 # s: the reference generator publishes 0.5 s ahead by default, and the sweep 1 s past a
 # lockstep run's end; a loop's delay is milliseconds
 MAX_REFERENCE_LEAD = 0.1
@@ -244,7 +244,7 @@ class ControllerNode(Node):
             f"samples, {stats['out_of_order_references']} out-of-order references; published "
             f"{stats['voltage_commands']} voltage commands, {stats['states']} states"
         )
-        write_stats_file(self, str(self.get_parameter(STATS_FILE_PARAMETER).value), stats)
+        write_stats_file(self, stats)
         super().destroy_node()
 
     # -- the loop ---------------------------------------------------------------------------
@@ -303,14 +303,8 @@ class ControllerNode(Node):
         state.voltage = answer.voltage
         state.dt = answer.dt
         state.saturated = answer.saturated
-        state.proxy_position = terms.proxy_position
-        state.proxy_integral = terms.proxy_integral
-        state.sliding_variable = terms.sliding_variable
-        state.proxy_sliding_variable = terms.proxy_sliding_variable
-        state.unsaturated_output = terms.unsaturated_output
-        state.p_term = terms.p_term
-        state.i_term = terms.i_term
-        state.d_term = terms.d_term
+        for name in TERM_FIELDS:
+            setattr(state, name, getattr(terms, name))
         state.input_status = int(answer.status)
         state.rejected_inputs = self._answerer.rejected
         return state

@@ -21,12 +21,7 @@ from rclpy.node import Node
 from dea_controller.loop.reference import WAVEFORMS, Trajectory, make_trajectory
 from dea_interfaces.contract import REFERENCE_TOPIC, set_stamp
 from dea_interfaces.msg import Reference
-from dea_interfaces.node_runtime import (
-    STATS_FILE_PARAMETER,
-    declare_parameters,
-    run_node,
-    write_stats_file,
-)
+from dea_interfaces.node_runtime import declare_parameters, run_node, write_stats_file
 from dea_interfaces.parameters import (
     ANY,
     NON_NEGATIVE,
@@ -163,11 +158,7 @@ class ReferenceGeneratorNode(Node):
     def destroy_node(self) -> None:
         """Log (and write, with ``stats_file``) how many samples were published; tear down."""
         self.get_logger().info(f"reference_generator done: published {self._next_index} samples")
-        write_stats_file(
-            self,
-            str(self.get_parameter(STATS_FILE_PARAMETER).value),
-            {"samples": self._next_index},
-        )
+        write_stats_file(self, {"samples": self._next_index})
         super().destroy_node()
 
 

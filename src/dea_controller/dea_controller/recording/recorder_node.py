@@ -82,7 +82,6 @@ from dea_interfaces.contract import (
     stamp_to_ns,
 )
 from dea_interfaces.node_runtime import (
-    STATS_FILE_PARAMETER,
     NodeStartError,
     declare_parameters,
     run_node,
@@ -447,7 +446,7 @@ class RecorderNode(Node):
         stats = self.stats()
         written = ", ".join(f"{t} {n}" for t, n in stats["written"].items())
         self.get_logger().info(f"bag {self._bag.path} closed: {written}")
-        write_stats_file(self, str(self.get_parameter(STATS_FILE_PARAMETER).value), stats)
+        write_stats_file(self, stats)
         super().destroy_node()
 
     def stats(self) -> dict[str, Any]:
