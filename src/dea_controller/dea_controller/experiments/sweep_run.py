@@ -137,46 +137,50 @@ def _newer_than(reports: int) -> Callable[[RecorderStatus], bool]:
     return lambda status: status.reports > reports
 
 
+@dataclass(eq=False)  # a run is itself: hashed and compared by identity
 class Run:
-    """One run's processes, from start to a finished bag."""
+    """One run's processes, from start to a finished bag; :meth:`execute` runs it.
 
-    def __init__(
-        self,
-        spec: RunSpec,
-        bag: Path,
-        logs: Path,
-        domain_id: int,
-        options: SweepOptions,
-        custom_data: dict[str, str],
-        progress: Callable[[float], None],
-        interrupted: threading.Event | None = None,
-    ) -> None:
-        """Prepare the run; :meth:`execute` runs it (no node starts once ``interrupted`` is set)."""
-        self.spec = spec
-        self.bag = bag
-        self.logs = logs
-        self.domain_id = domain_id
-        self.options = options
-        self.custom_data = custom_data
-        self.progress = progress
-        self.interrupted = interrupted
-        self.sim = options.mode == "lockstep"
-        self.plant = PLANT_EXECUTABLES[options.plant]
-        self.nodes: dict[str, NodeProcess] = {}
-        self.stats_file = logs / f"{spec.name}_plant_stats.json"
-        # what the generator and the controller published, and what the recorder wrote,
-        # written by them at exit
-        # a step has no period to measure live
-        self.monitored = options.monitor and spec.waveform != "step"
+    No node starts once ``interrupted`` is set.
+    """
+
+    spec: RunSpec
+    bag: Path
+    logs: Path
+    domain_id: int
+    options: SweepOptions
+    custom_data: dict[str, str]
+    progress: Callable[[float], None]
+    interrupted: threading.Event | None = None
+    nodes: dict[str, NodeProcess] = field(default_factory=dict, init=False)
+
+    @property
+    def sim(self) -> bool:
+        """Whether the run is in lockstep (simulated time)."""
+        return self.options.mode == "lockstep"
+
+    @property
+    def plant(self) -> tuple[str, str]:
+        """The plant's (package, executable)."""
+        return PLANT_EXECUTABLES[self.options.plant]
+
+    @property
+    def monitored(self) -> bool:
+        """Whether a tracking monitor runs beside the loop (a step has no period to measure)."""
+        return self.options.monitor and self.spec.waveform != "step"
+
+    @property
+    def stats_file(self) -> Path:
+        """Where the plant writes its loop statistics at exit."""
+        return self.logs / f"{self.spec.name}_plant_stats.json"
+
+    @property
+    def node_stats(self) -> dict[str, Path]:
+        """Where the generator, the controller, the recorder (and the monitor) write theirs."""
         watchers = ("tracking_monitor",) if self.monitored else ()
-        self.node_stats = {
-            node: logs / f"{spec.name}_{node}_stats.json"
-            for node in (
-                "reference_generator",
-                CONTROLLER_EXECUTABLES[spec.controller],
-                "recorder",
-                *watchers,
-            )
+        nodes = ("reference_generator", CONTROLLER_EXECUTABLES[self.spec.controller], "recorder")
+        return {
+            node: self.logs / f"{self.spec.name}_{node}_stats.json" for node in (*nodes, *watchers)
         }
 
     def _start(self, package: str, executable: str, parameters: dict[str, object]) -> None:
