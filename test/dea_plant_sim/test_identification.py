@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from dea_plant_sim.identification import (
+    IDENTIFY_SEARCH,
     OpenLoopRecord,
     identify,
     loss,
@@ -16,6 +17,7 @@ from dea_plant_sim.identification import (
     predict,
     predict_batch,
 )
+from dea_plant_sim.log_search import SearchSettings
 from dea_plant_sim.model import DeaModelParams
 from dea_plant_sim.plant import simulate_open_loop
 
@@ -104,7 +106,11 @@ def test_the_search_recovers_a_known_model_from_table_1() -> None:
     """Three parameters, 12-30 % off Table 1, searched within a decade of it: each within 2 %."""
     # the generations, not the wall clock, end this search (a time budget would stop it short
     # on a loaded machine); the budget has a test of its own
-    fit = identify(RECORDS, free=FREE, seed=1, popsize=6, maxiter=60, budget=3600.0)
+    fit = identify(
+        RECORDS,
+        free=FREE,
+        search=dataclasses.replace(IDENTIFY_SEARCH, seed=1, popsize=6, budget=3600.0),
+    )
     for name in FREE:
         assert getattr(fit.params, name) == pytest.approx(getattr(TRUTH, name), rel=0.02), name
     for name in set(DeaModelParams.field_names()) - set(FREE):  # the fixed ones untouched
@@ -115,17 +121,26 @@ def test_the_search_recovers_a_known_model_from_table_1() -> None:
 def test_a_loose_tolerance_ends_the_search_as_converged() -> None:
     """tol 0.05: the search ends on its own criterion before its 300 generations, and says it
     converged; the default (1e-8) on the same search runs to its generations instead."""
-    loose = identify(RECORDS, free=("d",), seed=4, popsize=6, maxiter=300, tol=0.05)
+    loose = identify(
+        RECORDS, free=("d",), search=SearchSettings(seed=4, popsize=6, maxiter=300, tol=0.05)
+    )
     assert loose.converged
     assert loose.generations < 300
-    strict = identify(RECORDS, free=("d",), seed=4, popsize=6, maxiter=loose.generations)
+    strict = identify(
+        RECORDS,
+        free=("d",),
+        search=dataclasses.replace(IDENTIFY_SEARCH, seed=4, popsize=6, maxiter=loose.generations),
+    )
     assert not strict.converged
 
 
 def test_the_budget_stops_the_search() -> None:
     generations = []
     fit = identify(
-        RECORDS, free=FREE, maxiter=100, budget=0.0, progress=lambda g, b, s: generations.append(g)
+        RECORDS,
+        free=FREE,
+        search=dataclasses.replace(IDENTIFY_SEARCH, maxiter=100, budget=0.0),
+        progress=lambda g, b, s: generations.append(g),
     )
     assert fit.stopped_by_budget
     assert generations == [1]

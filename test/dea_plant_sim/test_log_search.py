@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from dea_plant_sim.log_search import log_space_search
+from dea_plant_sim.log_search import SearchSettings, log_space_search
 
 
 def _bowl(values: dict[str, float]) -> float:
@@ -15,7 +15,9 @@ def _bowl(values: dict[str, float]) -> float:
 
 
 def test_it_finds_a_minimum_decades_away_within_the_bounds() -> None:
-    found = log_space_search(_bowl, {"a": (-6.0, 0.0), "b": (0.0, 4.0)}, maxiter=100, tol=1e-10)
+    found = log_space_search(
+        _bowl, {"a": (-6.0, 0.0), "b": (0.0, 4.0)}, search=SearchSettings(maxiter=100, tol=1e-10)
+    )
     assert found.values["a"] == pytest.approx(1e-3, rel=1e-3)
     assert found.values["b"] == pytest.approx(200.0, rel=1e-3)
     assert found.cost == pytest.approx(0.0, abs=1e-6)
@@ -27,7 +29,7 @@ def test_a_spent_budget_stops_after_the_first_generation_with_the_best_so_far() 
     found = log_space_search(
         _bowl,
         {"a": (-6.0, 0.0), "b": (0.0, 4.0)},
-        budget=0.0,
+        search=SearchSettings(budget=0.0),
         progress=lambda generation, _best, _values, _seconds: seen.append(generation),
     )
     assert seen == [1]
@@ -38,8 +40,8 @@ def test_a_spent_budget_stops_after_the_first_generation_with_the_best_so_far() 
 
 def test_the_same_seed_gives_the_same_search() -> None:
     bounds = {"a": (-6.0, 0.0), "b": (0.0, 4.0)}
-    assert log_space_search(_bowl, bounds, maxiter=5).values == (
-        log_space_search(_bowl, bounds, maxiter=5).values
+    assert log_space_search(_bowl, bounds, search=SearchSettings(maxiter=5)).values == (
+        log_space_search(_bowl, bounds, search=SearchSettings(maxiter=5)).values
     )
 
 

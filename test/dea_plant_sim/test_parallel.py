@@ -3,10 +3,12 @@ and workers started as processes of their own) gives the same costs, and the sam
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
-from dea_plant_sim.identification import identify
+from dea_plant_sim.identification import IDENTIFY_SEARCH, identify
 from dea_plant_sim.parallel import ChunkedMap, split
 
 from .test_identification import FREE, RECORDS
@@ -56,10 +58,10 @@ def test_a_seeded_fit_is_the_same_here_on_processes_and_on_a_dask_cluster(
     """identify with seed 2 on three parameters, a few generations: the fit (every parameter,
     the loss, the evaluations) is identical in this process, on 2 local processes and on a
     Dask scheduler with 2 worker processes."""
-    settings = {"free": FREE, "seed": 2, "popsize": 4, "maxiter": 4, "budget": 3600.0}
-    here = identify(RECORDS, **settings)  # type: ignore[arg-type]
-    on_processes = identify(RECORDS, workers=2, **settings)  # type: ignore[arg-type]
-    on_dask = identify(RECORDS, scheduler=dask_scheduler, **settings)  # type: ignore[arg-type]
+    search = dataclasses.replace(IDENTIFY_SEARCH, seed=2, popsize=4, maxiter=4, budget=3600.0)
+    here = identify(RECORDS, free=FREE, search=search)
+    on_processes = identify(RECORDS, free=FREE, search=search, workers=2)
+    on_dask = identify(RECORDS, free=FREE, search=search, scheduler=dask_scheduler)
     # a function the workers can import (theirs is the project's environment, not pytest's)
     with ChunkedMap(np.multiply, (3.0,), scheduler=dask_scheduler) as costs:
         assert costs.parts == 2

@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dea_plant_sim.batch import BatchedDeaPlant, BatchParams
-from dea_plant_sim.log_search import log_space_search
+from dea_plant_sim.log_search import SearchSettings, log_space_search
 from dea_plant_sim.model import DeaModelParams
 from dea_plant_sim.parallel import ChunkedMap
 from dea_plant_sim.plant import DeaPlant
@@ -39,6 +39,8 @@ FloatArray = NDArray[np.float64]
 STEPS_PER_PERIOD = 200
 EXACT_START = 0.2  # s simulated one sample per step at the start of a record
 PARAMETERS = DeaModelParams.field_names()
+# the fit's search: tol asks for all but identical losses (the generations end it)
+IDENTIFY_SEARCH = SearchSettings(tol=1e-8)
 _NO_LIMIT = 1e9  # V: the model is fitted to the voltages applied, whatever the amplifier's limit
 
 
@@ -285,22 +287,18 @@ def identify(
     bounds_factor: float = 10.0,
     w1: float = 1.0,
     w2: float = 1.0,
-    seed: int = 0,
-    popsize: int = 8,
-    maxiter: int = 60,
-    budget: float = 600.0,
+    search: SearchSettings = IDENTIFY_SEARCH,
     progress: Callable[[int, float, float], None] | None = None,
     workers: int = 1,
     scheduler: str | None = None,
-    tol: float = 1e-8,
 ) -> Fit:
     """Fit the ``free`` parameters of eq. (15) to ``records`` by differential evolution.
 
     Each free parameter is searched in [start / bounds_factor, start * bounds_factor] on a log
     scale (``start``: Table 1 unless given); the others keep ``start``'s values. The search
-    stops after ``maxiter`` generations, once ``budget`` s have passed, or once it has
-    converged: the population's losses spread by at most ``tol`` times their mean (scipy's
-    criterion; the default asks for all but identical losses); ``progress`` is called after
+    stops after ``search.maxiter`` generations, once ``search.budget`` s have passed, or once it
+    has converged: the population's losses spread by at most ``search.tol`` times their mean
+    (scipy's criterion; the default asks for all but identical losses); ``progress`` is called after
     each generation with (generation, best loss, seconds so far).
 
     Each generation is scored as one batch (:func:`loss_batch`), split over ``workers`` local
@@ -331,11 +329,7 @@ def identify(
             None,
             log_bounds,
             batch_cost=scores,
-            seed=seed,
-            popsize=popsize,
-            maxiter=maxiter,
-            budget=budget,
-            tol=tol,
+            search=search,
             init="sobol",
             progress=None if progress is None else lambda g, best, _v, t: progress(g, best, t),
         )

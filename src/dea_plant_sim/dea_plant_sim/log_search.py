@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal, TypedDict
 
 import numpy as np
@@ -41,30 +41,48 @@ BatchCost = Callable[[list[Values]], Sequence[float] | NDArray[np.float64]]
 """Many candidates' costs in one call (a batched simulation), in their order."""
 
 
+@dataclass(frozen=True)
+class SearchSettings:
+    """How a search runs: its seed, its population, and the limits that end it."""
+
+    seed: int = 0
+    popsize: int = 8  # candidates per searched parameter (scipy's popsize)
+    maxiter: int = 60  # generations at most
+    budget: float = 600.0  # s of wall clock at most
+    tol: float = 0.01  # converged once the costs spread within tol of their mean (scipy's)
+
+
 class SearchKeywords(TypedDict):
     """What a search's command line sets of it, as keywords (``tune``'s and ``identify``'s)."""
 
-    seed: int
-    popsize: int
-    maxiter: int
-    budget: float  # s
+    search: SearchSettings
     workers: int
     scheduler: str | None
 
 
-def search_keywords(args: argparse.Namespace) -> SearchKeywords:
-    """A search's arguments as parsed: ``--seed``, ``--popsize``, ``--maxiter``, ``--budget``.
+def add_search_arguments(parser: argparse.ArgumentParser, defaults: SearchSettings) -> None:
+    """``--seed``, ``--popsize``, ``--maxiter`` and ``--budget``, with ``defaults``' values."""
+    parser.add_argument("--budget", type=float, default=defaults.budget, help="s at most")
+    parser.add_argument("--maxiter", type=int, default=defaults.maxiter, help="generations at most")
+    parser.add_argument("--popsize", type=int, default=defaults.popsize)
+    parser.add_argument("--seed", type=int, default=defaults.seed)
 
-    With the cluster's (:func:`~dea_plant_sim.parallel.add_cluster_arguments`).
+
+def search_keywords(args: argparse.Namespace, defaults: SearchSettings) -> SearchKeywords:
+    """A search's arguments as parsed (:func:`add_search_arguments`), over ``defaults``.
+
+    ``--tol`` too where the command line has it, and the cluster's
+    (:func:`~dea_plant_sim.parallel.add_cluster_arguments`).
     """
-    return {
-        "seed": args.seed,
-        "popsize": args.popsize,
-        "maxiter": args.maxiter,
-        "budget": args.budget,
-        "workers": args.workers,
-        "scheduler": args.scheduler,
-    }
+    search = replace(
+        defaults,
+        seed=args.seed,
+        popsize=args.popsize,
+        maxiter=args.maxiter,
+        budget=args.budget,
+        tol=getattr(args, "tol", defaults.tol),
+    )
+    return {"search": search, "workers": args.workers, "scheduler": args.scheduler}
 
 
 def log_space_search(
@@ -73,19 +91,15 @@ def log_space_search(
     *,
     batch_cost: BatchCost | None = None,
     start: Mapping[str, float] | None = None,
-    seed: int = 0,
-    popsize: int = 8,
-    maxiter: int = 60,
-    budget: float = 600.0,
-    tol: float = 0.01,
+    search: SearchSettings = SearchSettings(),
     init: Literal["latinhypercube", "sobol"] = "latinhypercube",
     progress: Progress | None = None,
 ) -> SearchResult:
     """Minimise ``cost`` over values whose log10 lies within ``log_bounds`` (by name).
 
-    ``start`` (values, clipped into the bounds) seeds the population. ``budget`` is in seconds
-    of wall clock; the search also ends after ``maxiter`` generations or on convergence
-    (``tol``, scipy's relative tolerance).
+    ``start`` (values, clipped into the bounds) seeds the population. The search ends after the
+    generation that passes ``search.budget`` s of wall clock, after ``search.maxiter``
+    generations, or on convergence (``search.tol``, scipy's relative tolerance).
 
     With ``batch_cost`` instead of ``cost``, each generation's candidates are scored in one
     call (scipy's ``vectorized``, which updates the population once per generation: another
@@ -117,7 +131,7 @@ def log_space_search(
         if progress is not None:
             best = values_of(intermediate_result.x)
             progress(generations, float(intermediate_result.fun), best, elapsed)
-        if elapsed > budget:
+        if elapsed > search.budget:
             stopped = True
             raise StopIteration  # scipy ends the search and returns the best so far
 
@@ -140,10 +154,10 @@ def log_space_search(
         Bounds(low, high),
         vectorized=batched,
         updating="deferred" if batched else "immediate",
-        seed=seed,
-        popsize=popsize,
-        maxiter=maxiter,
-        tol=tol,
+        seed=search.seed,
+        popsize=search.popsize,
+        maxiter=search.maxiter,
+        tol=search.tol,
         polish=False,
         init=init,
         x0=x0,

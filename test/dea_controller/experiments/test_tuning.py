@@ -5,6 +5,7 @@ for the node, and refuses what it cannot tune."""
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +31,7 @@ from dea_controller.experiments.tuning_cost import (
     cost,
     open_loop_errors,
 )
-from dea_controller.experiments.tuning_search import BOUNDS, default_gains, tune
+from dea_controller.experiments.tuning_search import BOUNDS, TUNING_SEARCH, default_gains, tune
 from dea_controller.loop.closed_loop import simulate
 from dea_controller.loop.law_builders import build_controller
 from dea_plant_sim.model import DeaModelParams, quasi_static_voltage
@@ -81,7 +82,7 @@ def test_the_search_only_ever_simulates_training_cases(monkeypatch: pytest.Monke
     monkeypatch.setattr(tuning_cost, "case_errors", recording)
     monkeypatch.setattr(tuning_cost, "batch_case_errors", recording_batch)
     few = [c for c in training_cases() if c.name.startswith("sine 4 Hz")]
-    tune("pid", few, start=POOR_PID, popsize=2, maxiter=1, seed=1)
+    tune("pid", few, start=POOR_PID, search=replace(TUNING_SEARCH, popsize=2, maxiter=1, seed=1))
     held_out_names = {c.name for c in held_out_cases()}
     assert seen
     assert set(seen) - {"open loop"} <= {c.name for c in few}
@@ -102,7 +103,9 @@ def test_the_cost_is_the_worst_share_of_the_open_loops_error() -> None:
 def test_the_search_improves_a_poor_start() -> None:
     cases = lockstep_4hz()
     before = cost("pid", POOR_PID, cases)
-    found = tune("pid", cases, start=POOR_PID, popsize=4, maxiter=4, seed=2)
+    found = tune(
+        "pid", cases, start=POOR_PID, search=replace(TUNING_SEARCH, popsize=4, maxiter=4, seed=2)
+    )
     assert found.start_cost == before
     assert found.cost < 0.5 * before
     assert cost("pid", found.gains, cases) == pytest.approx(found.cost)
@@ -116,11 +119,23 @@ def test_a_seeded_search_finds_the_same_gains_on_local_processes_and_on_dask(
     cluster (a scheduler and 2 worker processes): the same gains, the same cost, the same
     evaluations (each candidate's cost is its own)."""
     cases = lockstep_4hz()
-    here = tune("pid", cases, start=POOR_PID, popsize=2, maxiter=2, seed=3)
-    on_processes = tune("pid", cases, start=POOR_PID, popsize=2, maxiter=2, seed=3, workers=2)
+    here = tune(
+        "pid", cases, start=POOR_PID, search=replace(TUNING_SEARCH, popsize=2, maxiter=2, seed=3)
+    )
+    on_processes = tune(
+        "pid",
+        cases,
+        start=POOR_PID,
+        search=replace(TUNING_SEARCH, popsize=2, maxiter=2, seed=3),
+        workers=2,
+    )
     before = dask_transitions(dask_scheduler)
     on_dask = tune(
-        "pid", cases, start=POOR_PID, popsize=2, maxiter=2, seed=3, scheduler=dask_scheduler
+        "pid",
+        cases,
+        start=POOR_PID,
+        search=replace(TUNING_SEARCH, popsize=2, maxiter=2, seed=3),
+        scheduler=dask_scheduler,
     )
     assert dask_transitions(dask_scheduler) > before  # the candidates were scored there
     for there in (on_processes, on_dask):

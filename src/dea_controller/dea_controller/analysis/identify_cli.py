@@ -27,8 +27,15 @@ from dea_controller.laws.catalogue import OPEN_LOOP
 from dea_controller.recording.bag_reader import BagError, expand_bags
 from dea_controller.recording.parameter_files import parameters_file, read_parameters_file
 from dea_interfaces.blas_threads import limit_blas_threads
-from dea_plant_sim.identification import PARAMETERS, Fit, OpenLoopRecord, identify, predict
-from dea_plant_sim.log_search import search_keywords
+from dea_plant_sim.identification import (
+    IDENTIFY_SEARCH,
+    PARAMETERS,
+    Fit,
+    OpenLoopRecord,
+    identify,
+    predict,
+)
+from dea_plant_sim.log_search import add_search_arguments, search_keywords
 from dea_plant_sim.model import DeaModelParams
 from dea_plant_sim.parallel import add_cluster_arguments
 
@@ -124,14 +131,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--start", type=Path, help="plant_sim parameter file to start from")
     parser.add_argument("--truth", type=Path, help="plant_sim parameter file of the true plant")
     parser.add_argument("--bounds-factor", type=float, default=10.0, help="search start/F..start*F")
-    parser.add_argument("--budget", type=float, default=600.0, help="s of search at most")
-    parser.add_argument("--maxiter", type=int, default=60, help="generations at most")
-    parser.add_argument("--popsize", type=int, default=8)
-    parser.add_argument("--seed", type=int, default=0)
+    add_search_arguments(parser, IDENTIFY_SEARCH)
     parser.add_argument(
         "--tol",
         type=float,
-        default=1e-8,
+        default=IDENTIFY_SEARCH.tol,
         help="converged once the population's losses spread by at most tol x their mean",
     )
     parser.add_argument("--w1", type=float, default=1.0, help="weight of the mean squared error")
@@ -179,8 +183,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             w1=args.w1,
             w2=args.w2,
             progress=progress,
-            tol=args.tol,
-            **search_keywords(args),
+            **search_keywords(args, IDENTIFY_SEARCH),
         )
     except ValueError as error:
         print(f"identify: {error}", file=sys.stderr)

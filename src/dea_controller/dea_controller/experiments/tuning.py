@@ -41,12 +41,12 @@ from dea_controller.experiments.tuning_cases import (
     with_seeds,
 )
 from dea_controller.experiments.tuning_cost import DRAW_STATISTICS, candidate_scores
-from dea_controller.experiments.tuning_search import BOUNDS, default_gains, tune
+from dea_controller.experiments.tuning_search import BOUNDS, TUNING_SEARCH, default_gains, tune
 from dea_controller.experiments.tuning_table import score_table
 from dea_controller.laws.catalogue import CONTROLLER_EXECUTABLES
 from dea_controller.recording.parameter_files import parameters_file, read_parameters_file
 from dea_interfaces.blas_threads import limit_blas_threads
-from dea_plant_sim.log_search import search_keywords
+from dea_plant_sim.log_search import add_search_arguments, search_keywords
 from dea_plant_sim.parallel import add_cluster_arguments
 
 
@@ -60,10 +60,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         ),
     )
     parser.add_argument("kind", choices=sorted(BOUNDS))
-    parser.add_argument("--maxiter", type=int, default=12)
-    parser.add_argument("--popsize", type=int, default=6)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--budget", type=float, default=3600.0, help="s of search at most")
+    add_search_arguments(parser, TUNING_SEARCH)
     parser.add_argument(
         "--output", type=Path, default=None, help="parameter file (default <kind>_gains.yaml)"
     )
@@ -126,7 +123,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             start=start,
             progress=progress,
             statistic=args.draw_statistic,
-            **search_keywords(args),
+            **search_keywords(args, TUNING_SEARCH),
         )
     except RuntimeError as error:  # the cluster could not be used
         print(f"tune_gains: {error}", file=sys.stderr)

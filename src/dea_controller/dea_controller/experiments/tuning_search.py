@@ -12,10 +12,12 @@ from dataclasses import dataclass
 from dea_controller.experiments.tuning_cases import VOLTAGE_MAP, Case, training_cases
 from dea_controller.experiments.tuning_cost import candidate_costs, cost, draw_statistic
 from dea_controller.loop.law_builders import BUILDERS
-from dea_plant_sim.log_search import log_space_search
+from dea_plant_sim.log_search import SearchSettings, log_space_search
 from dea_plant_sim.parallel import ChunkedMap
 
 # log10 bounds of the searched gains (SI units)
+# each candidate simulates every training case: a small population, few generations
+TUNING_SEARCH = SearchSettings(popsize=6, maxiter=12, budget=3600.0)
 BOUNDS: dict[str, dict[str, tuple[float, float]]] = {
     "pbsmc": {
         "lambda_": (-4.0, -1.0),
@@ -51,10 +53,7 @@ def tune(
     cases: Sequence[Case] | None = None,
     *,
     start: Mapping[str, float] | None = None,
-    seed: int = 0,
-    popsize: int = 6,
-    maxiter: int = 12,
-    budget: float = 3600.0,
+    search: SearchSettings = TUNING_SEARCH,
     progress: Callable[[float, float, dict[str, float]], None] | None = None,
     workers: int = 1,
     scheduler: str | None = None,
@@ -85,10 +84,7 @@ def tune(
             BOUNDS[kind],
             batch_cost=scores,
             start=start,
-            seed=seed,
-            popsize=popsize,
-            maxiter=maxiter,
-            budget=budget,
+            search=search,
             progress=None
             if progress is None
             else lambda _g, best, gains, t: progress(t, best, gains),
