@@ -21,7 +21,12 @@ from rosbags.highlevel import AnyReader
 
 from dea_controller.analysis.bag_metrics import DISPLACEMENT
 from dea_controller.analysis.metrics_cli import metrics_main
-from dea_controller.experiments.processes import NodeProcess, middleware_environment, ros_arguments
+from dea_controller.experiments.processes import (
+    FASTDDS_PROFILE_VARIABLE,
+    NodeProcess,
+    middleware_environment,
+    ros_arguments,
+)
 from dea_controller.experiments.run_monitor import BackgroundNode, RunMonitor
 from dea_controller.experiments.sweep_plan import RunSpec
 from dea_controller.experiments.sweep_run import Run, RunFailedError, SweepOptions, node_stats
@@ -267,6 +272,18 @@ def test_a_parameter_read_left_unanswered_is_asked_again(tmp_path: Path) -> None
 
 
 SILENT_SERVER = Path(__file__).with_name("parameter_server.py")  # a script: a process of its own
+LEASE = 2  # s: the silent server's DDS lease (Fast DDS's default, 20 s, is a wait of its own)
+
+
+def short_lease_profile(folder: Path) -> dict[str, str]:
+    """The suite's Fast DDS profile with a lease of LEASE s, as a process's environment."""
+    suite_profile = {**os.environ, **middleware_environment()}[FASTDDS_PROFILE_VARIABLE]
+    text = Path(suite_profile).read_text(encoding="utf-8")
+    lease = f"<leaseDuration><sec>{LEASE}</sec><nanosec>0</nanosec></leaseDuration>"
+    assert text.count("<discovery_config>") == 1
+    profile = folder / "short_lease.xml"
+    profile.write_text(text.replace("<discovery_config>", "<discovery_config>" + lease))
+    return {FASTDDS_PROFILE_VARIABLE: str(profile)}
 
 
 def test_a_node_that_dies_before_answering_is_logged_and_recording_goes_on(
@@ -282,7 +299,7 @@ def test_a_node_that_dies_before_answering_is_logged_and_recording_goes_on(
         [sys.executable, str(SILENT_SERVER), str(domain)],
         stdout=subprocess.PIPE,
         text=True,
-        env={**os.environ, **middleware_environment(), **env_for(domain)},
+        env={**os.environ, **short_lease_profile(tmp_path), **env_for(domain)},
     )
     recorder = start_recorder(tmp_path, domain, output=str(bag))
     try:
@@ -291,7 +308,7 @@ def test_a_node_that_dies_before_answering_is_logged_and_recording_goes_on(
         server.kill()
         server.wait(timeout=10)
         left = f"/{ParameterServer.NAME} left before its parameters were read"
-        # DDS drops a killed participant once its lease (20 s by default) runs out
+        # DDS drops a killed participant once its lease (LEASE s) runs out
         deadline = time.monotonic() + 60.0
         while left not in recorder.output():  # the log is a file: nothing to wait on but it
             assert time.monotonic() < deadline, recorder.output()
