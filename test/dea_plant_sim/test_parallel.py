@@ -44,11 +44,11 @@ def test_bad_settings_are_refused_with_the_reason() -> None:
 
 
 def test_an_unreachable_scheduler_is_a_runtime_error_naming_it() -> None:
-    """No cluster at the address: RuntimeError saying so, within the 10 s connect timeout."""
+    """No cluster at the address: RuntimeError saying so, once the connect timeout is over."""
     with pytest.raises(
         RuntimeError, match=r"cannot reach the Dask scheduler at tcp://127\.0\.0\.1"
     ):
-        ChunkedMap(np.multiply, (0.0,), scheduler="tcp://127.0.0.1:9")
+        ChunkedMap(np.multiply, (0.0,), scheduler="tcp://127.0.0.1:9", connect_timeout=1.0)
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")  # candidates that pull in

@@ -84,6 +84,7 @@ class ChunkedMap:
         shared: Arguments every chunk is scored with (sent to each worker once).
         workers: Local processes (1: this process).
         scheduler: A Dask scheduler's address; then ``workers`` is not used.
+        connect_timeout: s to wait for the scheduler to answer.
 
     Raises:
         ValueError: If ``workers`` < 1, or both are given.
@@ -98,6 +99,7 @@ class ChunkedMap:
         *,
         workers: int = 1,
         scheduler: str | None = None,
+        connect_timeout: float = 10.0,
     ) -> None:
         """Start the local processes, or connect to the cluster."""
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -112,7 +114,7 @@ class ChunkedMap:
         self._scattered: list[Any] = []
         self.parts = workers
         if scheduler is not None:
-            self._connect(scheduler)
+            self._connect(scheduler, connect_timeout)
         elif workers > 1:
             self._pool = ProcessPoolExecutor(
                 workers,
@@ -121,11 +123,11 @@ class ChunkedMap:
                 initargs=(fn, shared),
             )
 
-    def _connect(self, scheduler: str) -> None:
+    def _connect(self, scheduler: str, timeout: float) -> None:
         from distributed import Client  # only a cluster run needs Dask
 
         try:
-            self._client = Client(scheduler, timeout="10s")  # type: ignore[no-untyped-call]
+            self._client = Client(scheduler, timeout=f"{timeout}s")  # type: ignore[no-untyped-call]
         except (OSError, TimeoutError) as error:
             msg = f"cannot reach the Dask scheduler at {scheduler}: {error}"
             raise RuntimeError(msg) from error
