@@ -40,7 +40,7 @@ system: setup
 	@source env.sh && python -m pytest -m system
 
 quick: setup
-	@source env.sh && python -m pytest -n auto --dist loadscope -m "(not system or lockstep) and not wallclock"
+	@source env.sh && python -m pytest -n auto --dist loadscope -m "(not system or lockstep or no_loop) and not wallclock"
 
 compat: setup
 	@source env.sh && python -m pytest -n auto --dist loadscope -m "(not system and not wallclock) or compat"

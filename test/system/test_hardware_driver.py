@@ -547,6 +547,7 @@ def test_a_signal_stops_the_driver_at_zero_volts(tmp_path: Path, how: int) -> No
     assert "0 V sent, link closed" in driver.output()
 
 
+@pytest.mark.no_loop
 @pytest.mark.parametrize(
     ("params", "reason"),
     [

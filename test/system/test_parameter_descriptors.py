@@ -24,6 +24,8 @@ from dea_plant_sim.plant_sim_settings import PARAMETERS as PLANT_SIM_PARAMETERS
 
 from .harness import RosSide, env_for, new_domain_id, ros_side
 
+pytestmark = pytest.mark.no_loop  # parameters described, set and refused: no loop runs
+
 NUMERIC = (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_INTEGER)
 
 

@@ -19,6 +19,8 @@ from dea_interfaces.node_runtime import NodeStartError, declare_executor
 
 from .harness import env_for, new_domain_id, ros_side
 
+pytestmark = pytest.mark.no_loop  # nodes started, refused or changed: no loop runs
+
 REPO = Path(__file__).resolve().parents[2]
 
 

@@ -29,6 +29,7 @@ TEN_SECONDS = 10_000_000_000  # ns
 FRESH_VOLTAGE = 2000.0  # V
 
 
+@pytest.mark.no_loop
 @pytest.mark.parametrize(
     ("parameters", "reason"),
     [

@@ -219,6 +219,7 @@ def test_a_repeated_realtime_sweep_is_summarised_against_its_lockstep_run(
     )
 
 
+@pytest.mark.no_loop
 def test_repeating_lockstep_runs_is_refused() -> None:
     """Lockstep is deterministic: ``--repeat`` without the wall clock is refused with why."""
     done = sweep_cli("--repeat", "3", "--frequencies", "4", "--output", "/nonexistent/sweep")
@@ -303,6 +304,7 @@ def test_lockstep_runs_at_once_give_the_data_of_runs_one_at_a_time(tmp_path: Pat
     assert table == [line for line in done[3].stdout.splitlines() if line.startswith("| ")]
 
 
+@pytest.mark.no_loop
 def test_runs_at_once_on_the_wall_clock_are_refused() -> None:
     """``--jobs 2 --realtime`` is refused with why; so is ``--jobs 0``."""
     done = sweep_cli("--realtime", "--jobs", "2", "--output", "/nonexistent/sweep")
