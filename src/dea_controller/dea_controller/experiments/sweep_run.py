@@ -40,7 +40,7 @@ from dea_interfaces.contract import LOOP_TOPIC_TYPES, TRACKING_ERRORS_TOPIC
 
 # the loop's own topics: a stall on one fails the run; their last stamps mark its end
 WATCHED_TOPICS = (DISPLACEMENT, VOLTAGE_COMMAND, CONTROLLER_STATE)
-STATUS_PERIOD = 0.25  # s between the recorder's status reports during a sweep
+STATUS_PERIOD = 0.1  # s between the recorder's status reports during a sweep
 # s a wall-clock node's exit waits for its readers' acknowledgements (the nodes' default is 3):
 # the recorder, which yields the CPU to the loop, may be seconds behind when the run ends, and
 # what it has not acknowledged is lost with the publisher (over UDP: 18 % of a run with 1 s)
