@@ -12,3 +12,7 @@ export PATH="$venv/bin:$PATH"
   --base-paths "$repo/src" --build-base "$repo/build" --install-base "$repo/install" \
   "$@" \
   --cmake-args -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF
+# setuptools byte-compiles nothing where PYTHONDONTWRITEBYTECODE is set (colcon then says
+# "byte-compiling is disabled"): without .pyc files every node would compile its package again
+# at each start
+"$venv/bin/python" -m compileall -q "$repo/install"

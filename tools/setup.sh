@@ -70,7 +70,9 @@ if [ ! -f "$stamp" ] || ! cmp -s "$lock" "$stamp"; then
     say "installing requirements/lock.txt into .venv (uv)"
     # uv reads the CA bundle a machine gives pip (PIP_CERT), as pip does
     cert=${SSL_CERT_FILE:-${PIP_CERT:-}}
-    ${cert:+env SSL_CERT_FILE="$cert"} "$venv/bin/uv" pip install --quiet \
+    # --compile-bytecode: as pip does; where PYTHONDONTWRITEBYTECODE is set, nothing else writes
+    # the .pyc files, and every process would compile numpy, scipy and rclpy again at import
+    ${cert:+env SSL_CERT_FILE="$cert"} "$venv/bin/uv" pip install --quiet --compile-bytecode \
       --python "$venv/bin/python" -r "$lock"
   else
     say "uv could not be installed: installing requirements/lock.txt with pip"
