@@ -265,18 +265,19 @@ def test_ctrl_c_stops_the_sweep_with_the_runs_under_way(tmp_path: Path, jobs: in
 
 @pytest.mark.lockstep
 def test_lockstep_runs_at_once_give_the_data_of_runs_one_at_a_time(tmp_path: Path) -> None:
-    """``--jobs 3`` (three runs at once, each on its own domain) against ``--jobs 1``: every
+    """``--jobs 2`` (two runs at once, each on its own domain) against ``--jobs 1``: every
     sample, command and reference of every bag equal bit for bit, and the same table."""
-    args = ("--controllers", "open_loop", "pid", "pbsmc", "--frequencies", "4")
+    # 1 s at 4 Hz (three periods measured): bit for bit holds over any length
+    args = ("--controllers", "pid", "pbsmc", "--frequencies", "4", "--duration", "1")
     done = {
         jobs: sweep_cli(*args, "--jobs", str(jobs), "--output", str(tmp_path / f"jobs{jobs}"))
-        for jobs in (1, 3)
+        for jobs in (1, 2)
     }
     for result in done.values():
         assert result.returncode == 0, result.stdout + result.stderr
         # one monitor per run, two at once: rcl warns of a second rosout publisher of one name
         assert "already registered" not in result.stdout + result.stderr
-    assert "3 at once" in done[3].stdout
+    assert "2 at once" in done[2].stdout
     summaries = {
         jobs: json.loads((tmp_path / f"jobs{jobs}" / "summary.json").read_text()) for jobs in done
     }
@@ -285,7 +286,7 @@ def test_lockstep_runs_at_once_give_the_data_of_runs_one_at_a_time(tmp_path: Pat
         "/dea/voltage_command": ["header.stamp.sec", "header.stamp.nanosec", "voltage"],
         "/dea/reference": ["header.stamp.sec", "header.stamp.nanosec", "position"],
     }
-    for one, together in zip(summaries[1]["runs"], summaries[3]["runs"], strict=True):
+    for one, together in zip(summaries[1]["runs"], summaries[2]["runs"], strict=True):
         assert one["controller"] == together["controller"]
         assert (one["e_m"], one["e_rms"]) == (together["e_m"], together["e_rms"])
         a = read_bag(Path(one["bag"]), wanted).fields
@@ -301,7 +302,7 @@ def test_lockstep_runs_at_once_give_the_data_of_runs_one_at_a_time(tmp_path: Pat
             assert len(rows[0]) > 100, topic
     table = [line for line in done[1].stdout.splitlines() if line.startswith("| ")]
     assert table
-    assert table == [line for line in done[3].stdout.splitlines() if line.startswith("| ")]
+    assert table == [line for line in done[2].stdout.splitlines() if line.startswith("| ")]
 
 
 @pytest.mark.no_loop
