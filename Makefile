@@ -43,7 +43,7 @@ quick: setup
 	@source env.sh && python -m pytest -n auto --dist loadscope -m "(not system or lockstep or no_loop) and not wallclock"
 
 compat: setup
-	@source env.sh && python -m pytest -n auto --dist loadscope -m "(not system and not wallclock) or compat"
+	@source env.sh && python -m pytest -n auto --dist loadscope --durations=30 -m "(not system and not wallclock) or compat"
 
 bench: setup
 	@source env.sh && python bench/timer_floor.py && python bench/loop_bench.py && python bench/blas_threads_bench.py && python bench/bag_metrics_bench.py && python bench/delay_robustness.py && python bench/reference_lead.py && python bench/reliability.py && python bench/rig_swap_bench.py && python bench/play_bench.py && python bench/batch_bench.py && python bench/batch_loop_bench.py && python bench/tuning_bench.py

@@ -7,9 +7,12 @@ import pytest
 
 from dea_controller.analysis.metrics import tracking_errors, whole_periods
 from dea_controller.laws import OpenLoopController, PbsmcController, PidController
+from dea_controller.laws.catalogue import PBSMC
 from dea_controller.laws.pbsmc import DEFAULT_PBSMC_GAINS
 from dea_controller.laws.pid import DEFAULT_PID_GAINS, OutputLimits
+from dea_controller.loop.batch_loop import simulate_batch
 from dea_controller.loop.closed_loop import simulate
+from dea_controller.loop.law_builders import build_batch_controller
 from dea_controller.loop.reference import SineTrajectory
 from dea_controller.loop.voltage_map import VoltageMap
 from dea_plant_sim.model import DeaModelParams, quasi_static_voltage
@@ -205,27 +208,33 @@ def test_a_latency_draw_no_loop_can_have_is_refused_with_the_sample(draw: float)
         simulate(pbsmc(), SINE, 0.01, latency=lambda: draw)
 
 
-def dropout(start: int, length: int):  # type: ignore[no-untyped-def]
-    """A latency sampler: samples ``start`` .. ``start + length - 1`` never answered, the
-    rest answered 0.5 ms after their stamp (a sensor or device that stopped sampling)."""
-    count = iter(range(10**9))
-    return lambda: None if start <= next(count) < start + length else 0.5e-3
-
-
 def test_a_five_sample_dropout_at_any_phase_costs_pbsmc_little() -> None:
     """Five samples missed anywhere in the second or third period, the law stepping over the
-    gap: PBSMC at its defaults stays within 1.5x its undisturbed e_m and 1.1x its e_rms at
-    1 Hz (measured: 1.25x and 1.01x at the worst phase)."""
-    sine = SineTrajectory(AMPLITUDE, 1.5e-4, 1.0)
-
-    def run(latency=None):  # type: ignore[no-untyped-def]
-        record = simulate(pbsmc(), sine, 3.0, latency=latency)
-        window = whole_periods(record.time, 1.0)
-        return record, tracking_errors(record.measurement[window], record.reference[window])
-
-    _, undisturbed = run()
-    for start in range(1000, 3000, 167):
-        record, e = run(dropout(start, 5))
-        assert not record.answered[start : start + 5].any()
+    gap: PBSMC at its node's defaults stays within 1.5x its undisturbed e_m and 1.1x its e_rms
+    at 1 Hz (measured: 1.18x and 1.005x at the worst phase). The undisturbed loop and the 12
+    phases run as one batch (each loop as its one-at-a-time run: test_batch_loop)."""
+    starts = list(range(1000, 3000, 167))
+    n = 3001  # 3 s at 1 kHz, both ends
+    latency = np.full((1 + len(starts), n), 0.5e-3)
+    for row, start in enumerate(starts, 1):
+        latency[row, start : start + 5] = np.nan  # never answered
+    loops = latency.shape[0]
+    record = simulate_batch(
+        build_batch_controller(PBSMC, [{}] * loops),
+        SineTrajectory(AMPLITUDE, 1.5e-4, 1.0),
+        3.0,
+        [DeaModelParams()] * loops,
+        latency=latency,
+    )
+    window = whole_periods(record.time, 1.0)
+    errors = [
+        tracking_errors(record.measurement[i][window], record.reference[i][window])
+        for i in range(loops)
+    ]
+    undisturbed = errors[0]
+    assert record.answered[0].all()
+    for row, start in enumerate(starts, 1):
+        e = errors[row]
+        assert not record.answered[row, start : start + 5].any()
         assert e.max_error_percent <= 1.5 * undisturbed.max_error_percent, start
         assert e.rms_error_percent <= 1.1 * undisturbed.rms_error_percent, start
