@@ -244,7 +244,8 @@ def test_the_command_line_writes_a_parameter_file_for_the_node(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """--quick: tuned on the 4 Hz lockstep case; the gains go to a parameter file for the node,
-    and both the training and a held-out case are scored for the defaults and the result."""
+    and both the training and the shortest held-out case are scored for the defaults and the
+    result."""
     out = tmp_path / "pid.yaml"
     args = ["pid", "--quick", "--maxiter", "1", "--popsize", "2", "--output", str(out)]
     assert main(args) == 0
@@ -253,7 +254,7 @@ def test_the_command_line_writes_a_parameter_file_for_the_node(
     printed = capsys.readouterr().out
     assert "| sine 4 Hz, lockstep |" in printed
     assert "held-out cases:" in printed
-    assert "| sine 0.2 Hz, lockstep |" in printed
+    assert "| sine 4 Hz, perturbed plant, lockstep |" in printed  # the shortest held out
     assert "latency draws the search never saw (seeds 10-19)" in printed
     assert "scores: the worst of each case's draws" in printed
     assert "training (worst)" in printed

@@ -65,7 +65,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--output", type=Path, default=None, help="parameter file (default <kind>_gains.yaml)"
     )
     parser.add_argument(
-        "--quick", action="store_true", help="tune on the 4 Hz lockstep case only (a smoke test)"
+        "--quick",
+        action="store_true",
+        help="tune on the 4 Hz lockstep case only, score the shortest held-out case (a smoke test)",
     )
     parser.add_argument(
         "--start",
@@ -150,7 +152,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print("\ntraining cases:\n" + score_table(args.kind, gain_sets, training, statistic), end="")
     held_out = held_out_cases()
     if args.quick:
-        held_out = held_out[:1]
+        held_out = [min(held_out, key=lambda c: c.period * (c.periods + 1) * len(c.seeds))]
     print("\nheld-out cases:\n" + score_table(args.kind, gain_sets, held_out, statistic), end="")
     fresh = f"seeds {FRESH_SEEDS[0]}-{FRESH_SEEDS[-1]}"
     print(f"\nworst case on {len(FRESH_SEEDS)} latency draws the search never saw ({fresh}):")
