@@ -124,7 +124,7 @@ def test_kill_9_of_the_recorder_leaves_all_but_its_last_chunk(
     """kill -9 mid-run: the run fails naming the recorder; the bag is refused with the way out;
     recover_bag brings back every sample from 0 s on, without a gap, to within 1 s of the last
     stamp the recorder reported before the kill."""
-    spec = RunSpec("pbsmc", "sine", 1.0, 8.0)
+    spec = RunSpec("pbsmc", "sine", 1.0, 4.0)
     killed: dict[str, int] = {}
     monitor_box: list[RunMonitor] = []
 

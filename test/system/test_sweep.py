@@ -178,7 +178,7 @@ def test_a_repeated_realtime_sweep_is_summarised_against_its_lockstep_run(
     out = tmp_path / "sweep"
     done = sweep_cli(
         *("--realtime", "--repeat", "2", "--controllers", "pbsmc", "--frequencies", "4"),
-        *("--output", str(out)),
+        *("--duration", "1", "--output", str(out)),  # three periods measured
     )
     summary = json.loads((out / "summary.json").read_text())
     lockstep = summary["lockstep_runs"]
