@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 .DEFAULT_GOAL := help
 
-.PHONY: help setup build run test lint unit system quick compat bench lock clean
+.PHONY: help setup build run test lint unit system quick compat firmware bench lock clean
 
 help:
 	@echo "make run     setup if needed, then the paper's Table 3 sweep, one MCAP bag per run,"
@@ -14,6 +14,8 @@ help:
 	@echo "make lint    ruff and mypy only"
 	@echo "make quick   the unit tests and the system tests on the simulated clock (nothing timed)"
 	@echo "make compat  the unit tests and one lockstep sweep: what CI runs on the other CPythons"
+	@echo "make firmware  the firmware's C core on this host: its unit tests (ASan, UBSan), cppcheck,"
+	@echo "             and the library the host's Python loads (build/firmware/)"
 	@echo "make bench   the benchmarks (the machine's bare timer, loop speed and timing, BLAS threads, bag metrics, delay robustness, the reference lead, the rig's reliability, the rig swap, play, batched simulation, the gain search);"
 	@echo "             each writes its figures, with the floor measured beside them, to bench/results/<name>.json and .md"
 	@echo "make lock    re-pin requirements/lock.txt from requirements/requirements.in"
@@ -44,6 +46,9 @@ quick: setup
 
 compat: setup
 	@source env.sh && python -m pytest -n auto --dist loadscope --durations=30 -m "(not system and not wallclock) or compat"
+
+firmware:
+	@tools/firmware.sh
 
 bench: setup
 	@source env.sh && python bench/timer_floor.py && python bench/loop_bench.py && python bench/blas_threads_bench.py && python bench/bag_metrics_bench.py && python bench/delay_robustness.py && python bench/reference_lead.py && python bench/reliability.py && python bench/rig_swap_bench.py && python bench/play_bench.py && python bench/batch_bench.py && python bench/batch_loop_bench.py && python bench/tuning_bench.py

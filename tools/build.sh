@@ -16,3 +16,5 @@ export PATH="$venv/bin:$PATH"
 # "byte-compiling is disabled"): without .pyc files every node would compile its package again
 # at each start
 "$venv/bin/python" -m compileall -q "$repo/install"
+# the firmware core for the host's Python (build/firmware/libdea_device.so, through ctypes)
+make -s -C "$repo/src/dea_hardware/firmware" lib

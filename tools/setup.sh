@@ -21,6 +21,27 @@ if [ ${#missing[@]} -gt 0 ]; then
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq cmake build-essential
 fi
 
+# 1b. The firmware core's host tools (src/dea_hardware/firmware): cmocka for its unit tests and
+#     cppcheck, from Debian where apt-get is there; said so where it is not (make firmware and
+#     make test then say what they skip). CI's set-ups run at once: apt waits for the lock.
+cmocka_found() {
+  printf '#include <stdarg.h>\n#include <stddef.h>\n#include <setjmp.h>\n#include <cmocka.h>\n' |
+    cc -E -x c - >/dev/null 2>&1
+}
+firmware_missing=()
+cmocka_found || firmware_missing+=(libcmocka-dev)
+command -v cppcheck >/dev/null 2>&1 || firmware_missing+=(cppcheck)
+if [ ${#firmware_missing[@]} -gt 0 ]; then
+  if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+    say "installing Debian packages for the firmware's host tests: ${firmware_missing[*]}"
+    apt-get -o DPkg::Lock::Timeout=300 update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=300 install -y -qq \
+      --no-install-recommends "${firmware_missing[@]}"
+  else
+    say "no apt-get (as root) here: install ${firmware_missing[*]} for the firmware's host tests"
+  fi
+fi
+
 # 2. The interpreter: PYTHON= if given; else the one .venv already has; else python3 if it is a
 #    supported CPython, else the newest supported one found (the ros-jazzy-* wheels are built for
 #    each of tools/find_python.sh's versions).

@@ -17,6 +17,8 @@ ruff check src testkit test bench tools
 ruff format --check src testkit test bench tools
 echo "[test] mypy"
 mypy
+echo "[test] firmware: the C core's unit tests (ASan, UBSan) and cppcheck"
+tools/firmware.sh test check
 # Two phases. First every test whose data do not depend on the machine's timing (the ROS-free
 # and the lockstep tests, and the system tests that close no loop), on every core
 # (pytest-xdist, a module to a worker, so that its fixtures run once; each worker on ROS
