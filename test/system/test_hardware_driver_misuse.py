@@ -114,8 +114,9 @@ def test_commands_stamped_10_s_off_at_1_khz_leave_zero_volts_and_are_counted_by_
 
 
 def recorded_bag(workdir: Path) -> Path:
-    """A 3 s realtime run of this project's loop (reference, PBSMC, plant_sim, recorder)."""
-    spec = RunSpec("pbsmc", "sine", 1.0, 3.0)  # the metrics need a whole period after 1 s
+    """A 1 s realtime run of this project's loop (reference, PBSMC, plant_sim, recorder) at 4 Hz:
+    three whole periods after the first for its metrics, and over a thousand commands."""
+    spec = RunSpec("pbsmc", "sine", 0.25, 1.0)  # period, duration (s)
     (result,) = run_sweep(
         [spec], workdir, SweepOptions(mode="realtime"), domain_base=new_domain_id()
     )
