@@ -1,7 +1,7 @@
 # The firmware's portable core, built and tested on the host (POSIX): `make -C <this folder>`,
 # or `make firmware` at the top of the repository. Output under $(BUILD).
 #
-#   make test    the core's unit tests (cmocka), under ASan and UBSan
+#   make test    the core's unit tests (cmocka; test/test_*.c), under ASan and UBSan
 #   make lib     libdea_device.so: the core for the host's Python (ctypes)
 #   make check   cppcheck over the core
 #   make all     all three
@@ -20,11 +20,13 @@ all: test lib check
 $(BUILD):
 	mkdir -p $@
 
-$(BUILD)/test_core: $(CORE) $(HEADERS) test/test_core.c | $(BUILD)
-	$(CC) $(CFLAGS_CORE) -O1 -g $(SANITIZE) $(CORE) test/test_core.c -lcmocka -o $@
+TESTS = $(patsubst test/%.c,$(BUILD)/%,$(wildcard test/test_*.c))
 
-test: $(BUILD)/test_core
-	$(BUILD)/test_core
+$(BUILD)/test_%: $(CORE) $(HEADERS) test/test_%.c | $(BUILD)
+	$(CC) $(CFLAGS_CORE) -O1 -g $(SANITIZE) $(CORE) test/test_$*.c -lcmocka -o $@
+
+test: $(TESTS)
+	@for t in $(TESTS); do $$t || exit 1; done
 
 $(BUILD)/libdea_device.so: $(CORE) $(HEADERS) host/ctypes_api.c | $(BUILD)
 	$(CC) $(CFLAGS_CORE) -O2 -fPIC -shared $(CORE) host/ctypes_api.c -o $@
