@@ -24,13 +24,7 @@ fi
 # 1b. The firmware core's host tools (src/dea_hardware/firmware): cmocka for its unit tests and
 #     cppcheck, from Debian where apt-get is there; said so where it is not (make firmware and
 #     make test then say what they skip). CI's set-ups run at once: apt waits for the lock.
-cmocka_found() {
-  printf '#include <stdarg.h>\n#include <stddef.h>\n#include <setjmp.h>\n#include <cmocka.h>\n' |
-    cc -E -x c - >/dev/null 2>&1
-}
-firmware_missing=()
-cmocka_found || firmware_missing+=(libcmocka-dev)
-command -v cppcheck >/dev/null 2>&1 || firmware_missing+=(cppcheck)
+mapfile -t firmware_missing < <("$repo/tools/firmware.sh" --missing)
 if [ ${#firmware_missing[@]} -gt 0 ]; then
   if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
     say "installing Debian packages for the firmware's host tests: ${firmware_missing[*]}"
