@@ -28,6 +28,7 @@ setup(
             f"pbsmc_controller = {PACKAGE}.nodes.pbsmc_controller_node:main",
             f"pid_controller = {PACKAGE}.nodes.pid_controller_node:main",
             f"open_loop_controller = {PACKAGE}.nodes.open_loop_controller_node:main",
+            f"composed_loop = {PACKAGE}.nodes.composed_loop:main",
             f"recorder = {PACKAGE}.recording.recorder_node:main",
             f"tracking_monitor = {PACKAGE}.analysis.tracking_monitor_node:main",
             f"live_view = {PACKAGE}.analysis.live_view_node:main",

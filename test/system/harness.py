@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 from rclpy.qos import QoSProfile
 
 from dea_controller.experiments.processes import NodeProcess, find_executable
@@ -267,45 +268,64 @@ def run_loop(
     controller_params: Mapping[str, object] | None = None,
     stall_timeout: float = 60.0,
     listen_to: tuple[str, ...] = ALL_TOPICS,
+    composed: bool = False,
 ) -> LoopRun:
     """plant_sim + reference_generator (sine) + a controller until ``sim_seconds`` of samples,
-    or until ``stall_timeout`` s pass without a message on the topics listened to."""
+    or until ``stall_timeout`` s pass without a message on the topics listened to.
+
+    ``composed``: the three as nodes of one process (``composed_loop``), each with the
+    parameters it would have alone (a parameter file with a section per node).
+    """
     domain = new_domain_id()
     env = env_for(domain)
     sim = mode == "lockstep"
     stats = workdir / f"{controller}_{frequency}_{mode}_stats.json"
     end_ns = round(sim_seconds * 1e9)
+    controller_node = CONTROLLER_EXECUTABLES[controller]
+    reference = {
+        "use_sim_time": sim,
+        "frequency": frequency,
+        # on the wall clock the trajectory starts with the generator, before the loop does:
+        # let it run until stopped
+        "duration": sim_seconds + 0.05 if sim else 0.0,
+        **(reference_params or {}),
+    }
+    control = {"use_sim_time": sim, **(controller_params or {})}
+    # the plant starts sampling only once the controller and the listener subscribe to it:
+    # the listener sees the loop from its first sample
+    subscribers = 2 if DISPLACEMENT_TOPIC in listen_to else 1
+    plant = {"mode": mode, "stats_file": str(stats), "wait_for_subscribers": subscribers}
+    plant.update(plant_params or {})
     with ros_side(domain, listen_to) as side:
 
-        def start(package: str, executable: str, params: Mapping[str, object]) -> NodeProcess:
+        def start(
+            package: str, executable: str, params: Mapping[str, object], **how: Any
+        ) -> NodeProcess:
             log = workdir / f"{executable}_{domain}.log"
-            return NodeProcess(package, executable, params, log_path=log, env=env)
+            return NodeProcess(package, executable, params, log_path=log, env=env, **how)
 
-        nodes = [
-            start(
-                "dea_controller",
-                "reference_generator",
-                {
-                    "use_sim_time": sim,
-                    "frequency": frequency,
-                    # on the wall clock the trajectory starts with the generator, before the
-                    # loop does: let it run until stopped
-                    "duration": sim_seconds + 0.05 if sim else 0.0,
-                    **(reference_params or {}),
-                },
-            ),
-            start(
-                "dea_controller",
-                CONTROLLER_EXECUTABLES[controller],
-                {"use_sim_time": sim, **(controller_params or {})},
-            ),
-        ]
-        # The listener must see the loop from its first sample: the plant starts sampling only
-        # once the controller and the listener subscribe to it.
-        side.wait_for_publishers([t for t in listen_to if t != DISPLACEMENT_TOPIC])
-        subscribers = 2 if DISPLACEMENT_TOPIC in listen_to else 1
-        plant = {"mode": mode, "stats_file": str(stats), "wait_for_subscribers": subscribers}
-        nodes.append(start("dea_plant_sim", "plant_sim", {**plant, **(plant_params or {})}))
+        if composed:
+            sections = {"reference_generator": reference, controller_node: control}
+            sections["plant_sim"] = plant
+            params = workdir / f"composed_loop_{domain}.yaml"
+            params.write_text(
+                yaml.safe_dump({n: {"ros__parameters": dict(v)} for n, v in sections.items()})
+            )
+            arguments = ("--controller", controller, "--plant", "sim")
+            names = list(sections)
+            nodes = [
+                start(
+                    "dea_controller", "composed_loop", {}, params_file=params, arguments=arguments
+                )
+            ]
+        else:
+            nodes = [
+                start("dea_controller", "reference_generator", reference),
+                start("dea_controller", controller_node, control),
+            ]
+            names = ["reference_generator", controller_node, "plant_sim"]
+            side.wait_for_publishers([t for t in listen_to if t != DISPLACEMENT_TOPIC])
+            nodes.append(start("dea_plant_sim", "plant_sim", plant))
         try:
             if sim:
                 finished = side.listener.wait_while_progressing(
@@ -319,7 +339,8 @@ def run_loop(
         finally:
             for node in reversed(nodes):  # the plant first: no samples sent into a dying loop
                 node.stop()
-        logs = {node.name: node.output() for node in nodes}
+        # by node: a composed process's output is each of its nodes'
+        logs = {name: nodes[min(i, len(nodes) - 1)].output() for i, name in enumerate(names)}
     import json
 
     return LoopRun(

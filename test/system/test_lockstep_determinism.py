@@ -28,7 +28,7 @@ SECONDS = 1.5
 
 
 def lockstep_run(
-    tmp_path: Path, reference_lead: float = 0.0
+    tmp_path: Path, reference_lead: float = 0.0, *, composed: bool = False
 ) -> tuple[list[tuple[int, float]], list[tuple[int, float]]]:
     run = run_loop(
         tmp_path,
@@ -38,6 +38,7 @@ def lockstep_run(
         plant_params=NOISE,
         reference_params={"publish_rate": 1000.0},
         controller_params={"reference_lead": reference_lead},
+        composed=composed,
     )
     assert run.finished, run.logs
     end = round(SECONDS * 1e9)
@@ -47,22 +48,25 @@ def lockstep_run(
     return displacement, command
 
 
-def test_two_lockstep_runs_give_identical_data(tmp_path: Path) -> None:
-    """Same parameters (noise included, seeded): every sample and command equal, bit for bit."""
+def test_lockstep_runs_give_identical_data_in_three_processes_and_in_one(tmp_path: Path) -> None:
+    """Same parameters (noise included, seeded): every sample and command equal, bit for bit,
+    in two runs of the nodes as three processes, and in a run of them composed in one."""
     runs = []
-    for name in ("first", "second"):
+    for name, composed in (("first", False), ("second", False), ("composed", True)):
         (tmp_path / name).mkdir()
-        runs.append(lockstep_run(tmp_path / name))
+        runs.append(lockstep_run(tmp_path / name, composed=composed))
     assert runs[0] == runs[1]
+    assert runs[2] == runs[0]
 
 
 @pytest.mark.parametrize("reference_lead", [0.0, 0.003])
 def test_lockstep_nodes_compute_exactly_the_ros_free_loop(
     tmp_path: Path, reference_lead: float
 ) -> None:
-    """plant_sim + reference_generator + pbsmc_controller over DDS == closed_loop.simulate(),
-    with the controller's reference_lead too (the law given x_d 3 ms ahead, in both)."""
-    displacement, command = lockstep_run(tmp_path, reference_lead)
+    """plant_sim + reference_generator + pbsmc_controller over DDS (composed in one process:
+    the first test ties it to three) == closed_loop.simulate(), with the controller's
+    reference_lead too (the law given x_d 3 ms ahead, in both)."""
+    displacement, command = lockstep_run(tmp_path, reference_lead, composed=True)
     record = simulate(
         PbsmcController(DEFAULT_PBSMC_GAINS, lower_bound=0.0),  # as the node: 0 V = 0 N
         SineTrajectory(1.0e-4, 1.5e-4, 1.0),
@@ -81,7 +85,7 @@ def test_lockstep_nodes_under_a_push_an_e_stop_and_dropouts_compute_the_ros_free
     """plant_sim's push_*, estop_* and dropout_* parameters do in the nodes' loop what the
     regimes' EventPlant and dropouts do in the ROS-free one: the samples taken (none in a
     silence), and every one and its command, equal bit for bit (noise-free: a silent sample
-    draws none)."""
+    draws none). The nodes are composed in one process."""
     disturbances = Disturbances(
         push_force=-3e-3,
         push_start=0.3,
@@ -99,6 +103,7 @@ def test_lockstep_nodes_under_a_push_an_e_stop_and_dropouts_compute_the_ros_free
         sim_seconds=SECONDS,
         plant_params={"sensor_noise_std": 0.0, **asdict(disturbances)},
         reference_params={"publish_rate": 1000.0},
+        composed=True,
     )
     assert run.finished, run.logs
     end = round(SECONDS * 1e9)

@@ -1,7 +1,8 @@
 """Table 3 in simulation: each controller, 0.1-4 Hz, lockstep, computed from the topics.
 
-plant_sim (lockstep, 1 kHz) + reference_generator (sine) + one controller, three processes over
-DDS. e_m and e_rms (eq. 17) come from what the test process received: the dea/displacement
+plant_sim (lockstep, 1 kHz) + reference_generator (sine) + one controller over DDS, composed
+in one process (``composed_loop``; test_lockstep_determinism ties it to three processes).
+e_m and e_rms (eq. 17) come from what the test process received: the dea/displacement
 samples against the reference the controller reported for the same stamps on
 dea/controller_state (checked against dea/reference where both have a sample), over the whole
 periods after the first. They are held to the ROS-free loop of the same law and plant
@@ -46,7 +47,11 @@ def periods_of(frequency: float) -> int:
 def measure(tmp_path: Path, controller: str, frequency: float) -> TrackingErrors:
     periods = periods_of(frequency)
     run = run_loop(
-        tmp_path, controller=controller, frequency=frequency, sim_seconds=periods / frequency
+        tmp_path,
+        controller=controller,
+        frequency=frequency,
+        sim_seconds=periods / frequency,
+        composed=True,
     )
     assert run.finished, f"the loop did not reach its end; logs: {run.logs}"
     t, displacement, reference = run.aligned()

@@ -13,7 +13,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 
 import rclpy
@@ -26,7 +26,7 @@ from rcl_interfaces.msg import (
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterValueException, ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -63,6 +63,7 @@ __all__ = [
     "parameter_descriptor",
     "refuse_invalid",
     "run_node",
+    "run_nodes",
     "spin_until",
     "write_stats_file",
 ]
@@ -142,14 +143,18 @@ def refuse_invalid(
 def write_stats_file(node: Node, stats: Mapping[str, object]) -> None:
     """Write a loop's statistics as JSON at the node's ``stats_file`` parameter; log failures.
 
-    An empty ``stats_file`` writes nothing. A file that cannot be written is logged, not raised:
-    the node is exiting, and its other work (a bag, 0 V on a rig) must not be cut short by it.
+    Beside ``stats``: the process's id and the CPU time it has used so far (s, every thread;
+    nodes composed in one process share both), so that a loop's CPU can be summed over its
+    processes. An empty ``stats_file`` writes nothing. A file that cannot be written is
+    logged, not raised: the node is exiting, and its other work (a bag, 0 V on a rig) must not
+    be cut short by it.
     """
     path = str(node.get_parameter(STATS_FILE_PARAMETER).value)
     if not path:
         return
+    record = {**stats, "pid": os.getpid(), "process_cpu_time": time.process_time()}
     try:
-        Path(path).write_text(json.dumps(stats, indent=2) + "\n", encoding="utf-8")
+        Path(path).write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
     except OSError as error:
         node.get_logger().error(f"could not write stats_file {path}: {error}")
 
@@ -263,8 +268,8 @@ def declare_executor(node: Node) -> str:
     return kind
 
 
-def spin_until(node: Node, kind: str, stopped: Callable[[], bool]) -> None:
-    """Run ``node``'s callbacks on the ``kind`` executor until ``stopped()``.
+def _executor(kind: str, nodes: Sequence[Node]) -> tuple[Executor, Callable[[], None]]:
+    """An executor of ``kind`` with ``nodes`` on it, and its spin step.
 
     ``EventsExecutor`` (rclpy.experimental, a C++ executor) does the wait and the dispatch
     without rebuilding a wait set per callback; measured here, a bare ping-pong makes 40-60 %
@@ -272,45 +277,91 @@ def spin_until(node: Node, kind: str, stopped: Callable[[], bool]) -> None:
     rclpy 7.1.6, its ``spin_once()`` without one never returns (even with a timer firing),
     and its ``spin()`` does not return once the context is shut down (it loops at 100 % CPU),
     so a node spun either way could not be stopped. With a timeout it returns after each
-    callback, or after the timeout, and the stop request is seen within ``_STOP_POLL`` s.
+    callback, or after the timeout, and a stop request is seen within ``_STOP_POLL`` s.
     """
+    context = nodes[0].context
     if kind == "events":
-        events = EventsExecutor(context=node.context)
-        events.add_node(node)
-        while not stopped():
-            events.spin_once(timeout_sec=_STOP_POLL)
-        events.shutdown()
-        return
+        events = EventsExecutor(context=context)
+        for node in nodes:
+            events.add_node(node)
+        return events, lambda: events.spin_once(timeout_sec=_STOP_POLL)
     # One steady timer wakes the executor every _STOP_POLL s, so that a signal's handler
-    # runs even in an idle node (it runs only when the wait returns). Not spin_once with a
+    # runs even in an idle process (it runs only when the wait returns). Not spin_once with a
     # timeout: SingleThreadedExecutor creates a timer for every such call, i.e. for every
     # message.
-    node.create_timer(_STOP_POLL, lambda: None, clock=Clock(clock_type=ClockType.STEADY_TIME))
-    executor = SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
+    nodes[0].create_timer(_STOP_POLL, lambda: None, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    executor = SingleThreadedExecutor(context=context)
+    for node in nodes:
+        executor.add_node(node)
+    return executor, executor.spin_once
+
+
+def spin_until(node: Node, kind: str, stopped: Callable[[], bool]) -> None:
+    """Run ``node``'s callbacks on the ``kind`` executor until ``stopped()``."""
+    executor, spin_once = _executor(kind, [node])
     while not stopped():
-        executor.spin_once()
+        spin_once()
+    executor.shutdown()
+
+
+def _shared_executor(nodes: Sequence[Node]) -> str:
+    """The executor the nodes of one process share: each node's ``executor``, all the same."""
+    kinds = {node.get_name(): declare_executor(node) for node in nodes}
+    if len(set(kinds.values())) > 1:
+        named = ", ".join(f"{name} {kind}" for name, kind in kinds.items())
+        msg = f"the nodes of one process share one executor; their {EXECUTOR_PARAMETER}s differ: "
+        msg += named
+        raise NodeStartError(msg)
+    return next(iter(kinds.values()))
+
+
+def _realtime_priority(node: Node) -> int:
+    if not node.has_parameter(REALTIME_PRIORITY_PARAMETER):
+        return 0
+    return int(node.get_parameter(REALTIME_PRIORITY_PARAMETER).value)
+
+
+def _retire(node: Node) -> None:
+    """A node's end, as its process's exit would be: acknowledgements, then destroyed."""
+    if rclpy.ok(context=node.context):
+        _wait_for_acknowledgements(node)
+    node.destroy_node()
 
 
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     """Init rclpy, build the node, spin it until SIGINT/SIGTERM; return the exit status.
 
-    The process's BLAS runs one thread (:func:`~dea_interfaces.blas_threads.limit_blas_threads`).
+    :func:`run_nodes` with one node: see there.
+    """
+    return run_nodes([make_node], args)
 
-    A node that is done (a run of finite duration) sets its ``finished`` attribute; it is then
-    stopped as on a signal (with ``acknowledge_on_exit``, once its publishers' last messages are
-    acknowledged).
 
-    SIGINT and SIGTERM stop the node between callbacks, never inside one (rclpy's own handler
-    raises KeyboardInterrupt wherever the main thread is, which could cut a callback between two
-    publications, e.g. a command sent and its state not): the handler only flags the request and
-    the spin loop ends within ``_STOP_POLL`` s.
+def run_nodes(makers: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
+    """Init rclpy, build the nodes, spin them on one executor until the end; the exit status.
+
+    One node per process is the suite's usual layout; several (composition, as ROS 2's
+    component containers do it) share the process's context, its executor (every node's
+    ``executor`` parameter must name the same one) and its scheduling (SCHED_FIFO at the
+    highest ``realtime_priority`` a node asks for). The process's BLAS runs one thread
+    (:func:`~dea_interfaces.blas_threads.limit_blas_threads`).
+
+    A node that is done (a run of finite duration) sets its ``finished`` attribute. The last
+    node of ``makers`` is the process's run (the loop's actuator, in a composed loop): once it
+    is finished, every node is stopped as on a signal, the last first. Another node that
+    finishes before it is taken off the executor and destroyed at once, as its own process
+    would exit. A node stopped or destroyed with ``acknowledge_on_exit`` first waits until its
+    publishers' last messages are acknowledged.
+
+    SIGINT and SIGTERM stop the nodes between callbacks, never inside one (rclpy's own handler
+    raises KeyboardInterrupt wherever the main thread is, which could cut a callback between
+    two publications, e.g. a command sent and its state not): the handler only flags the
+    request and the spin loop ends within ``_STOP_POLL`` s.
 
     A node that refuses its parameters (``ValueError``, :class:`NodeStartError` or an rclpy
     ``ParameterException``, e.g. an integer for a float parameter, from its constructor) exits
-    with status 2 after printing the reason on stderr. A node that cannot go on (the recorder
-    on a full disk) sets ``failure`` to the reason and ``finished``: it is stopped the same
-    way, then the process exits with status 1 after printing the reason on stderr.
+    the process with status 2 after printing the reason on stderr. A node that cannot go on
+    (the recorder on a full disk) sets ``failure`` to the reason and ``finished``: the process
+    is stopped the same way, then exits with status 1 after printing the reason on stderr.
     """
     stop = threading.Event()
     previous = {
@@ -319,34 +370,48 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
     }
     limit_blas_threads()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node: Node | None = None
+    nodes: list[Node] = []  # those not destroyed yet
+    retired: list[Node] = []
     try:
         try:
-            node = make_node()
-            kind = declare_executor(node)
-            declare_exit_ack_timeout(node)
-            apply_realtime_priority(node)
+            for make in makers:
+                nodes.append(make())
+            kind = _shared_executor(nodes)
+            for node in nodes:
+                declare_exit_ack_timeout(node)
+            apply_realtime_priority(max(nodes, key=_realtime_priority))
         except (ValueError, NodeStartError, ParameterException) as error:
             # only start-up refusals: an exception in a callback is a bug and shows its trace
             print(f"[FATAL] {error}", file=sys.stderr)
             return 2
-        spin_until(
-            node,
-            kind,
-            lambda: stop.is_set() or not rclpy.ok() or bool(getattr(node, "finished", False)),
-        )
+        executor, spin_once = _executor(kind, nodes)
+        run = nodes[-1]
+        while not (stop.is_set() or not rclpy.ok() or _done(run)):
+            spin_once()
+            if any(getattr(node, "failure", None) for node in nodes):
+                break
+            for node in [n for n in nodes[:-1] if _done(n)]:
+                executor.remove_node(node)
+                nodes.remove(node)
+                retired.append(node)
+                _retire(node)
+        executor.shutdown()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
-            if rclpy.ok():
-                _wait_for_acknowledgements(node)
-            node.destroy_node()
+        while nodes:
+            node = nodes.pop()
+            retired.append(node)
+            _retire(node)
         rclpy.try_shutdown()
         for signum, handler in previous.items():
             signal.signal(signum, handler)
-    failure = getattr(node, "failure", None)
+    failure = next((f for node in retired if (f := getattr(node, "failure", None))), None)
     if failure:
         print(f"[FATAL] {failure}", file=sys.stderr)
         return 1
     return 0
+
+
+def _done(node: Node) -> bool:
+    return bool(getattr(node, "finished", False))
