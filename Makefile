@@ -27,7 +27,7 @@ setup:
 build: setup
 
 run: setup
-	@source env.sh && ros2 run dea_controller sweep $(ARGS)
+	@source env.sh && ros2 run dea_controller sweep --compose $(ARGS)
 
 test: setup
 	@tools/test.sh
@@ -51,7 +51,7 @@ firmware:
 	@tools/firmware.sh
 
 bench: setup
-	@source env.sh && python bench/timer_floor.py && python bench/loop_bench.py && python bench/blas_threads_bench.py && python bench/bag_metrics_bench.py && python bench/delay_robustness.py && python bench/reference_lead.py && python bench/reliability.py && python bench/rig_swap_bench.py && python bench/play_bench.py && python bench/batch_bench.py && python bench/batch_loop_bench.py && python bench/tuning_bench.py
+	@source env.sh && python bench/timer_floor.py && python bench/loop_bench.py && python bench/blas_threads_bench.py && python bench/bag_metrics_bench.py && python bench/delay_robustness.py && python bench/reference_lead.py && python bench/reliability.py && python bench/rig_swap_bench.py && python bench/play_bench.py && python bench/batch_bench.py && python bench/batch_loop_bench.py && python bench/tuning_bench.py && python bench/composition_bench.py
 
 lock: setup
 	@source env.sh && pip install -q -r requirements/requirements.in && python tools/lock.py

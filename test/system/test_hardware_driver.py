@@ -65,7 +65,9 @@ def held_at_zero(seen: Seen, since_ns: int, count: int) -> bool:
 # -- swap ---------------------------------------------------------------------------------------
 
 
-def swap_run(workdir: Path, backend: str) -> tuple[dict[str, Any], dict[str, Any], str, str]:
+def swap_run(
+    workdir: Path, backend: str, *args: str
+) -> tuple[dict[str, Any], dict[str, Any], str, str]:
     """One ``sweep --plant hardware`` run against a fresh emulator: (run summary, the driver's
     loop statistics, sweep output, the emulator's last line)."""
     with emulator(backend, "--realtime-priority", "60") as device:
@@ -73,7 +75,9 @@ def swap_run(workdir: Path, backend: str) -> tuple[dict[str, Any], dict[str, Any
         params = workdir / "rig.yaml"
         lines = [f"    {k}: {json.dumps(v)}" for k, v in device.driver_params().items()]
         params.write_text(f"{DRIVER}:\n  ros__parameters:\n" + "\n".join(lines) + "\n")
-        run, stats, output = sweep_run(workdir / "sweep", "hardware", "--params-file", str(params))
+        run, stats, output = sweep_run(
+            workdir / "sweep", "hardware", "--params-file", str(params), *args
+        )
         device_log = device.stop()
     return run, stats, output, device_log.strip().splitlines()[-1]
 
@@ -94,18 +98,25 @@ def sweep_run(out: Path, plant: str, *args: str) -> tuple[dict[str, Any], dict[s
     assert stats["mode"] == ("realtime" if plant == "sim" else plant)
     assert 0 < stats["answered"] <= stats["samples"], stats
     plant_node = "plant_sim" if plant == "sim" else DRIVER
-    for node in ("reference_generator", "pbsmc_controller", plant_node):  # the loop's nodes
-        log = (out / "logs" / f"{Path(run['bag']).name}_{node}.log").read_text()
-        assert "SCHED_FIFO priority 50" in log, (node, log)
+    # the loop's nodes' processes (composed: one)
+    processes = ("composed_loop",) if "--compose" in args else ("reference_generator",)
+    if "--compose" not in args:
+        processes += ("pbsmc_controller", plant_node)
+    for process in processes:
+        log = (out / "logs" / f"{Path(run['bag']).name}_{process}.log").read_text()
+        assert "SCHED_FIFO priority 50" in log, (process, log)
     return run, stats, done.stdout + done.stderr
 
 
-@pytest.mark.parametrize("backend", ["udp", "serial"])
+@pytest.mark.parametrize(
+    ("backend", "layout"), [("udp", ()), ("serial", ("--compose",))], ids=["udp", "serial-composed"]
+)
 def test_swap_for_plant_sim_closes_the_loop_through_the_driver_within_its_limits(
-    tmp_path: Path, backend: str, report: list[str]
+    tmp_path: Path, backend: str, layout: tuple[str, ...], report: list[str]
 ) -> None:
     """``sweep --plant hardware``: the reference, PBSMC and the recorder of a plant_sim run,
-    with hardware_driver and the emulator in the plant's place, in realtime at 1 Hz.
+    with hardware_driver and the emulator in the plant's place, in realtime at 1 Hz; over UDP
+    with each node a process, over a serial link with the loop's nodes composed in one.
 
     What the loop guarantees on any machine: the driver answers the device's samples, every
     applied voltage is within 0-4000 V and none precedes the run's first sample, the driver's
@@ -113,14 +124,15 @@ def test_swap_for_plant_sim_closes_the_loop_through_the_driver_within_its_limits
     the machine keeps a 1 kHz schedule, so the figures are printed here and measured by
     ``python bench/rig_swap_bench.py``, not asserted.
     """
-    run, stats, output, device_log = swap_run(tmp_path / "swap", backend)
+    run, stats, output, device_log = swap_run(tmp_path / "swap", backend, *layout)
     figures = (
         "no metrics: " + run["error"]
         if run["error"]
         else f"e_m {run['e_m']:.2f} %, e_rms {run['e_rms']:.2f} %"
     )
     report.append(
-        f"hardware_driver + emulator over {backend}, PBSMC 1 Hz realtime: "
+        f"hardware_driver + emulator over {backend}{' composed' if layout else ''}, PBSMC 1 Hz "
+        "realtime: "
         f"{stats['within_period']:.1%} of commands within one period, latency median "
         f"{stats['latency_median'] * 1e3:.2f} ms, longest gap between samples "
         f"{stats['longest_sample_gap'] * 1e3:.0f} ms; {figures}; {device_log}"

@@ -264,48 +264,75 @@ def test_ctrl_c_stops_the_sweep_with_the_runs_under_way(tmp_path: Path, jobs: in
 
 
 @pytest.mark.lockstep
-def test_lockstep_runs_at_once_give_the_data_of_runs_one_at_a_time(tmp_path: Path) -> None:
-    """``--jobs 2`` (two runs at once, each on its own domain) against ``--jobs 1``: every
-    sample, command and reference of every bag equal bit for bit, and the same table."""
+def test_runs_at_once_and_composed_runs_give_the_data_of_runs_one_at_a_time(
+    tmp_path: Path,
+) -> None:
+    """``--jobs 2`` (two runs at once, each on its own domain) and ``--compose`` (each run's
+    generator, controller and plant in one process) against ``--jobs 1``: every sample,
+    command and reference of every bag equal bit for bit, the same nodes with the same
+    parameters in the bags, and the same table."""
     # 1 s at 4 Hz (three periods measured): bit for bit holds over any length
     args = ("--controllers", "pid", "pbsmc", "--frequencies", "4", "--duration", "1")
+    layouts = {"one at a time": ("--jobs", "1"), "at once": ("--jobs", "2")}
+    layouts["composed"] = ("--jobs", "1", "--compose")
     done = {
-        jobs: sweep_cli(*args, "--jobs", str(jobs), "--output", str(tmp_path / f"jobs{jobs}"))
-        for jobs in (1, 2)
+        name: sweep_cli(*args, *extra, "--output", str(tmp_path / name.replace(" ", "_")))
+        for name, extra in layouts.items()
     }
     for result in done.values():
         assert result.returncode == 0, result.stdout + result.stderr
         # one monitor per run, two at once: rcl warns of a second rosout publisher of one name
         assert "already registered" not in result.stdout + result.stderr
-    assert "2 at once" in done[2].stdout
+    assert "2 at once" in done["at once"].stdout
     summaries = {
-        jobs: json.loads((tmp_path / f"jobs{jobs}" / "summary.json").read_text()) for jobs in done
+        name: json.loads((tmp_path / name.replace(" ", "_") / "summary.json").read_text())
+        for name in done
     }
     wanted = {
         "/dea/displacement": ["header.stamp.sec", "header.stamp.nanosec", "position"],
         "/dea/voltage_command": ["header.stamp.sec", "header.stamp.nanosec", "voltage"],
         "/dea/reference": ["header.stamp.sec", "header.stamp.nanosec", "position"],
     }
-    for one, together in zip(summaries[1]["runs"], summaries[2]["runs"], strict=True):
-        assert one["controller"] == together["controller"]
-        assert (one["e_m"], one["e_rms"]) == (together["e_m"], together["e_rms"])
-        a = read_bag(Path(one["bag"]), wanted).fields
-        b = read_bag(Path(together["bag"]), wanted).fields
-        assert set(a) == set(b) == set(wanted)
-        for topic, names in wanted.items():
-            # as sets: a lockstep sample re-sent while its answer was late is the same message
-            rows = [
-                sorted(set(zip(*(f[topic][n].tolist() for n in names), strict=True)))
-                for f in (a, b)
-            ]
-            assert rows[0] == rows[1], topic
-            assert len(rows[0]) > 100, topic
-    table = [line for line in done[1].stdout.splitlines() if line.startswith("| ")]
-    assert table
-    assert table == [line for line in done[2].stdout.splitlines() if line.startswith("| ")]
+    # where the layouts' parameters differ: the files' folders, and the composed plant's one
+    # more reader to wait for (the sweep's start gate)
+    differ = {"stats_file", "wait_for_subscribers"}
+    for layout in ("at once", "composed"):
+        for one, other in zip(
+            summaries["one at a time"]["runs"], summaries[layout]["runs"], strict=True
+        ):
+            assert one["controller"] == other["controller"]
+            assert (one["e_m"], one["e_rms"]) == (other["e_m"], other["e_rms"])
+            a, b = (read_bag(Path(run["bag"]), wanted) for run in (one, other))
+            assert set(a.fields) == set(b.fields) == set(wanted)
+            for topic, names in wanted.items():
+                # as sets: a lockstep sample re-sent while its answer was late is the same.
+                # Up to the run's end: past it, the reference's lookahead depends on when its
+                # generator was stopped (a composed one goes with its plant)
+                rows = [
+                    sorted(
+                        row
+                        for row in set(zip(*(f[topic][n].tolist() for n in names), strict=True))
+                        if row[0] * 10**9 + row[1] <= 10**9  # the run's 1 s
+                    )
+                    for f in (a.fields, b.fields)
+                ]
+                assert rows[0] == rows[1], (layout, topic)
+                assert len(rows[0]) > 100, topic
+            ours, theirs = node_parameters(a), node_parameters(b)
+            loop = {"reference_generator", f"{one['controller']}_controller", "plant_sim"}
+            assert set(ours) == set(theirs) == loop
+            for node, values in ours.items():
+                assert set(values) == set(theirs[node]), node
+                assert {k: v for k, v in values.items() if k not in differ} == {
+                    k: v for k, v in theirs[node].items() if k not in differ
+                }, node
+        table = [
+            line for line in done["one at a time"].stdout.splitlines() if line.startswith("| ")
+        ]
+        assert table
+        assert table == [line for line in done[layout].stdout.splitlines() if line.startswith("| ")]
 
 
-@pytest.mark.no_loop
 def test_runs_at_once_on_the_wall_clock_are_refused() -> None:
     """``--jobs 2 --realtime`` is refused with why; so is ``--jobs 0``."""
     done = sweep_cli("--realtime", "--jobs", "2", "--output", "/nonexistent/sweep")
@@ -314,6 +341,16 @@ def test_runs_at_once_on_the_wall_clock_are_refused() -> None:
     done = sweep_cli("--jobs", "0", "--output", "/nonexistent/sweep")
     assert done.returncode == 2
     assert "--jobs must be >= 1" in done.stderr
+
+
+@pytest.mark.no_loop
+def test_a_composed_node_started_elsewhere_is_refused() -> None:
+    """``--compose`` with ``--on`` a node the composed loop holds: refused with why."""
+    done = sweep_cli(
+        "--compose", "--on", "hardware_driver=ip netns exec rig", "--output", "/nonexistent/sweep"
+    )
+    assert done.returncode == 2
+    assert "--on hardware_driver: with --compose it runs inside composed_loop" in done.stderr
 
 
 @pytest.mark.lockstep

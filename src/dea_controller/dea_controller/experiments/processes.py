@@ -79,11 +79,17 @@ def realtime_environment(realtime_priority: int) -> dict[str, str]:
     return {PUBLICATION_MODE_VARIABLE: "ASYNCHRONOUS"}
 
 
-def ros_arguments(parameters: Mapping[str, object], params_file: Path | None = None) -> list[str]:
-    """``--ros-args`` with ``-p name:=value`` per parameter (YAML literals) and a params file."""
+def ros_arguments(
+    parameters: Mapping[str, object], params_file: Path | Sequence[Path] | None = None
+) -> list[str]:
+    """``--ros-args`` with a ``--params-file`` per file, then ``-p name:=value`` per parameter.
+
+    Values are YAML literals. A later file, and a ``-p``, override what came before them.
+    """
     args = ["--ros-args"]
-    if params_file is not None:
-        args += ["--params-file", str(params_file)]
+    files = [params_file] if isinstance(params_file, Path) else list(params_file or ())
+    for path in files:
+        args += ["--params-file", str(path)]
     for name, value in parameters.items():
         literal = ("true" if value else "false") if isinstance(value, bool) else str(value)
         args += ["-p", f"{name}:={literal}"]
@@ -101,10 +107,13 @@ class NodeProcess:
         *,
         log_path: Path,
         env: Mapping[str, str] | None = None,
-        params_file: Path | None = None,
+        params_file: Path | Sequence[Path] | None = None,
         launcher: Sequence[str] = (),
+        arguments: Sequence[str] = (),
     ) -> None:
         """Start ``executable`` of ``package`` with ``parameters``; output goes to ``log_path``.
+
+        ``arguments``: the executable's own, before its ``--ros-args``.
 
         ``launcher``: a command the node is started under, e.g. ``ip netns exec rig`` (another
         network namespace: another host to DDS). It must hand the node this environment and
@@ -115,6 +124,7 @@ class NodeProcess:
         command = [
             *launcher,
             str(find_executable(package, executable)),
+            *arguments,
             *ros_arguments(parameters or {}, params_file),
         ]
         self._log: IO[bytes] = log_path.open("wb")

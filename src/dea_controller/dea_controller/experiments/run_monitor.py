@@ -23,6 +23,9 @@ from dea_controller.recording.recorder_status import (
     RecorderStatus,
     parse_status,
 )
+from dea_interfaces.contract import DISPLACEMENT_TOPIC
+from dea_interfaces.msg import Displacement
+from dea_interfaces.qos import LOOP_QOS
 
 
 class BackgroundNode:
@@ -96,3 +99,21 @@ class RunMonitor(BackgroundNode):
                 if remaining <= 0 or not self._changed.wait(remaining):
                     return None
             return self.status
+
+
+class StartGate(BackgroundNode):
+    """One more reader of the loop's samples, that a held run waits for: it starts the run.
+
+    A composed loop's nodes start at once, in one process. Its plant (or driver) gets one more
+    ``wait_for_subscribers`` than the loop has readers, and holds its first sample until this
+    node's subscription is matched: the sweep opens the gate once the recorder has every
+    node's parameters, which a short run could otherwise end before. Once the run has started,
+    :meth:`close` leaves it (a run that has started never stops for a reader leaving).
+    """
+
+    def __init__(self, domain_id: int) -> None:
+        """Join ``domain_id`` with a subscription of the samples."""
+        super().__init__("sweep_start_gate", domain_id, parameter_services=False, rosout=False)
+        self.node.create_subscription(
+            Displacement, DISPLACEMENT_TOPIC, lambda _sample: None, LOOP_QOS
+        )

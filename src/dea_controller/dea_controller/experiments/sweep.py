@@ -36,7 +36,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from dea_controller.experiments.sweep_plan import WAVEFORMS, RunResult, plan
-from dea_controller.experiments.sweep_run import PLANT_EXECUTABLES, SweepOptions
+from dea_controller.experiments.sweep_run import COMPOSED_NODES, PLANT_EXECUTABLES, SweepOptions
 from dea_controller.experiments.sweep_schedule import MAX_JOBS, default_jobs, run_sweep
 from dea_controller.experiments.sweep_summary import write_summary
 from dea_controller.laws.catalogue import CONTROLLER_ALIASES, CONTROLLERS
@@ -128,6 +128,13 @@ def _parser() -> argparse.ArgumentParser:
         "dea/tracking_errors, recorded in the bag and printed beside the bag's figures",
     )
     parser.add_argument(
+        "--compose",
+        action="store_true",
+        help="run the reference generator, the controller and the plant (or the driver) as "
+        "nodes of one process (composed_loop) instead of one process each: the same nodes, "
+        "topics and bags, with less of the machine",
+    )
+    parser.add_argument(
         "--jobs",
         type=int,
         metavar="N",
@@ -174,6 +181,11 @@ def _sweep(argv: Sequence[str] | None) -> int:
         if not executable or not command.strip():
             parser.error(f"--on {item!r}: give EXECUTABLE=COMMAND")
         launchers[executable] = tuple(shlex.split(command))
+    if args.compose and (composed := sorted(set(launchers) & COMPOSED_NODES)):
+        parser.error(
+            f"--on {composed[0]}: with --compose it runs inside composed_loop (give "
+            "composed_loop=COMMAND to start the loop's process under COMMAND)"
+        )
     if args.params_file is not None and not args.params_file.is_file():
         parser.error(f"--params-file {args.params_file}: no such file")
     if args.jobs is not None and args.jobs < 1:
@@ -192,6 +204,7 @@ def _sweep(argv: Sequence[str] | None) -> int:
         realtime_priority=args.realtime_priority,
         monitor=args.monitor,
         launchers=launchers,
+        compose=args.compose,
     )
     sweep_dir = args.output or Path("bags", time.strftime("sweep_%Y%m%d-%H%M%S"))
     if sweep_dir.exists() and any(sweep_dir.iterdir()):

@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from dea_controller.analysis.bag_metrics import (
     APPLIED_VOLTAGE,
     CONTROLLER_STATE,
@@ -32,7 +34,7 @@ from dea_controller.experiments.processes import (
     NodeProcess,
     realtime_environment,
 )
-from dea_controller.experiments.run_monitor import RunMonitor
+from dea_controller.experiments.run_monitor import RunMonitor, StartGate
 from dea_controller.experiments.sweep_plan import RunSpec
 from dea_controller.laws.catalogue import CONTROLLER_EXECUTABLES
 from dea_controller.recording.recorder_status import RecorderStatus
@@ -47,11 +49,17 @@ STATUS_PERIOD = 0.1  # s between the recorder's status reports during a sweep
 EXIT_ACK_TIMEOUT = 10.0
 # s a node has after SIGINT (its acknowledgement wait included) before it is killed
 STOP_TIMEOUT = EXIT_ACK_TIMEOUT + 5.0
+COMPOSED_LOOP = ("dea_controller", "composed_loop")  # --compose: the loop's nodes' process
 # --plant: the node that stands for the actuator (same topics), as (package, executable)
 PLANT_EXECUTABLES = {
     "sim": ("dea_plant_sim", "plant_sim"),
     "hardware": ("dea_hardware", "hardware_driver"),
 }
+# the nodes composed_loop runs as one process (--compose)
+COMPOSED_NODES = frozenset(
+    {"reference_generator", *CONTROLLER_EXECUTABLES.values()}
+    | {executable for _, executable in PLANT_EXECUTABLES.values()}
+)
 
 
 class RunFailedError(RuntimeError):
@@ -73,6 +81,9 @@ class SweepOptions:
     # executable -> the command it is started under (NodeProcess's launcher), e.g.
     # {"hardware_driver": ("ip", "netns", "exec", "rig")}: nodes on other hosts
     launchers: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    # the reference generator, the controller and the plant as nodes of one process
+    # (``composed_loop``) instead of one process each
+    compose: bool = False
 
 
 def _tail(node: NodeProcess, lines: int = 6) -> str:
@@ -152,7 +163,8 @@ class Run:
     custom_data: dict[str, str]
     progress: Callable[[float], None]
     interrupted: threading.Event | None = None
-    nodes: dict[str, NodeProcess] = field(default_factory=dict, init=False)
+    nodes: dict[str, NodeProcess] = field(default_factory=dict, init=False)  # node -> process
+    _gate: StartGate | None = field(default=None, init=False)
 
     @property
     def sim(self) -> bool:
@@ -183,7 +195,20 @@ class Run:
             node: self.logs / f"{self.spec.name}_{node}_stats.json" for node in (*nodes, *watchers)
         }
 
-    def _start(self, package: str, executable: str, parameters: dict[str, object]) -> None:
+    def _start(
+        self,
+        package: str,
+        executable: str,
+        parameters: dict[str, object],
+        *,
+        nodes: tuple[str, ...] = (),
+        params_file: Path | None = None,
+        arguments: tuple[str, ...] = (),
+    ) -> None:
+        """Start ``executable``, the process of ``nodes`` (by default, of its namesake node).
+
+        ``params_file``: given after the sweep's own ``--params-file``, so it overrides it.
+        """
         if self.interrupted is not None and self.interrupted.is_set():
             raise RunFailedError(f"{executable} not started: the sweep was interrupted")
         env = {
@@ -195,31 +220,39 @@ class Run:
         }
         if not self.sim:
             parameters = {"exit_ack_timeout": EXIT_ACK_TIMEOUT, **parameters}
+        files = [f for f in (self.options.params_file, params_file) if f is not None]
         try:
-            self.nodes[executable] = NodeProcess(
+            process = NodeProcess(
                 package,
                 executable,
                 parameters,
                 log_path=self.logs / f"{self.spec.name}_{executable}.log",
                 env=env,
-                params_file=self.options.params_file,
+                params_file=files,
                 launcher=self.options.launchers.get(executable, ()),
+                arguments=arguments,
             )
         except ExecutableNotFoundError as error:
             raise RunFailedError(f"{executable} cannot start: {error}") from error
+        for node in nodes or (executable,):
+            self.nodes[node] = process
 
     def _check_processes(
         self, finished_ok: tuple[str, ...] = (), waiting: str | None = None
     ) -> None:
-        """Raise if a node has exited (``finished_ok`` may exit with status 0).
+        """Raise if a node's process has exited (one of ``finished_ok`` may exit with 0).
 
         ``waiting``: what the sweep was waiting for, if anything (:func:`exit_reason`).
         """
-        for name, node in self.nodes.items():
-            status = node.returncode
-            if status is None or (status == 0 and name in finished_ok):
+        processes: dict[NodeProcess, list[str]] = {}
+        for name, process in self.nodes.items():
+            processes.setdefault(process, []).append(name)
+        for process, names in processes.items():
+            status = process.returncode
+            if status is None or (status == 0 and set(names) & set(finished_ok)):
                 continue
-            raise RunFailedError(f"{name} {exit_reason(status, waiting)}: {_tail(node)}")
+            label = " and ".join(names)
+            raise RunFailedError(f"{label} {exit_reason(status, waiting)}: {_tail(process)}")
 
     def _wait(
         self,
@@ -240,9 +273,15 @@ class Run:
         """Start the nodes, follow the run to its end, stop them, leave a finished bag."""
         controller = CONTROLLER_EXECUTABLES[self.spec.controller]
         self._start_recorder()
-        self._start_controller_side(monitor, controller)
-        self._start_plant(monitor)
-        self._follow(monitor, controller)
+        if self.options.compose:
+            self._start_composed_loop(monitor, controller)
+        else:
+            self._start_controller_side(monitor, controller)
+            self._start_plant(monitor)
+        try:
+            self._follow(monitor, controller)
+        finally:
+            self._close_gate()
         self._stop(monitor, controller)
 
     def _start_recorder(self) -> None:
@@ -271,32 +310,58 @@ class Run:
         # the generator, the controller and the plant are the loop: under SCHED_FIFO, all three
         return {"realtime_priority": self.options.realtime_priority}
 
-    def _start_controller_side(self, monitor: RunMonitor, controller: str) -> None:
-        """The reference generator and the controller, once the recorder hears them."""
-        spec, sim, priority = self.spec, self.sim, self._priority
+    def _generator_parameters(self) -> dict[str, object]:
+        spec, sim = self.spec, self.sim
         # a step's level, height and time come from the parameters file (saturating_step.yaml)
-        shape: dict[str, float] = {}
+        shape: dict[str, object] = {}
         if spec.waveform == "sine":
             shape = {"frequency": spec.frequency}
         elif spec.waveform == "triangle":
             shape = {"period": spec.period}
-        self._start(
-            "dea_controller",
-            "reference_generator",
-            {
-                "use_sim_time": sim,
-                "waveform": spec.waveform,
-                **shape,
-                "duration": spec.duration + self.options.reference_lead if sim else 0.0,
-                "stats_file": str(self.node_stats["reference_generator"]),
-                **priority,
-            },
-        )
-        self._start(
-            "dea_controller",
-            controller,
-            {"use_sim_time": sim, "stats_file": str(self.node_stats[controller]), **priority},
-        )
+        return {
+            "use_sim_time": sim,
+            "waveform": spec.waveform,
+            **shape,
+            "duration": spec.duration + self.options.reference_lead if sim else 0.0,
+            "stats_file": str(self.node_stats["reference_generator"]),
+            **self._priority,
+        }
+
+    def _controller_parameters(self, controller: str) -> dict[str, object]:
+        return {
+            "use_sim_time": self.sim,
+            "stats_file": str(self.node_stats[controller]),
+            **self._priority,
+        }
+
+    def _plant_parameters(self, gates: int = 0) -> dict[str, object]:
+        """The plant's (or the driver's); ``gates``: readers beyond the loop's to wait for."""
+        spec, sim = self.spec, self.sim
+        mode = {"mode": self.options.mode} if self.options.plant == "sim" else {}
+        # the controller, the recorder (and the monitor: from the first sample on)
+        readers = 3 if self.monitored else 2
+        return {
+            **mode,
+            "stats_file": str(self.stats_file),
+            "wait_for_subscribers": readers + gates,
+            # on the wall clock one period more: the loop starts mid-period
+            "duration": spec.duration if sim else spec.duration + spec.period,
+            **self._priority,
+        }
+
+    def _start_controller_side(self, monitor: RunMonitor, controller: str) -> None:
+        """The reference generator and the controller, once the recorder hears them."""
+        self._start("dea_controller", "reference_generator", self._generator_parameters())
+        self._start("dea_controller", controller, self._controller_parameters(controller))
+        self._wait_for_controller_side(monitor, controller)
+        # the bag describes the run with its nodes' parameters: asked for while they run
+        self._wait_for_parameters(monitor, ("reference_generator", controller))
+
+    def _wait_for_controller_side(self, monitor: RunMonitor, controller: str) -> None:
+        """Until the recorder hears the reference and the controller; then the monitor.
+
+        With ``--monitor``, the tracking monitor is started once the recorder hears the others.
+        """
         self._wait(monitor, "no status from the recorder", lambda s: s.reports > 0, "recorder")
         self._wait(
             monitor,
@@ -315,8 +380,8 @@ class Run:
                 "dea_controller",
                 "tracking_monitor",
                 {
-                    "period": spec.period,
-                    "use_sim_time": sim,
+                    "period": self.spec.period,
+                    "use_sim_time": self.sim,
                     "stats_file": str(self.node_stats["tracking_monitor"]),
                 },
             )
@@ -326,39 +391,53 @@ class Run:
                 lambda s: s.publishers.get(TRACKING_ERRORS, 0) > 0,
                 "tracking_monitor",
             )
-        # the bag describes the run with its nodes' parameters: asked for while they run
+
+    def _wait_for_parameters(self, monitor: RunMonitor, nodes: tuple[str, ...]) -> None:
         self._wait(
             monitor,
-            "the recorder has not got the reference generator's and the controller's parameters",
-            lambda s: {"reference_generator", controller} <= set(s.parameters),
+            f"the recorder has not got the parameters of {' and '.join(nodes)}",
+            lambda s: set(nodes) <= set(s.parameters),
             "recorder",
         )
 
     def _start_plant(self, monitor: RunMonitor) -> None:
         """The plant (or the driver): it starts sampling once the loop's other ends match."""
-        spec, sim, priority = self.spec, self.sim, self._priority
         package, executable = self.plant
-        mode = {"mode": self.options.mode} if self.options.plant == "sim" else {}
-        self._start(
-            package,
-            executable,
-            {
-                **mode,
-                "stats_file": str(self.stats_file),
-                # the controller, the recorder (and the monitor: from the first sample on)
-                "wait_for_subscribers": 3 if self.monitored else 2,
-                # on the wall clock one period more: the loop starts mid-period
-                "duration": spec.duration if sim else spec.duration + spec.period,
-                **priority,
-            },
-        )
+        self._start(package, executable, self._plant_parameters())
         # the plant ends its run by itself: its parameters must be in before it does
-        self._wait(
-            monitor,
-            f"the recorder has not got {executable}'s parameters",
-            lambda s: executable in s.parameters,
-            "recorder",
+        self._wait_for_parameters(monitor, (executable,))
+
+    def _start_composed_loop(self, monitor: RunMonitor, controller: str) -> None:
+        """The generator, the controller and the plant in one process, held at its start.
+
+        The run starts once the recorder has the three nodes' parameters (:class:`StartGate`).
+        """
+        plant = self.plant[1]
+        sections = {
+            "reference_generator": self._generator_parameters(),
+            controller: self._controller_parameters(controller),
+            plant: self._plant_parameters(gates=1),
+        }
+        params = self.logs / f"{self.spec.name}_composed_loop.yaml"
+        params.write_text(
+            yaml.safe_dump({node: {"ros__parameters": v} for node, v in sections.items()}),
+            encoding="utf-8",
         )
+        self._start(
+            *COMPOSED_LOOP,
+            {},
+            nodes=tuple(sections),
+            params_file=params,
+            arguments=("--controller", self.spec.controller, "--plant", self.options.plant),
+        )
+        self._wait_for_controller_side(monitor, controller)
+        self._wait_for_parameters(monitor, tuple(sections))
+        self._gate = StartGate(self.domain_id)
+
+    def _close_gate(self) -> None:
+        if self._gate is not None:
+            self._gate.close()
+            self._gate = None
 
     def _stop(self, monitor: RunMonitor, controller: str) -> None:
         """Stop the nodes in the order that leaves the bag with everything published."""
@@ -433,6 +512,7 @@ class Run:
                     raise RunFailedError(msg)
             if loop_started is None and status.messages.get(DISPLACEMENT, 0) > 0:
                 loop_started = now
+                self._close_gate()  # the run has started
             if sim:
                 done = status.last_stamp_ns.get(DISPLACEMENT, 0) * 1e-9 / spec.duration
             else:
@@ -444,6 +524,7 @@ class Run:
 
     def stop_all(self) -> None:
         """Stop every process still running (SIGINT, then SIGKILL)."""
+        self._close_gate()
         for node in reversed(list(self.nodes.values())):
             node.stop()
 
