@@ -333,6 +333,7 @@ def test_runs_at_once_and_composed_runs_give_the_data_of_runs_one_at_a_time(
         assert table == [line for line in done[layout].stdout.splitlines() if line.startswith("| ")]
 
 
+@pytest.mark.no_loop
 def test_runs_at_once_on_the_wall_clock_are_refused() -> None:
     """``--jobs 2 --realtime`` is refused with why; so is ``--jobs 0``."""
     done = sweep_cli("--realtime", "--jobs", "2", "--output", "/nonexistent/sweep")
