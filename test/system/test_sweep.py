@@ -293,9 +293,8 @@ def test_runs_at_once_and_composed_runs_give_the_data_of_runs_one_at_a_time(
         "/dea/voltage_command": ["header.stamp.sec", "header.stamp.nanosec", "voltage"],
         "/dea/reference": ["header.stamp.sec", "header.stamp.nanosec", "position"],
     }
-    # where the layouts' parameters differ: the files' folders, and the composed plant's one
-    # more reader to wait for (the sweep's start gate)
-    differ = {"stats_file", "wait_for_subscribers"}
+    # where the layouts' parameters differ: the files' folders
+    differ = {"stats_file"}
     for layout in ("at once", "composed"):
         for one, other in zip(
             summaries["one at a time"]["runs"], summaries[layout]["runs"], strict=True

@@ -104,11 +104,13 @@ class RunMonitor(BackgroundNode):
 class StartGate(BackgroundNode):
     """One more reader of the loop's samples, that a held run waits for: it starts the run.
 
-    A composed loop's nodes start at once, in one process. Its plant (or driver) gets one more
-    ``wait_for_subscribers`` than the loop has readers, and holds its first sample until this
-    node's subscription is matched: the sweep opens the gate once the recorder has every
-    node's parameters, which a short run could otherwise end before. Once the run has started,
-    :meth:`close` leaves it (a run that has started never stops for a reader leaving).
+    The plant (or driver) of a sweep's run gets one more ``wait_for_subscribers`` than the loop
+    has readers, and holds its first sample until this node's subscription is matched: the
+    sweep opens the gate once the recorder has every node's parameters, which a run could
+    otherwise end before (it ends by itself, ``duration`` after its first sample; a loaded
+    machine's or another host's recorder was seen to read a 3 s driver's parameters too late).
+    Once the run has started, :meth:`close` leaves it (a run that has started never stops for
+    a reader leaving).
     """
 
     def __init__(self, domain_id: int) -> None:

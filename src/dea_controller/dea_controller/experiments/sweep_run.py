@@ -401,11 +401,15 @@ class Run:
         )
 
     def _start_plant(self, monitor: RunMonitor) -> None:
-        """The plant (or the driver): it starts sampling once the loop's other ends match."""
+        """The plant (or the driver), held at its start until the recorder has its parameters.
+
+        It ends its run by itself, ``duration`` after its first sample: a recorder slow to read
+        them (a loaded machine, another host) would otherwise find it gone (:class:`StartGate`).
+        """
         package, executable = self.plant
-        self._start(package, executable, self._plant_parameters())
-        # the plant ends its run by itself: its parameters must be in before it does
+        self._start(package, executable, self._plant_parameters(gates=1))
         self._wait_for_parameters(monitor, (executable,))
+        self._gate = StartGate(self.domain_id)
 
     def _start_composed_loop(self, monitor: RunMonitor, controller: str) -> None:
         """The generator, the controller and the plant in one process, held at its start.
