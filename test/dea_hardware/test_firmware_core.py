@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import ctypes
 import random
-import shutil
 import subprocess
 import zlib
 from collections.abc import Iterator
@@ -77,9 +76,11 @@ class _Sample(ctypes.Structure):
 
 @pytest.fixture(scope="module")
 def core() -> ctypes.CDLL:
-    """The core, built for this host now (so that it is the source's)."""
-    if shutil.which("cc") is None or shutil.which("make") is None:
-        pytest.skip("no C compiler (cc) or make on this machine")
+    """The core, built for this host now (so that it is the source's).
+
+    cc and make are what ``make setup`` requires (it installs build-essential): without them
+    this fails, as the workspace's own build would.
+    """
     subprocess.run(["make", "-s", "-C", str(FIRMWARE), "lib"], check=True)
     lib = ctypes.CDLL(str(LIBRARY))
     lib.dea_crc32.restype = ctypes.c_uint32
